@@ -61,6 +61,10 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+    # elliptic friction cones with a high impratio stop the slow slip of soft contacts under a steady
+    # sideways load (a standing robot's feet would otherwise creep apart)
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = 10.0
     root = spec.body(robot.root_link)
     root.add_freejoint(name="root")
     root.pos = [0.0, 0.0, standing_base_height(robot)]
@@ -136,7 +140,7 @@ class MjIndex:
     sensors: dict  # name -> slice into sensordata
 
     @staticmethod
-    def of(model: mujoco.MjModel, robot: Robot) -> "MjIndex":
+    def of(model: mujoco.MjModel, robot: Robot) -> MjIndex:
         names = robot.joint_names
         jid = [model.joint(n).id for n in names]
         sensors = {}

@@ -11,11 +11,12 @@ from __future__ import annotations
 import json
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -299,6 +300,10 @@ def load_robot(name_or_path: str | Path) -> Robot:
     root_link = _require(meta, "root_link", str, meta_path, "the URDF's root link (the floating base)")
     children = {j.child for j in all_joints}
     roots = [ln for ln in links if ln not in children]
+    orphans = [ln for ln in roots if ln != root_link]
+    if orphans and root_link in roots:
+        raise RobotFileError(f"links {orphans} are attached by no joint", file=urdf_path,
+                             fix="add the joint that connects them to the robot (or remove the links)")
     if roots != [root_link]:
         raise RobotFileError(f"root_link is {root_link!r} but the URDF's root link is {roots}",
                              file=meta_path, where="root_link", fix="name the URDF's one root link")

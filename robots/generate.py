@@ -52,7 +52,7 @@ class Joint:
 
 
 def _f(x: float) -> str:
-    return f"{x:.10g}"
+    return f"{x:.15g}"
 
 
 def _v(xs: tuple[float, ...]) -> str:

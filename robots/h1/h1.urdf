@@ -5,22 +5,22 @@
     <inertial>
       <origin xyz="0 0 -0.05" rpy="0 0 0"/>
       <mass value="5.983"/>
-      <inertia ixx="0.02368270833" ixy="0" ixz="0" iyy="0.00747875" iyz="0" izz="0.02368270833"/>
+      <inertia ixx="0.0236827083333333" ixy="0" ixz="0" iyy="0.00747875" iyz="0" izz="0.0236827083333333"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.05" rpy="1.570796327 0 0"/>
+      <origin xyz="0 0 -0.05" rpy="1.5707963267949 0 0"/>
       <geometry><cylinder radius="0.05" length="0.2"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 0 -0.05" rpy="1.570796327 0 0"/>
+      <origin xyz="0 0 -0.05" rpy="1.5707963267949 0 0"/>
       <geometry><cylinder radius="0.05" length="0.2"/></geometry>
     </collision>
   </link>
   <link name="torso_link">
     <inertial>
-      <origin xyz="0.004936485049 0 0.3209258602" rpy="0 0 0"/>
+      <origin xyz="0.00493648504890687 0 0.320925860158426" rpy="0 0 0"/>
       <mass value="17.789"/>
-      <inertia ixx="0.7290651342" ixy="0" ixz="-0.03153214318" iyy="0.7075014832" iyz="0" izz="0.08290654591"/>
+      <inertia ixx="0.729065134232466" ixy="0" ixz="-0.0315321431800805" iyy="0.707501483241846" iyz="0" izz="0.0829065459131405"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0.25" rpy="0 0 0"/>
@@ -55,7 +55,7 @@
     <inertial>
       <origin xyz="-0.067 0 0" rpy="0 0 0"/>
       <mass value="2.965"/>
-      <inertia ixx="0.003879208333" ixy="0" ixz="0" iyy="0.003879208333" iyz="0" izz="0.005337"/>
+      <inertia ixx="0.00387920833333333" ixy="0" ixz="0" iyy="0.00387920833333333" iyz="0" izz="0.005337"/>
     </inertial>
     <visual>
       <origin xyz="-0.067 0 0" rpy="0 0 0"/>
@@ -73,11 +73,11 @@
       <inertia ixx="0.00339375" ixy="0" ixz="0" iyy="0.002511375" iyz="0" izz="0.002511375"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0" rpy="0 1.570796327 0"/>
+      <origin xyz="0 0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.05" length="0.06"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="0 1.570796327 0"/>
+      <origin xyz="0 0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.05" length="0.06"/></geometry>
     </collision>
   </link>
@@ -98,9 +98,9 @@
   </link>
   <link name="left_knee_link">
     <inertial>
-      <origin xyz="0.01294781382 0 -0.1700282087" rpy="0 0 0"/>
+      <origin xyz="0.0129478138222849 0 -0.170028208744711" rpy="0 0 0"/>
       <mass value="2.824"/>
-      <inertia ixx="0.02367668859" ixy="0" ixz="0.001095907345" iyy="0.02393454914" iyz="0" izz="0.00207633333"/>
+      <inertia ixx="0.0236766885850072" ixy="0" ixz="0.00109590734481709" iyy="0.0239345491367289" iyz="0" izz="0.00207633333028302"/>
     </inertial>
     <visual>
       <origin xyz="0.02 0 -0.2" rpy="0 0 0"/>
@@ -123,7 +123,7 @@
     <inertial>
       <origin xyz="0.0525 0 -0.056" rpy="0 0 0"/>
       <mass value="0.725"/>
-      <inertia ixx="0.0003434083333" ixy="0" ixz="0" iyy="0.002537077083" iyz="0" izz="0.002785752083"/>
+      <inertia ixx="0.000343408333333333" ixy="0" ixz="0" iyy="0.00253707708333333" iyz="0" izz="0.00278575208333333"/>
     </inertial>
     <visual>
       <origin xyz="0.0525 0 -0.056" rpy="0 0 0"/>
@@ -168,7 +168,7 @@
     <inertial>
       <origin xyz="0 0 -0.025" rpy="0 0 0"/>
       <mass value="0.862"/>
-      <inertia ixx="0.008993533333" ixy="0" ixz="0" iyy="0.008993533333" iyz="0" izz="0.0003879"/>
+      <inertia ixx="0.00899353333333333" ixy="0" ixz="0" iyy="0.00899353333333333" iyz="0" izz="0.0003879"/>
     </inertial>
     <visual>
       <origin xyz="0 0 -0.025" rpy="0 0 0"/>
@@ -181,16 +181,16 @@
   </link>
   <link name="left_elbow_link">
     <inertial>
-      <origin xyz="0.1700931293 0 -0.009112131924" rpy="0 0 0"/>
+      <origin xyz="0.17009312925048 0 -0.00911213192413286" rpy="0 0 0"/>
       <mass value="0.745"/>
-      <inertia ixx="0.0002595970967" ixy="0" ixz="0.0001320023594" iyy="0.006453352059" iyz="0" izz="0.006446280504"/>
+      <inertia ixx="0.000259597096660025" ixy="0" ixz="0.000132002359387549" iyy="0.00645335205919174" iyz="0" izz="0.00644628050422455"/>
     </inertial>
     <visual>
-      <origin xyz="0.14 0 -0.0075" rpy="0 1.570796327 0"/>
+      <origin xyz="0.14 0 -0.0075" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.025" length="0.28"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.14 0 -0.0075" rpy="0 1.570796327 0"/>
+      <origin xyz="0.14 0 -0.0075" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.025" length="0.28"/></geometry>
     </collision>
     <visual>
@@ -210,7 +210,7 @@
     <inertial>
       <origin xyz="-0.067 0 0" rpy="0 0 0"/>
       <mass value="2.965"/>
-      <inertia ixx="0.003879208333" ixy="0" ixz="0" iyy="0.003879208333" iyz="0" izz="0.005337"/>
+      <inertia ixx="0.00387920833333333" ixy="0" ixz="0" iyy="0.00387920833333333" iyz="0" izz="0.005337"/>
     </inertial>
     <visual>
       <origin xyz="-0.067 -0 0" rpy="0 0 0"/>
@@ -228,11 +228,11 @@
       <inertia ixx="0.00339375" ixy="0" ixz="0" iyy="0.002511375" iyz="0" izz="0.002511375"/>
     </inertial>
     <visual>
-      <origin xyz="0 -0 0" rpy="0 1.570796327 0"/>
+      <origin xyz="0 -0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.05" length="0.06"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 -0 0" rpy="0 1.570796327 0"/>
+      <origin xyz="0 -0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.05" length="0.06"/></geometry>
     </collision>
   </link>
@@ -253,9 +253,9 @@
   </link>
   <link name="right_knee_link">
     <inertial>
-      <origin xyz="0.01294781382 0 -0.1700282087" rpy="0 0 0"/>
+      <origin xyz="0.0129478138222849 0 -0.170028208744711" rpy="0 0 0"/>
       <mass value="2.824"/>
-      <inertia ixx="0.02367668859" ixy="0" ixz="0.001095907345" iyy="0.02393454914" iyz="0" izz="0.00207633333"/>
+      <inertia ixx="0.0236766885850072" ixy="0" ixz="0.00109590734481709" iyy="0.0239345491367289" iyz="0" izz="0.00207633333028302"/>
     </inertial>
     <visual>
       <origin xyz="0.02 -0 -0.2" rpy="0 0 0"/>
@@ -278,7 +278,7 @@
     <inertial>
       <origin xyz="0.0525 0 -0.056" rpy="0 0 0"/>
       <mass value="0.725"/>
-      <inertia ixx="0.0003434083333" ixy="0" ixz="0" iyy="0.002537077083" iyz="0" izz="0.002785752083"/>
+      <inertia ixx="0.000343408333333333" ixy="0" ixz="0" iyy="0.00253707708333333" iyz="0" izz="0.00278575208333333"/>
     </inertial>
     <visual>
       <origin xyz="0.0525 -0 -0.056" rpy="0 0 0"/>
@@ -323,7 +323,7 @@
     <inertial>
       <origin xyz="0 0 -0.025" rpy="0 0 0"/>
       <mass value="0.862"/>
-      <inertia ixx="0.008993533333" ixy="0" ixz="0" iyy="0.008993533333" iyz="0" izz="0.0003879"/>
+      <inertia ixx="0.00899353333333333" ixy="0" ixz="0" iyy="0.00899353333333333" iyz="0" izz="0.0003879"/>
     </inertial>
     <visual>
       <origin xyz="0 -0 -0.025" rpy="0 0 0"/>
@@ -336,16 +336,16 @@
   </link>
   <link name="right_elbow_link">
     <inertial>
-      <origin xyz="0.1700931293 0 -0.009112131924" rpy="0 0 0"/>
+      <origin xyz="0.17009312925048 0 -0.00911213192413286" rpy="0 0 0"/>
       <mass value="0.745"/>
-      <inertia ixx="0.0002595970967" ixy="0" ixz="0.0001320023594" iyy="0.006453352059" iyz="0" izz="0.006446280504"/>
+      <inertia ixx="0.000259597096660025" ixy="0" ixz="0.000132002359387549" iyy="0.00645335205919174" iyz="0" izz="0.00644628050422455"/>
     </inertial>
     <visual>
-      <origin xyz="0.14 -0 -0.0075" rpy="0 1.570796327 0"/>
+      <origin xyz="0.14 -0 -0.0075" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.025" length="0.28"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.14 -0 -0.0075" rpy="0 1.570796327 0"/>
+      <origin xyz="0.14 -0 -0.0075" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.025" length="0.28"/></geometry>
     </collision>
     <visual>

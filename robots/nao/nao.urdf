@@ -130,11 +130,11 @@
       <inertia ixx="8.7181e-05" ixy="-2.53381e-05" ixz="-1.4213e-05" iyy="0.000274712" iyz="4.71439e-07" izz="0.000241812"/>
     </inertial>
     <visual>
-      <origin xyz="0.05 0 0" rpy="0 1.570796327 0"/>
+      <origin xyz="0.05 0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.025" length="0.09"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.05 0 0" rpy="0 1.570796327 0"/>
+      <origin xyz="0.05 0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.025" length="0.09"/></geometry>
     </collision>
   </link>
@@ -152,11 +152,11 @@
       <inertia ixx="2.46746e-05" ixy="3.23152e-06" ixz="1.58221e-06" iyy="3.83837e-05" iyz="1.39194e-07" izz="3.59708e-05"/>
     </inertial>
     <visual>
-      <origin xyz="0.028 0 0" rpy="0 1.570796327 0"/>
+      <origin xyz="0.028 0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.0235" length="0.05"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.028 0 0" rpy="0 1.570796327 0"/>
+      <origin xyz="0.028 0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.0235" length="0.05"/></geometry>
     </collision>
   </link>
@@ -255,11 +255,11 @@
       <inertia ixx="0.000103401" ixy="5.48849e-05" ixz="-1.32643e-05" iyy="0.00027077" iyz="9.16707e-06" izz="0.000254529"/>
     </inertial>
     <visual>
-      <origin xyz="0.05 -0 0" rpy="0 1.570796327 0"/>
+      <origin xyz="0.05 -0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.025" length="0.09"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.05 -0 0" rpy="0 1.570796327 0"/>
+      <origin xyz="0.05 -0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.025" length="0.09"/></geometry>
     </collision>
   </link>
@@ -277,11 +277,11 @@
       <inertia ixx="2.47331e-05" ixy="-3.2418e-06" ixz="9.06451e-07" iyy="3.84719e-05" iyz="-1.38804e-07" izz="3.59319e-05"/>
     </inertial>
     <visual>
-      <origin xyz="0.028 -0 0" rpy="0 1.570796327 0"/>
+      <origin xyz="0.028 -0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.0235" length="0.05"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.028 -0 0" rpy="0 1.570796327 0"/>
+      <origin xyz="0.028 -0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.0235" length="0.05"/></geometry>
     </collision>
   </link>
@@ -305,14 +305,14 @@
     <child link="Neck"/>
     <origin xyz="0 0 0.1265" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-2.085668456" upper="2.085668456" effort="1.547" velocity="8.26797"/>
+    <limit lower="-2.08566845613322" upper="2.08566845613322" effort="1.547" velocity="8.26797"/>
   </joint>
   <joint name="HeadPitch" type="revolute">
     <parent link="Neck"/>
     <child link="Head"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.671951762" upper="0.5148721293" effort="1.532" velocity="7.19407"/>
+    <limit lower="-0.671951762017817" upper="0.514872129338327" effort="1.532" velocity="7.19407"/>
   </joint>
   <joint name="CameraTop_joint" type="fixed">
     <parent link="Head"/>
@@ -328,43 +328,43 @@
     <parent link="torso"/>
     <child link="LPelvis"/>
     <origin xyz="0 0.05 -0.085" rpy="0 0 0"/>
-    <axis xyz="0 0.7071067812 -0.7071067812"/>
-    <limit lower="-1.145285055" upper="0.7407177345" effort="3.348" velocity="4.16174"/>
+    <axis xyz="0 0.707106781186548 -0.707106781186548"/>
+    <limit lower="-1.14528505515868" upper="0.740717734546393" effort="3.348" velocity="4.16174"/>
   </joint>
   <joint name="LHipRoll" type="revolute">
     <parent link="LPelvis"/>
     <child link="LHip"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.3794345794" upper="0.7904596182" effort="3.348" velocity="4.16174"/>
+    <limit lower="-0.379434579383567" upper="0.790459618228232" effort="3.348" velocity="4.16174"/>
   </joint>
   <joint name="LHipPitch" type="revolute">
     <parent link="LHip"/>
     <child link="LThigh"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.535889742" upper="0.4839798016" effort="3.023" velocity="6.40239"/>
+    <limit lower="-1.53588974175501" upper="0.483979801578028" effort="3.023" velocity="6.40239"/>
   </joint>
   <joint name="LKneePitch" type="revolute">
     <parent link="LThigh"/>
     <child link="LTibia"/>
     <origin xyz="0 0 -0.1" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.09232791743" upper="2.112546527" effort="3.023" velocity="6.40239"/>
+    <limit lower="-0.0923279174305" upper="2.11254652661394" effort="3.023" velocity="6.40239"/>
   </joint>
   <joint name="LAnklePitch" type="revolute">
     <parent link="LTibia"/>
     <child link="LAnklePitch"/>
     <origin xyz="0 0 -0.1029" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.189441885" upper="0.9225810426" effort="3.023" velocity="6.40239"/>
+    <limit lower="-1.18944188523414" upper="0.922581042604203" effort="3.023" velocity="6.40239"/>
   </joint>
   <joint name="LAnkleRoll" type="revolute">
     <parent link="LAnklePitch"/>
     <child link="l_ankle"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.3977605365" upper="0.7689920684" effort="3.348" velocity="4.16174"/>
+    <limit lower="-0.397760536529508" upper="0.768992068428702" effort="3.348" velocity="4.16174"/>
   </joint>
   <joint name="l_sole_joint" type="fixed">
     <parent link="l_ankle"/>
@@ -376,35 +376,35 @@
     <child link="LShoulder"/>
     <origin xyz="0 0.098 0.1" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.085668456" upper="2.085668456" effort="1.329" velocity="8.26797"/>
+    <limit lower="-2.08566845613322" upper="2.08566845613322" effort="1.329" velocity="8.26797"/>
   </joint>
   <joint name="LShoulderRoll" type="revolute">
     <parent link="LShoulder"/>
     <child link="LBicep"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.3141592654" upper="1.326450232" effort="1.7835" velocity="7.19407"/>
+    <limit lower="-0.314159265358979" upper="1.32645023151569" effort="1.7835" velocity="7.19407"/>
   </joint>
   <joint name="LElbowYaw" type="revolute">
     <parent link="LBicep"/>
     <child link="LElbow"/>
     <origin xyz="0.105 0.015 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-2.085668456" upper="2.085668456" effort="1.547" velocity="8.26797"/>
+    <limit lower="-2.08566845613322" upper="2.08566845613322" effort="1.547" velocity="8.26797"/>
   </joint>
   <joint name="LElbowRoll" type="revolute">
     <parent link="LElbow"/>
     <child link="LForeArm"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.544616388" upper="-0.03490658504" effort="1.532" velocity="7.19407"/>
+    <limit lower="-1.54461638801498" upper="-0.0349065850398866" effort="1.532" velocity="7.19407"/>
   </joint>
   <joint name="LWristYaw" type="revolute">
     <parent link="LForeArm"/>
     <child link="l_wrist"/>
     <origin xyz="0.05595 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-1.823869068" upper="1.823869068" effort="0.4075" velocity="24.6229"/>
+    <limit lower="-1.82386906833407" upper="1.82386906833407" effort="0.4075" velocity="24.6229"/>
   </joint>
   <joint name="l_gripper_joint" type="fixed">
     <parent link="l_wrist"/>
@@ -415,8 +415,8 @@
     <parent link="torso"/>
     <child link="RPelvis"/>
     <origin xyz="0 -0.05 -0.085" rpy="0 0 0"/>
-    <axis xyz="0 0.7071067812 0.7071067812"/>
-    <limit lower="-1.145285055" upper="0.7407177345" effort="3.348" velocity="4.16174"/>
+    <axis xyz="0 0.707106781186548 0.707106781186548"/>
+    <limit lower="-1.14528505515868" upper="0.740717734546393" effort="3.348" velocity="4.16174"/>
     <mimic joint="LHipYawPitch" multiplier="1" offset="0"/>
   </joint>
   <joint name="RHipRoll" type="revolute">
@@ -424,35 +424,35 @@
     <child link="RHip"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.7904596182" upper="0.3794345794" effort="3.348" velocity="4.16174"/>
+    <limit lower="-0.790459618228232" upper="0.379434579383567" effort="3.348" velocity="4.16174"/>
   </joint>
   <joint name="RHipPitch" type="revolute">
     <parent link="RHip"/>
     <child link="RThigh"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.535889742" upper="0.4839798016" effort="3.0226" velocity="6.40239"/>
+    <limit lower="-1.53588974175501" upper="0.483979801578028" effort="3.0226" velocity="6.40239"/>
   </joint>
   <joint name="RKneePitch" type="revolute">
     <parent link="RThigh"/>
     <child link="RTibia"/>
     <origin xyz="0 0 -0.1" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.1029744259" upper="2.120051442" effort="3.0226" velocity="6.40239"/>
+    <limit lower="-0.102974425867665" upper="2.12005144239751" effort="3.0226" velocity="6.40239"/>
   </joint>
   <joint name="RAnklePitch" type="revolute">
     <parent link="RTibia"/>
     <child link="RAnklePitch"/>
     <origin xyz="0 0 -0.1029" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-1.186300293" upper="0.9320058206" effort="3.0226" velocity="6.40239"/>
+    <limit lower="-1.18630029258055" upper="0.932005820564972" effort="3.0226" velocity="6.40239"/>
   </joint>
   <joint name="RAnkleRoll" type="revolute">
     <parent link="RAnklePitch"/>
     <child link="r_ankle"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.7689920684" upper="0.3979350695" effort="3.348" velocity="4.16174"/>
+    <limit lower="-0.768992068428702" upper="0.397935069454707" effort="3.348" velocity="4.16174"/>
   </joint>
   <joint name="r_sole_joint" type="fixed">
     <parent link="r_ankle"/>
@@ -464,35 +464,35 @@
     <child link="RShoulder"/>
     <origin xyz="0 -0.098 0.1" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-2.085668456" upper="2.085668456" effort="1.329" velocity="8.26797"/>
+    <limit lower="-2.08566845613322" upper="2.08566845613322" effort="1.329" velocity="8.26797"/>
   </joint>
   <joint name="RShoulderRoll" type="revolute">
     <parent link="RShoulder"/>
     <child link="RBicep"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-1.326450232" upper="0.3141592654" effort="1.783" velocity="7.19407"/>
+    <limit lower="-1.32645023151569" upper="0.314159265358979" effort="1.783" velocity="7.19407"/>
   </joint>
   <joint name="RElbowYaw" type="revolute">
     <parent link="RBicep"/>
     <child link="RElbow"/>
     <origin xyz="0.105 -0.015 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-2.085668456" upper="2.085668456" effort="1.547" velocity="8.26797"/>
+    <limit lower="-2.08566845613322" upper="2.08566845613322" effort="1.547" velocity="8.26797"/>
   </joint>
   <joint name="RElbowRoll" type="revolute">
     <parent link="RElbow"/>
     <child link="RForeArm"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="0.03490658504" upper="1.544616388" effort="1.532" velocity="7.19407"/>
+    <limit lower="0.0349065850398866" upper="1.54461638801498" effort="1.532" velocity="7.19407"/>
   </joint>
   <joint name="RWristYaw" type="revolute">
     <parent link="RForeArm"/>
     <child link="r_wrist"/>
     <origin xyz="0.05595 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-1.823869068" upper="1.823869068" effort="0.4075" velocity="24.6229"/>
+    <limit lower="-1.82386906833407" upper="1.82386906833407" effort="0.4075" velocity="24.6229"/>
   </joint>
   <joint name="r_gripper_joint" type="fixed">
     <parent link="r_wrist"/>
