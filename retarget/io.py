@@ -1,0 +1,82 @@
+"""Atomic file output and provenance: every output is written whole or not at all, and records the
+versions, parameters and inputs that produced it."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import tempfile
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _default(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"cannot write {type(o).__name__} as JSON")
+
+
+def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
+    """Write `data` to `path` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    return write_bytes_atomic(path, text.encode())
+
+
+def write_json_atomic(path: str | Path, obj: Any, indent: int | None = 1) -> Path:
+    return write_text_atomic(path, json.dumps(obj, indent=indent, default=_default) + "\n")
+
+
+def file_sha256(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and of the packages whose behaviour shapes the numbers."""
+    out = {"python": platform.python_version(), "retarget": _version("retarget")}
+    for pkg in ("numpy", "scipy", "mujoco", "pin", "placo", "pin-pink", "opencv-python-headless"):
+        out[pkg] = _version(pkg)
+    return out
+
+
+def _version(pkg: str) -> str:
+    try:
+        return metadata.version(pkg)
+    except metadata.PackageNotFoundError:
+        return "not installed"
+
+
+def provenance(inputs: dict[str, str | Path] | None = None, **parameters: Any) -> dict[str, Any]:
+    """A provenance record: versions, parameters, and each input file with its SHA-256."""
+    files = {}
+    for key, p in (inputs or {}).items():
+        p = Path(p)
+        files[key] = {"path": str(p), "sha256": file_sha256(p) if p.is_file() else None}
+    return {"versions": versions(), "parameters": parameters, "inputs": files}
