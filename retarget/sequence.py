@@ -1,0 +1,156 @@
+"""The robot fall sequence: a versioned JSON file, keyframes, and exports (CSV, NAOqi timeline).
+
+A `FallSequence` holds times (T,) s from the fall's start, joint targets (T, n) rad in the robot's joint
+order, optional keyframe indices, provenance (source motion, mapping, scale, time scale, versions) and
+diagnostics (the retargeting quality report).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from retarget.errors import RetargetError
+from retarget.io import write_json_atomic, write_text_atomic
+
+SEQUENCE_FORMAT = "retarget-fall/1"
+
+
+@dataclass(frozen=True)
+class FallSequence:
+    """A robot fall: times (T,) s, strictly increasing from 0; targets (T, n) rad."""
+
+    robot: str
+    joint_names: tuple[str, ...]
+    times: np.ndarray
+    targets: np.ndarray
+    keyframes: tuple[int, ...] = ()
+    provenance: Mapping[str, Any] = field(default_factory=dict)
+    diagnostics: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        t, q = np.asarray(self.times, dtype=float), np.asarray(self.targets, dtype=float)
+        if t.ndim != 1 or q.shape != (len(t), len(self.joint_names)):
+            raise ValueError(f"times (T,) and targets (T, {len(self.joint_names)}) expected, got {t.shape}, {q.shape}")
+        if len(t) < 2 or not np.all(np.diff(t) > 0):
+            raise ValueError("a sequence needs at least 2 strictly increasing times")
+        if not (np.isfinite(t).all() and np.isfinite(q).all()):
+            raise ValueError("times and targets must be finite")
+        object.__setattr__(self, "times", t)
+        object.__setattr__(self, "targets", q)
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1] - self.times[0])
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        """(len(t), n) targets linearly interpolated at times t (s); held at the ends."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        return np.stack([np.interp(t, self.times, self.targets[:, j]) for j in range(self.targets.shape[1])], axis=1)
+
+    def for_robot(self, joint_names: tuple[str, ...]) -> np.ndarray:
+        """Targets (T, n) reordered to `joint_names`; raises if the sequence lacks one."""
+        missing = [n for n in joint_names if n not in self.joint_names]
+        if missing:
+            raise RetargetError(f"the sequence has no targets for joints {missing}",
+                                fix="retarget the fall onto this robot")
+        idx = [self.joint_names.index(n) for n in joint_names]
+        return self.targets[:, idx]
+
+
+def save_sequence(seq: FallSequence, path: str | Path) -> Path:
+    """Write the sequence as JSON (atomically)."""
+    return write_json_atomic(path, {
+        "format": SEQUENCE_FORMAT, "robot": seq.robot, "joint_names": list(seq.joint_names),
+        "times": np.round(seq.times, 9).tolist(), "targets": np.round(seq.targets, 9).tolist(),
+        "keyframes": list(seq.keyframes), "provenance": dict(seq.provenance), "diagnostics": dict(seq.diagnostics)})
+
+
+def load_sequence(path: str | Path) -> FallSequence:
+    """Read a sequence file; a file that is not one gets a `RetargetError` naming the field."""
+    path = Path(path)
+    try:
+        d = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise RetargetError("file not found", file=path) from None
+    except json.JSONDecodeError as exc:
+        raise RetargetError(f"invalid JSON: {exc.msg}", file=path, where=f"line {exc.lineno}") from None
+    if not isinstance(d, dict) or d.get("format") != SEQUENCE_FORMAT:
+        raise RetargetError("not a fall sequence file", file=path, where="format",
+                            fix=f'a sequence file has "format": "{SEQUENCE_FORMAT}" (made by retarget seed)')
+    for key in ("robot", "joint_names", "times", "targets"):
+        if key not in d:
+            raise RetargetError(f"missing field {key!r}", file=path, where=key)
+    try:
+        return FallSequence(d["robot"], tuple(d["joint_names"]), np.array(d["times"], dtype=float),
+                            np.array(d["targets"], dtype=float), tuple(d.get("keyframes", ())),
+                            d.get("provenance", {}), d.get("diagnostics", {}))
+    except (ValueError, TypeError) as exc:
+        raise RetargetError(str(exc), file=path, where="times/targets") from None
+
+
+def extract_keyframes(seq: FallSequence, *, count: int | None = None, max_error: float = 0.05) -> tuple[int, ...]:
+    """Keyframe indices such that linear interpolation between them reproduces every joint within
+    `max_error` rad (greedy: add the frame of largest error), or exactly `count` keyframes."""
+    T = len(seq.times)
+    keys = [0, T - 1]
+    while True:
+        k = np.array(sorted(keys))
+        approx = np.stack([np.interp(seq.times, seq.times[k], seq.targets[k, j]) for j in range(seq.targets.shape[1])],
+                          axis=1)
+        err = np.abs(approx - seq.targets).max(axis=1)
+        worst = int(np.argmax(err))
+        if count is not None:
+            if len(keys) >= min(count, T):
+                break
+        elif err[worst] <= max_error:
+            break
+        keys.append(worst)
+    return tuple(sorted(keys))
+
+
+def keyframe_sequence(seq: FallSequence, keyframes: tuple[int, ...]) -> FallSequence:
+    """The sequence reduced to its keyframes."""
+    k = list(keyframes)
+    return replace(seq, times=seq.times[k], targets=seq.targets[k], keyframes=tuple(range(len(k))))
+
+
+def to_csv(seq: FallSequence) -> str:
+    """CSV text: a header `time_s,<joint>...` and one row per sample (rad)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["time_s", *seq.joint_names])
+    for t, row in zip(seq.times, seq.targets):
+        w.writerow([f"{t:.6f}", *(f"{v:.6f}" for v in row)])
+    return buf.getvalue()
+
+
+def to_naoqi(seq: FallSequence) -> dict[str, Any]:
+    """The arguments of NAOqi's ``ALMotion.angleInterpolation(names, angleLists, timeLists, True)``: per
+    joint the angles (rad) and their times (s, > 0, absolute from the call). Coupled joints that NAOqi drives
+    through their leader (RHipYawPitch) are left out."""
+    names = [n for n in seq.joint_names if n != "RHipYawPitch"]
+    t = seq.times - seq.times[0]
+    if t[0] <= 0:
+        t = t + (t[1] if len(t) > 1 else 0.02)  # NAOqi wants strictly positive times
+    idx = [seq.joint_names.index(n) for n in names]
+    return {"names": names, "angleLists": [seq.targets[:, i].round(6).tolist() for i in idx],
+            "timeLists": [t.round(6).tolist() for _ in idx], "isAbsolute": True}
+
+
+def export_sequence(seq: FallSequence, path: str | Path) -> Path:
+    """Export by extension: .csv (CSV table) or .naoqi.json / .json (NAOqi timeline)."""
+    path = Path(path)
+    if path.suffix == ".csv":
+        return write_text_atomic(path, to_csv(seq))
+    if path.suffix == ".json":
+        return write_json_atomic(path, to_naoqi(seq))
+    raise RetargetError(f"unknown export format {path.suffix!r}", file=path,
+                        fix="use .csv or .naoqi.json")
