@@ -67,8 +67,8 @@ def quality_summary(seq) -> str:
     speed = d["peak_speed_over_limit"]
     fast = max(speed, key=speed.get)
     lines = [
-        f"{len(seq.times)} frames, {seq.duration:.3f} s on the robot (time scale {seq.provenance['parameters']['time_scale']:.3f}),"
-        f" {len(seq.keyframes)} keyframes",
+        f"{len(seq.times)} frames, {seq.duration:.3f} s on the robot "
+        f"(time scale {seq.provenance['parameters']['time_scale']:.3f}), {len(seq.keyframes)} keyframes",
         f"keypoint error after scaling: mean {err['mean'] * 1000:.1f} mm, worst {err['worst'] * 1000:.1f} mm "
         f"({max(err['worst_by_frame'], key=err['worst_by_frame'].get)})",
         f"joint-limit violations: {d['joint_limit_violations']}; smallest margin "

@@ -58,7 +58,7 @@ class PlacoIK:
 
     name = "placo"
 
-    def __init__(self, robot: Robot, weights: IKWeights = IKWeights()) -> None:
+    def __init__(self, robot: Robot, weights: IKWeights | None = None) -> None:
         import placo
 
         self.robot = robot
@@ -71,6 +71,7 @@ class PlacoIK:
         for j in robot.joints:
             self.bot.set_velocity_limit(j.name, j.velocity)
         f = robot.frames
+        weights = weights or IKWeights()
         w = IKWeights(**{k: v * v for k, v in weights.__dict__.items()})  # PlaCo weighs squared errors
         self.pelvis = s.add_frame_task(f["pelvis"], np.eye(4))
         self.pelvis.configure("pelvis", "soft", w.pelvis_position, w.pelvis_orientation)
@@ -128,7 +129,7 @@ class PinkIK:
 
     name = "pink"
 
-    def __init__(self, robot: Robot, weights: IKWeights = IKWeights()) -> None:
+    def __init__(self, robot: Robot, weights: IKWeights | None = None) -> None:
         import pink
         import pinocchio as pin
         from pink.limits import ConfigurationLimit, VelocityLimit
@@ -139,7 +140,7 @@ class PinkIK:
         self.model = pinocchio_model(robot).copy()  # joint and speed limits come from the URDF
         self.data = self.model.createData()
         self.qi = pin_joint_q_index(robot, self.model)
-        f, w = robot.frames, weights
+        f, w = robot.frames, weights or IKWeights()
         self.pelvis = FrameTask(f["pelvis"], position_cost=w.pelvis_position, orientation_cost=w.pelvis_orientation)
         self.torso = FrameTask(f["torso"], position_cost=0.0, orientation_cost=w.torso_orientation)
         self.feet = [FrameTask(f[f"{s}_foot"], position_cost=w.foot_position, orientation_cost=w.foot_orientation)

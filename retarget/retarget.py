@@ -32,6 +32,7 @@ from retarget.motion import Motion
 from retarget.robot import Robot
 from retarget.sequence import FallSequence, extract_keyframes
 
+DEFAULT_WEIGHTS = IKWeights()
 TASK_FRAMES = ("pelvis", "head", "left_hand", "right_hand", "left_foot", "right_foot")
 
 
@@ -156,7 +157,8 @@ def _shape_points(robot: Robot) -> list[tuple[str, np.ndarray, np.ndarray]]:
             if s.kind == "sphere":
                 pts.append(c[None]), rad.append([s.size[0]])
             elif s.kind == "box":
-                corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]) * np.array(s.size) / 2
+                signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
+                corners = signs * np.array(s.size) / 2
                 pts.append(c + corners @ R.T), rad.append([0.0] * 8)
             else:
                 r, h = s.size
@@ -229,7 +231,7 @@ def self_collisions(robot: Robot, base_pos: np.ndarray, base_quat: np.ndarray, q
 
 
 def retarget(motion: Motion, robot: Robot, first: int = 0, last: int | None = None, *, backend: str = "placo",
-             time_scale: float | None = None, weights: IKWeights = IKWeights(), iterations: int = 2,
+             time_scale: float | None = None, weights: IKWeights = DEFAULT_WEIGHTS, iterations: int = 2,
              check_self_collisions: bool = True, progress: Callable[[int], None] | None = None) -> FallSequence:
     """Retarget frames first..last-1 of a human motion onto `robot`; returns the sequence with its quality
     report in `diagnostics`."""
@@ -315,3 +317,19 @@ def quality_report(robot: Robot, motion: Motion, tg: dict[str, np.ndarray], qpin
         "peak_speed_over_limit": {n: float(ratio[j]) for j, n in enumerate(robot.joint_names)},
         "speed_limit_violations": int((speed > robot.speed_limit * (1 + 1e-6)).sum()),
     }
+
+
+def sequence_frame_positions(robot: Robot, seq: FallSequence, frames: tuple[str, ...] = TASK_FRAMES) -> np.ndarray:
+    """(T, len(frames), 3) world positions (m) of semantic frames along a retargeted sequence, using the base
+    trajectory that the retargeting recorded in its provenance."""
+    model = pinocchio_model(robot)
+    data = model.createData()
+    bt = seq.provenance["base_trajectory"]
+    base, quat = np.asarray(bt["position"]), np.asarray(bt["quaternion_wxyz"])
+    ids = [model.getFrameId(robot.frames[k], pin.FrameType.BODY) for k in frames]
+    q = seq.for_robot(robot.joint_names)
+    out = np.zeros((len(q), len(ids), 3))
+    for t in range(len(q)):
+        pin.framesForwardKinematics(model, data, to_pin_q(robot, model, base[t], quat[t], q[t]))
+        out[t] = [data.oMf[i].translation for i in ids]
+    return out
