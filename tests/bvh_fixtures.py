@@ -34,11 +34,12 @@ def chain_bvh(path: Path, order: str, *, frames: int = 20, seed: int = 0, root_r
     pos = "Xposition Yposition Zposition"
     root_ch = f"{rot} {pos}" if root_rot_first else f"{pos} {rot}"
     mid_ch = f"6 {pos} {rot}" if six_channel_child else f"3 {rot}"
+    off = [" ".join(repr(float(v)) for v in o) for o in offsets]
     text = ["HIERARCHY", "ROOT Root", "{", "  OFFSET 7 8 9", f"  CHANNELS 6 {root_ch}",
-            "  JOINT A", "  {", "    OFFSET " + " ".join(repr(float(v)) for v in offsets[1]), f"    CHANNELS 3 {rot}",
-            "    JOINT B", "    {", "      OFFSET " + " ".join(repr(float(v)) for v in offsets[2]), f"      CHANNELS {mid_ch}",
-            "      JOINT C", "      {", "        OFFSET " + " ".join(repr(float(v)) for v in offsets[3]), f"        CHANNELS 3 {rot}",
-            "        End Site", "        {", "          OFFSET " + " ".join(repr(float(v)) for v in offsets[4]), "        }",
+            "  JOINT A", "  {", f"    OFFSET {off[1]}", f"    CHANNELS 3 {rot}",
+            "    JOINT B", "    {", f"      OFFSET {off[2]}", f"      CHANNELS {mid_ch}",
+            "      JOINT C", "      {", f"        OFFSET {off[3]}", f"        CHANNELS 3 {rot}",
+            "        End Site", "        {", f"          OFFSET {off[4]}", "        }",
             "      }", "    }", "  }", "}", "MOTION", f"Frames: {frames}", "Frame Time: 0.01"]
     rows = []
     for t in range(frames):

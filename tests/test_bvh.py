@@ -80,7 +80,8 @@ def test_namespace_prefixes_and_biovision_names(tmp_path):
     for n in ("Hips", "LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "RightLeg", "RightFoot", "Head",
               "LeftArm", "LeftForeArm", "LeftHand", "RightArm", "RightForeArm", "RightHand", "LeftShoulder",
               "RightShoulder", "Spine2", "Spine1", "Neck", "LeftToe", "RightToe"):
-        mixamo = mixamo.replace(f"JOINT {n}\n", f"JOINT mixamorig:{n}\n").replace(f"ROOT {n}\n", f"ROOT mixamorig:{n}\n")
+        for kind in ("JOINT", "ROOT"):
+            mixamo = mixamo.replace(f"{kind} {n}\n", f"{kind} mixamorig:{n}\n")
     (tmp_path / "mixamo.bvh").write_text(mixamo)
     m = load_motion(tmp_path / "mixamo.bvh")
     assert m.source["mapping"]["l_shoulder"] == "mixamorig:LeftArm"
