@@ -8,6 +8,7 @@ import json
 import os
 import platform
 import tempfile
+from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -58,12 +59,17 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def versions() -> dict[str, str]:
-    """Versions of Python and of the packages whose behaviour shapes the numbers."""
+@lru_cache(maxsize=1)
+def _versions() -> tuple[tuple[str, str], ...]:
     out = {"python": platform.python_version(), "retarget": _version("retarget")}
     for pkg in ("numpy", "scipy", "mujoco", "pin", "placo", "pin-pink", "opencv-python-headless"):
         out[pkg] = _version(pkg)
-    return out
+    return tuple(out.items())
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and of the packages whose behaviour shapes the numbers (read once)."""
+    return dict(_versions())
 
 
 def _version(pkg: str) -> str:

@@ -2,8 +2,8 @@
 
 What is added in code: a free joint on the root link, a floor, one position servo per motor (the robot's
 gains and torque limits), joint damping/armature/friction, one site per joint at the joint anchor with
-its z axis along the joint axis carrying a `force` and a `torque` sensor, `framelinvel`/`frameangvel`
-sensors on every link with shapes, an IMU (gyro, accelerometer, orientation), `touch` sensors covering
+its z axis along the joint axis carrying a `force` and a `torque` sensor, pose and velocity sensors
+(`framepos`, `framequat`, `framelinvel`, `frameangvel`) and a floor `contact` sensor on every link with shapes, an IMU (gyro, accelerometer, orientation), `touch` sensors covering
 each valuable part, and whole-body energy sensors.
 
 Collisions: robot shapes collide with the floor only (contype 1 / conaffinity 0 on the robot, 0 / 1 on
@@ -21,6 +21,8 @@ from scipy.spatial.transform import Rotation
 from retarget.kinematics import standing_base_height
 from retarget.robot import Robot
 
+BODY_SENSORS = (("pos", mujoco.mjtSensor.mjSENS_FRAMEPOS), ("quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT),
+                ("linvel", mujoco.mjtSensor.mjSENS_FRAMELINVEL), ("angvel", mujoco.mjtSensor.mjSENS_FRAMEANGVEL))
 DEFAULT_TIMESTEP = 0.002  # s; damage impulses want <= 2 ms (see README, "Damage measurement")
 TOUCH_MARGIN = 0.005  # m by which a valuable part's touch site exceeds its shape
 
@@ -50,6 +52,11 @@ def _site_for_shape(body: mujoco.MjsBody, name: str, shape, margin: float) -> No
     else:
         kind, size = mujoco.mjtGeom.mjGEOM_CYLINDER, [shape.size[0] + margin, shape.size[1] / 2 + margin, 0]
     body.add_site(name=name, type=kind, size=size, pos=list(shape.xyz), quat=[w, x, y, z], group=4)
+
+
+def shaped_links(robot: Robot) -> tuple[str, ...]:
+    """Links that have collision shapes (the ones that can touch the floor), URDF order."""
+    return tuple(name for name, (_, shapes) in robot.links.items() if shapes)
 
 
 def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: FloorParams = FloorParams()
@@ -97,11 +104,17 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
         act.forcerange = [-servo.torque_limit, servo.torque_limit]
         act.forcelimited = True
 
-    for name, (_, shapes) in robot.links.items():
-        if shapes:
-            for kind in (mujoco.mjtSensor.mjSENS_FRAMELINVEL, mujoco.mjtSensor.mjSENS_FRAMEANGVEL):
-                tag = "linvel" if kind == mujoco.mjtSensor.mjSENS_FRAMELINVEL else "angvel"
-                spec.add_sensor(name=f"{tag}:{name}", type=kind, objtype=mujoco.mjtObj.mjOBJ_XBODY, objname=name)
+    contact_data = sum(1 << int(f) for f in (mujoco.mjtConDataField.mjCONDATA_FOUND,
+                                              mujoco.mjtConDataField.mjCONDATA_FORCE,
+                                              mujoco.mjtConDataField.mjCONDATA_POS))
+    for name in shaped_links(robot):
+        for tag, kind in BODY_SENSORS:
+            spec.add_sensor(name=f"{tag}:{name}", type=kind, objtype=mujoco.mjtObj.mjOBJ_XBODY, objname=name)
+        # floor contact of this link: [contacts found, net force (3, contact frame), mean point (3, world)]
+        sen = spec.add_sensor(name=f"contact:{name}", type=mujoco.mjtSensor.mjSENS_CONTACT,
+                              objtype=mujoco.mjtObj.mjOBJ_BODY, objname=name, reftype=mujoco.mjtObj.mjOBJ_GEOM,
+                              refname="floor")
+        sen.intprm = [contact_data, 3, 1]  # reduce: net force over the link's contacts
 
     imu = spec.body(robot.imu_link)
     imu.add_site(name="imu", pos=[0, 0, 0], group=5)

@@ -111,6 +111,7 @@ def test_falls_when_pushed_hard_at_the_torso(robot, direction):
 def test_nao_hip_yaw_pitch_is_one_motor(nao):
     model = mujoco_model(nao)
     assert "RHipYawPitch" not in [model.actuator(i).name for i in range(model.nu)]
+    model.opt.gravity[:] = 0.0  # no load on the legs: the servo reaches its command
     data = standing_state(model, nao)
     data.ctrl[model.actuator("LHipYawPitch").id] = -0.5
     for _ in range(500):

@@ -1,0 +1,221 @@
+"""Damage of a simulated fall (method.md): per-joint impulses after impacts, impact velocity, valuable-part
+contacts, constraint checks, and the paper's objective f.
+
+Per joint, in the joint-wrench site frame (z along the joint axis): axial force |F_z|, radial force ‖F_xy‖,
+rotational torque |T_z|, radial torque ‖T_xy‖ (the paper writes x for the axis; only the labels differ).
+An impact is the start of a new floor contact by a robot link after the reaction starts, approaching at
+`IMPACT_MIN_SPEED` or faster (contact gaps shorter than `DEBOUNCE_S` do not count; slower contacts are the robot
+settling); the impulses are the integrals of the four magnitudes over the union of the
+windows [t_impact, t_impact + window] (window from robot.json, default 50 ms).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from retarget.mjmodel import shaped_links
+from retarget.robot import LOADS, Robot
+from retarget.simulate import SimResult, body_series, sensor_index
+
+DEBOUNCE_S = 0.01
+IMPACT_MIN_SPEED = 0.2  # m/s: slower new contacts (settling on the floor) are not impacts
+
+
+@dataclass(frozen=True)
+class ObjectiveParams:
+    """The paper's objective (Eq. 6): alpha per load (axial, radial, rotational, radial torque), beta per
+    joint (from robot.json, default 1), mu the weight of the worst joint, gamma its exponent."""
+
+    alpha: tuple[float, float, float, float] = (0.25, 0.25, 1.0, 1.0)
+    mu: float = 1.0
+    gamma: float = 1.5
+
+
+def objective(J: np.ndarray, beta: np.ndarray | None = None, params: ObjectiveParams = ObjectiveParams()) -> float:
+    """f = Σ_j [ (1/n) Σ_i α_j β_i J_ij + μ (α_j max_i J_ij)^γ ] for impulses J (n, 4)."""
+    J = np.asarray(J, dtype=float)
+    n = J.shape[0]
+    beta = np.ones(n) if beta is None else np.asarray(beta, dtype=float)
+    a = np.asarray(params.alpha)
+    return float(sum(a[j] * (beta @ J[:, j]) / n + params.mu * (a[j] * J[:, j].max()) ** params.gamma
+                     for j in range(4)))
+
+
+@dataclass
+class Impact:
+    time: float  # s
+    link: str
+    speed: float  # m/s of the contact point just before contact
+    vertical_speed: float  # m/s, downward positive
+
+
+@dataclass
+class DamageReport:
+    """The damage of one fall. impulses (n, 4) N s / N m s in `joints` order."""
+
+    robot: str
+    status: str
+    joints: tuple[str, ...]
+    impulses: np.ndarray
+    impacts: list[Impact]
+    first_contact: str | None
+    impact_speed: float | None
+    valuable_contacts: list[dict]
+    violations: list[str]
+    objective: float | None
+    objective_joints: tuple[str, ...]
+    params: dict = field(default_factory=dict)
+    series: dict = field(default_factory=dict)  # time series for plots (first contact point, energies)
+
+    @property
+    def worst_joint(self) -> dict[str, str]:
+        """Per load: the joint with the largest impulse."""
+        return {k: self.joints[int(np.argmax(self.impulses[:, i]))] for i, k in enumerate(LOADS)}
+
+    def as_dict(self, with_series: bool = False) -> dict:
+        d = asdict(self)
+        d["impulses"] = {j: dict(zip(LOADS, map(float, row))) for j, row in zip(self.joints, self.impulses)}
+        d["worst_joint"] = self.worst_joint
+        if not with_series:
+            d.pop("series")
+        return d
+
+
+def load_magnitudes(result: SimResult, robot: Robot) -> np.ndarray:
+    """(T, n, 4) axial, radial force (N), rotational, radial torque (N m) per joint over time."""
+    F = result.sensordata[:, sensor_index(result, [f"force:{j}" for j in robot.joint_names])]
+    Tq = result.sensordata[:, sensor_index(result, [f"torque:{j}" for j in robot.joint_names])]
+    return np.stack([np.abs(F[..., 2]), np.linalg.norm(F[..., :2], axis=-1),
+                     np.abs(Tq[..., 2]), np.linalg.norm(Tq[..., :2], axis=-1)], axis=-1)
+
+
+def _quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors v (..., 3) by unit quaternions q (..., 4) w-x-y-z."""
+    w, u = q[..., :1], q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def _quat_conj(q: np.ndarray) -> np.ndarray:
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def debounce(on: np.ndarray, gap: int) -> np.ndarray:
+    """(T, B) bool with every False run of at most `gap` steps between two True steps filled in."""
+    out = on.copy()
+    T = len(on)
+    for b in range(on.shape[1]):
+        col = on[:, b].astype(np.int8)
+        d = np.diff(np.concatenate([[1], col, [1]]))
+        starts, ends = np.nonzero(d == -1)[0], np.nonzero(d == 1)[0]  # False runs [start, end)
+        for s0, e0 in zip(starts, ends):
+            if 0 < s0 and e0 < T and e0 - s0 <= gap:
+                out[s0:e0, b] = True
+    return out
+
+
+def foot_links(robot: Robot) -> set[str]:
+    """The shaped links carrying the feet (the nearest shaped ancestor-or-self of each foot frame)."""
+    parent = {j.child: j.parent for j in robot.joints + robot.fixed_joints}
+    out = set()
+    for key in ("left_foot", "right_foot"):
+        ln = robot.frames[key]
+        while ln is not None and not robot.links[ln][1]:
+            ln = parent.get(ln)
+        if ln:
+            out.add(ln)
+    return out
+
+
+def score(result: SimResult, robot: Robot, params: ObjectiveParams = ObjectiveParams(),
+          window: float | None = None) -> DamageReport:
+    """Score a simulated fall. A diverged simulation or one where the robot did not fall is reported as
+    such, with no objective."""
+    joints = robot.joint_names
+    names = robot.damage.get("paper_joint_ids")
+    obj_joints = tuple(names[str(k)] for k in range(1, len(names) + 1)) if names else joints
+    window = float(robot.damage["window_s"] if window is None else window)
+    pset = {"alpha": list(params.alpha), "mu": params.mu, "gamma": params.gamma, "window_s": window,
+            "debounce_s": DEBOUNCE_S, "impact_min_speed": IMPACT_MIN_SPEED, "timestep_s": result.meta.get("timestep_s"),
+            "floor_friction": result.meta.get("floor_friction"), "floor_solref": result.meta.get("floor_solref")}
+    empty = np.zeros((len(joints), 4))
+    if result.status != "ok":
+        return DamageReport(robot.name, result.status, joints, empty, [], None, None, [], list(result.problems),
+                            None, obj_joints, pset)
+    t = result.times
+    dt = np.diff(np.concatenate([[t[0] - result.meta["timestep_s"]], t]))
+    after = t >= result.start_time - 1e-12
+    links = shaped_links(robot)
+    bs = body_series(result, links)
+    touching = bs["found"] > 0
+    touching = debounce(touching, int(round(DEBOUNCE_S / result.meta["timestep_s"])))
+    onset = touching & ~np.vstack([touching[:1], touching[:-1]])
+    onset[0] = False
+    onset &= after[:, None]
+    impacts: list[Impact] = []
+    for step, b in sorted(zip(*np.nonzero(onset)), key=lambda x: (x[0], x[1])):
+        k = max(step - 1, 0)
+        p_c = bs["point"][step, b]
+        r_body = _quat_rotate(_quat_conj(bs["quat"][k, b]), p_c - bs["pos"][step, b])  # contact point, body frame
+        r_world = _quat_rotate(bs["quat"][k, b], r_body)
+        v = bs["linvel"][k, b] + np.cross(bs["angvel"][k, b], r_world)
+        if np.linalg.norm(v) >= IMPACT_MIN_SPEED:
+            impacts.append(Impact(float(t[step]), links[b], float(np.linalg.norm(v)), float(-v[2])))
+    in_window = np.zeros(len(t), dtype=bool)
+    for imp in impacts:
+        in_window |= (t >= imp.time - 1e-12) & (t < imp.time + window - 1e-12)
+    loads = load_magnitudes(result, robot)
+    impulses = (loads * (dt * in_window)[:, None, None]).sum(axis=0)
+    feet = foot_links(robot)
+    first = next((imp for imp in impacts if imp.link not in feet), None)
+
+    valuable = []
+    for part in robot.valuable_parts:
+        touch = sum(result.sensor(f"touch:{part.name}:{i}")[:, 0] for i in part.shape_index)
+        hit = np.nonzero((touch > 0) & after)[0]
+        if len(hit):
+            k = max(hit[0] - 1, 0)
+            vz = -float(result.sensor(f"linvel:{part.link}")[k, 2])
+            valuable.append({"part": part.name, "time": float(t[hit[0]]), "vertical_speed": vz,
+                             "max_vertical_speed": part.max_vertical_speed, "peak_force": float(touch.max())})
+
+    violations = []
+    thr = robot.thresholds()
+    for i, j in enumerate(joints):
+        for k, load in enumerate(LOADS):
+            if impulses[i, k] > thr[i, k]:
+                violations.append(f"{j}: {load} impulse {impulses[i, k]:.3g} > threshold {thr[i, k]:.3g}")
+    v_max = float(robot.damage.get("max_impact_speed", np.inf))
+    if first is not None and first.speed > v_max:
+        violations.append(f"impact speed {first.speed:.2f} m/s at {first.link} > {v_max:.2f} m/s")
+    for c in valuable:
+        if c["vertical_speed"] > c["max_vertical_speed"]:
+            violations.append(f"valuable part {c['part']} hit the ground at {c['vertical_speed']:.2f} m/s "
+                              f"(> {c['max_vertical_speed']:.2f} m/s)")
+    over = np.maximum(result.qpos - robot.upper, robot.lower - result.qpos).max(axis=0)
+    for j, o in zip(joints, over):
+        if o > 0.02:
+            violations.append(f"{j}: left its range by {o:.3f} rad")
+
+    idx = [joints.index(j) for j in obj_joints]
+    f = objective(impulses[idx], robot.weights()[idx], params)
+    series = _series(result, robot, bs, links, first)
+    return DamageReport(robot.name, "ok", joints, impulses, impacts, first.link if first else None,
+                        first.speed if first else None, valuable, violations, f, obj_joints, pset, series)
+
+
+def _series(result: SimResult, robot: Robot, bs: dict, links: tuple[str, ...], first: Impact | None) -> dict:
+    """Time series for the plots: energies, and the first contact point's speed (fixed in its link)."""
+    out = {"time": result.times, "kinetic": result.sensor("energy_kinetic")[:, 0],
+           "potential": result.sensor("energy_potential")[:, 0]}
+    if first is not None:
+        b = links.index(first.link)
+        step = int(np.searchsorted(result.times, first.time))
+        r_body = _quat_rotate(_quat_conj(bs["quat"][step, b]), bs["point"][step, b] - bs["pos"][step, b])
+        r_world = _quat_rotate(bs["quat"][:, b], np.broadcast_to(r_body, bs["pos"][:, b].shape))
+        v = bs["linvel"][:, b] + np.cross(bs["angvel"][:, b], r_world)
+        out.update({"contact_link": first.link, "contact_speed": np.linalg.norm(v, axis=1),
+                    "contact_height": (bs["pos"][:, b] + r_world)[:, 2]})
+    return out

@@ -1,0 +1,332 @@
+"""Simulate a fall in MuJoCo: the single path (one fall, Python stepping with the detector and the servo
+rate limiter live) and the batch path (simulate to the trigger once, then roll out many candidate sequences
+from that state with `mujoco.rollout`). Both give the same numbers for the same sequence.
+
+Every damage signal is a sensor, so the recorded `sensordata` of either path feeds the same scoring.
+Servo playback: targets are rate-limited to each joint's speed limit (ctrl moves at most v_max · dt per
+step) and clipped to the joint range; torques are limited by the actuators' force range.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+from dataclasses import dataclass, field
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from retarget.errors import RetargetError
+from retarget.io import versions
+from retarget.mjmodel import FloorParams, MjIndex, mujoco_model, shaped_links, standing_state
+from retarget.robot import Robot
+from retarget.scenario import Scenario
+from retarget.sequence import FallSequence
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+RUNAWAY_SPEED = 100.0  # m/s or rad/s: any generalized speed above this is a diverged simulation
+
+
+class SimulationError(RetargetError):
+    """A simulation that cannot be run (bad input) or that diverged."""
+
+
+@dataclass
+class SimResult:
+    """One simulated fall. times (T,) s of each recorded step; qpos (T, n) joint angles (robot order);
+    base (T, 7) root position and w-x-y-z quaternion; sensordata (T, nsensordata) raw sensors."""
+
+    robot: str
+    scenario: dict
+    reaction: str
+    times: np.ndarray
+    qpos: np.ndarray
+    base: np.ndarray
+    sensordata: np.ndarray
+    sensors: dict  # name -> slice into sensordata
+    trigger_time: float | None
+    start_time: float | None
+    status: str  # "ok", "diverged" or "no_fall"
+    problems: list[str] = field(default_factory=list)
+    meta: dict = field(default_factory=dict)
+
+    def sensor(self, name: str) -> np.ndarray:
+        """(T, dim) time series of one sensor."""
+        return self.sensordata[:, self.sensors[name]]
+
+
+_MODELS: dict[tuple, mujoco.MjModel] = {}
+
+
+def scenario_model(robot: Robot, scen: Scenario) -> mujoco.MjModel:
+    """The MuJoCo model for a robot under a scenario's timestep and floor (cached per robot folder and
+    parameters; treat it as read-only)."""
+    key = (str(robot.folder), robot.urdf_path.stat().st_mtime_ns, scen.timestep, scen.friction)
+    if key not in _MODELS:
+        _MODELS[key] = mujoco_model(robot, timestep=scen.timestep, floor=FloorParams(friction=scen.friction))
+    return _MODELS[key]
+
+
+def limp_model(model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy of `model` whose servos produce no stiffness (kp = 0); their damping stays."""
+    m = copy.deepcopy(model)
+    m.actuator_gainprm[:, 0] = 0.0
+    m.actuator_biasprm[:, 1] = 0.0
+    return m
+
+
+def rate_limit_step(ctrl: np.ndarray, target: np.ndarray, max_step: np.ndarray, lo: np.ndarray,
+                    hi: np.ndarray) -> np.ndarray:
+    """Next servo command: move towards `target` by at most `max_step` (rad), inside [lo, hi]."""
+    return np.clip(ctrl + np.clip(target - ctrl, -max_step, max_step), lo, hi)
+
+
+def _tilt_and_rate(sensordata: np.ndarray, quat: slice, gyro: slice) -> tuple[float, float]:
+    """Torso tilt from vertical (deg) and angular rate (rad/s) from the IMU sensors."""
+    _, x, y, _ = sensordata[quat].tolist()
+    gx, gy, gz = sensordata[gyro].tolist()
+    zz = min(1.0, max(-1.0, 1.0 - 2.0 * (x * x + y * y)))  # world z component of the IMU's z axis
+    return math.degrees(math.acos(zz)), math.sqrt(gx * gx + gy * gy + gz * gz)
+
+
+@dataclass
+class _Recorder:
+    times: list
+    qpos: list
+    base: list
+    sens: list
+
+    @staticmethod
+    def new() -> _Recorder:
+        return _Recorder([], [], [], [])
+
+    def add(self, data: mujoco.MjData, qadr: np.ndarray) -> None:
+        self.times.append(data.time)
+        self.qpos.append(data.qpos[qadr].copy())
+        self.base.append(data.qpos[:7].copy())
+        self.sens.append(data.sensordata.copy())
+
+
+@dataclass
+class TriggerState:
+    """The shared part of a fall: the record up to the start of the reaction, and the full state there."""
+
+    model: mujoco.MjModel
+    record: _Recorder
+    state: np.ndarray  # (nstate,) FULLPHYSICS
+    warmstart: np.ndarray  # (nv,)
+    ctrl: np.ndarray  # (nu,) servo command at the start
+    trigger_time: float | None
+    start_time: float | None
+    problems: list[str]
+
+
+def run_to_trigger(robot: Robot, scen: Scenario) -> TriggerState:
+    """Stand, push (if any), wait for the detector, wait its latency: the state where the reaction starts."""
+    model = scenario_model(robot, scen)
+    data = standing_state(model, robot)
+    idx = MjIndex.of(model, robot)
+    rec = _Recorder.new()
+    torso = model.body(robot.frames["torso"]).id
+    force = scen.push.force(robot) if scen.push else np.zeros(3)
+    problems: list[str] = []
+    trigger = 0.0 if scen.intentional else None
+    limit = (scen.push.start + scen.push.duration if scen.push else 0.0) + scen.max_wait
+    while True:
+        if trigger is not None and data.time >= trigger + (0.0 if scen.intentional else scen.detector.latency) - 1e-12:
+            break
+        if data.time > limit:
+            break
+        if scen.push and scen.push.start <= data.time < scen.push.start + scen.push.duration:
+            point = data.xpos[torso] + np.array([0.0, 0.0, scen.push.height])
+            data.xfrc_applied[torso, :3] = force
+            data.xfrc_applied[torso, 3:] = np.cross(point - data.xipos[torso], force)
+        else:
+            data.xfrc_applied[torso] = 0.0
+        mujoco.mj_step(model, data)
+        rec.add(data, idx.qpos)
+        if trigger is None:
+            tilt, rate = _tilt_and_rate(data.sensordata, idx.sensors["imu_quat"], idx.sensors["imu_gyro"])
+            if data.time > (scen.push.start if scen.push else 0.0) and scen.detector.fires(tilt, rate):
+                trigger = data.time
+    problems += _warnings(data)
+    state = np.empty(mujoco.mj_stateSize(model, STATE_SPEC))
+    mujoco.mj_getState(model, data, state, STATE_SPEC)
+    start = None if trigger is None else (trigger if scen.intentional else trigger + scen.detector.latency)
+    return TriggerState(model, rec, state, data.qacc_warmstart.copy(), data.ctrl.copy(), trigger, start, problems)
+
+
+def _warnings(data: mujoco.MjData) -> list[str]:
+    return [f"MuJoCo warning {mujoco.mjtWarning(i).name}: {w.number} time(s)"
+            for i, w in enumerate(data.warning) if w.number > 0]
+
+
+def reaction_controls(robot: Robot, model: mujoco.MjModel, scen: Scenario, seqs: list[FallSequence | None],
+                      ctrl0: np.ndarray) -> np.ndarray:
+    """(B, N, nu) servo commands after the reaction starts, one row per sequence: the sequence rate-limited
+    to the joint speeds (reaction "sequence"), or the standing command held ("hold", "limp"). The rate
+    limiter runs over all sequences at once."""
+    n_steps = int(round(scen.after / model.opt.timestep))
+    B = len(seqs)
+    if scen.reaction != "sequence":
+        return np.broadcast_to(ctrl0, (B, n_steps, model.nu)).copy()
+    idx = MjIndex.of(model, robot)
+    t = np.arange(n_steps) * model.opt.timestep
+    targets = np.empty((B, n_steps, model.nu))
+    for b, seq in enumerate(seqs):
+        if seq is None:
+            raise SimulationError("reaction 'sequence' needs a fall sequence")
+        if seq.robot != robot.name:
+            raise SimulationError(f"the sequence is for robot {seq.robot!r}, not {robot.name!r}",
+                                  fix=f"retarget the fall onto {robot.name}")
+        targets[b] = _reorder(seq, robot, seq.sample(t))[:, idx.actuator_joint]
+    max_step = robot.speed_limit[idx.actuator_joint] * model.opt.timestep
+    lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+    # rate_limit_step over all sequences at once; with targets and start inside [lo, hi] every command stays
+    # inside, so the range clip is done once on the targets
+    np.clip(targets, lo, hi, out=targets)
+    out = np.empty_like(targets)
+    c = np.clip(np.broadcast_to(ctrl0, (B, model.nu)), lo, hi)
+    d = np.empty_like(c)
+    for k in range(n_steps):
+        np.subtract(targets[:, k], c, out=d)
+        np.clip(d, -max_step, max_step, out=d)
+        c += d
+        out[:, k] = c
+    return out
+
+
+def _reorder(seq: FallSequence, robot: Robot, sampled: np.ndarray) -> np.ndarray:
+    missing = [n for n in robot.joint_names if n not in seq.joint_names]
+    if missing:
+        raise SimulationError(f"the sequence has no targets for joints {missing}", fix="retarget onto this robot")
+    return sampled[:, [seq.joint_names.index(n) for n in robot.joint_names]]
+
+
+def _check(times: np.ndarray, qvel_max: float, base: np.ndarray, sens: np.ndarray) -> list[str]:
+    problems = []
+    if not (np.isfinite(sens).all() and np.isfinite(base).all()):
+        problems.append("non-finite values (NaN or inf) in the simulation")
+    if np.any(np.diff(times) <= 0):
+        problems.append("simulation time went backwards: MuJoCo reset the state after an instability")
+    if qvel_max > RUNAWAY_SPEED:
+        problems.append(f"runaway speed: {qvel_max:.1f} (> {RUNAWAY_SPEED}) m/s or rad/s")
+    if np.isfinite(base).all() and np.abs(base[:, :3]).max() > 100.0:
+        problems.append("the robot left the scene (> 100 m)")
+    return problems
+
+
+def _finish(robot: Robot, scen: Scenario, pre: TriggerState, times, qpos, base, sens, qvel_max: float,
+            problems: list[str]) -> SimResult:
+    r = pre.record
+    T = np.concatenate([np.asarray(r.times), times]) if len(r.times) else times
+    Q = np.concatenate([np.asarray(r.qpos).reshape(-1, robot.n), qpos])
+    B = np.concatenate([np.asarray(r.base).reshape(-1, 7), base])
+    S = np.concatenate([np.asarray(r.sens).reshape(-1, pre.model.nsensordata), sens])
+    problems = list(pre.problems) + problems + _check(T, qvel_max, B, S)
+    status = "diverged" if problems else ("no_fall" if pre.start_time is None else "ok")
+    if pre.start_time is None and not problems:
+        problems.append(f"the detector never fired within {scen.max_wait} s after the push: the robot did not fall")
+    sensors = MjIndex.of(pre.model, robot).sensors
+    meta = {"timestep_s": pre.model.opt.timestep, "integrator": "implicitfast", "cone": "elliptic",
+            "impratio": float(pre.model.opt.impratio), "floor_friction": scen.friction,
+            "floor_solref": [float(x) for x in pre.model.geom_solref[pre.model.geom("floor").id]],
+            "versions": versions()}
+    return SimResult(robot.name, scen.as_dict(), scen.reaction, T, Q, B, S, sensors, pre.trigger_time,
+                     pre.start_time, status, problems, meta)
+
+
+def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, engine: str = "rollout") -> SimResult:
+    """One fall. engine "rollout": simulate to the trigger, then `mujoco.rollout` on one thread (fast);
+    engine "python": step in Python with the rate limiter live (the reference the batch path is tested
+    against). Both give the same numbers."""
+    if engine == "rollout" and scen.reaction != "limp":
+        return simulate_batch(robot, scen, [seq], nthread=1)[0]
+    if engine not in ("rollout", "python"):
+        raise SimulationError(f"unknown engine {engine!r}", fix="use rollout or python")
+    pre = run_to_trigger(robot, scen)
+    model = pre.model
+    if pre.start_time is None:
+        return _finish(robot, scen, pre, np.zeros((0,)), np.zeros((0, robot.n)), np.zeros((0, 7)),
+                       np.zeros((0, model.nsensordata)), 0.0, [])
+    run_model = limp_model(model) if scen.reaction == "limp" else model
+    data = mujoco.MjData(run_model)
+    mujoco.mj_setState(run_model, data, pre.state, STATE_SPEC)
+    data.qacc_warmstart[:] = pre.warmstart
+    data.xfrc_applied[:] = 0.0
+    idx = MjIndex.of(model, robot)
+    n_steps = int(round(scen.after / model.opt.timestep))
+    if scen.reaction == "sequence":
+        if seq is None:
+            raise SimulationError("reaction 'sequence' needs a fall sequence")
+        targets = _reorder(seq, robot, seq.sample(np.arange(n_steps) * model.opt.timestep))[:, idx.actuator_joint]
+        max_step = robot.speed_limit[idx.actuator_joint] * model.opt.timestep
+    lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+    rec = _Recorder.new()
+    qvel_max = 0.0
+    c = pre.ctrl.copy()
+    for k in range(n_steps):
+        if scen.reaction == "sequence":
+            c = rate_limit_step(c, targets[k], max_step, lo, hi)
+        data.ctrl[:] = c
+        mujoco.mj_step(run_model, data)
+        rec.add(data, idx.qpos)
+        qvel_max = max(qvel_max, float(np.abs(data.qvel).max()))
+    return _finish(robot, scen, pre, np.asarray(rec.times), np.asarray(rec.qpos), np.asarray(rec.base),
+                   np.asarray(rec.sens), qvel_max, _warnings(data))
+
+
+def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None], *, nthread: int | None = None,
+                   pre: TriggerState | None = None) -> list[SimResult]:
+    """The batch path: simulate to the trigger once (or reuse `pre`), then roll out every sequence from
+    that state with `mujoco.rollout` (multithreaded, no Python in the loop). With reaction "hold" the
+    sequences are ignored (pass [None]).
+
+    MuJoCo's rollout reuses one MjData per thread, so the first recorded sample of the kinetic-energy sensor
+    of every rollout after a thread's first is stale (it belongs to the previous rollout); no damage signal is
+    affected (tests compare everything else exactly)."""
+    if scen.reaction == "limp":
+        raise SimulationError("the limp baseline changes the model at detection; use simulate(engine='python')")
+    pre = pre or run_to_trigger(robot, scen)
+    model = pre.model
+    if pre.start_time is None:
+        return [_finish(robot, scen, pre, np.zeros((0,)), np.zeros((0, robot.n)), np.zeros((0, 7)),
+                        np.zeros((0, model.nsensordata)), 0.0, []) for _ in seqs]
+    n_steps = int(round(scen.after / model.opt.timestep))
+    controls = reaction_controls(robot, model, scen, seqs, pre.ctrl)
+    B = len(seqs)
+    nthread = max(1, min(nthread or os.cpu_count() or 1, B))
+    datas = [mujoco.MjData(model) for _ in range(nthread)]
+    state0 = np.repeat(pre.state[None], B, axis=0)
+    warm = np.repeat(pre.warmstart[None], B, axis=0)
+    state, sens = mujoco.rollout.rollout(model, datas, state0, controls, nstep=n_steps, initial_warmstart=warm)
+    nq = model.nq
+    idx = MjIndex.of(model, robot)
+    qpos_all = state[:, :, 1:1 + nq]
+    qvel_all = state[:, :, 1 + nq:1 + nq + model.nv]
+    out = []
+    for b in range(B):
+        out.append(_finish(robot, scen, pre, state[b, :, 0], qpos_all[b][:, idx.qpos], qpos_all[b][:, :7], sens[b],
+                           float(np.abs(qvel_all[b]).max()) if np.isfinite(qvel_all[b]).all() else np.inf, []))
+    return out
+
+
+def sensor_index(result: SimResult, names: list[str]) -> np.ndarray:
+    """(len(names), dim) sensordata columns of equally sized sensors, for fancy indexing."""
+    return np.array([np.arange(result.sensors[n].start, result.sensors[n].stop) for n in names])
+
+
+def body_series(result: SimResult, links: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Per shaped link: pos (T, B, 3), quat (T, B, 4), linvel, angvel (T, B, 3), contact found (T, B),
+    contact force (T, B, 3), contact point (T, B, 3)."""
+    S = result.sensordata
+    out = {tag: S[:, sensor_index(result, [f"{tag}:{ln}" for ln in links])] for tag in ("pos", "quat", "linvel",
+                                                                                        "angvel")}
+    contact = S[:, sensor_index(result, [f"contact:{ln}" for ln in links])]
+    out.update({"found": contact[:, :, 0], "force": contact[:, :, 1:4], "point": contact[:, :, 4:7]})
+    return out
+
+
+__all__ = ["SimResult", "simulate", "simulate_batch", "run_to_trigger", "shaped_links", "body_series"]
