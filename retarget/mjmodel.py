@@ -3,8 +3,9 @@
 What is added in code: a free joint on the root link, a floor, one position servo per motor (the robot's
 gains and torque limits), joint damping/armature/friction, one site per joint at the joint anchor with
 its z axis along the joint axis carrying a `force` and a `torque` sensor, pose and velocity sensors
-(`framepos`, `framequat`, `framelinvel`, `frameangvel`) and a floor `contact` sensor on every link with shapes, an IMU (gyro, accelerometer, orientation), `touch` sensors covering
-each valuable part, and whole-body energy sensors.
+(`framepos`, `framequat`, `framelinvel`, `frameangvel`) and a floor `contact` sensor on every link with
+shapes, an IMU (gyro, accelerometer, orientation), `touch` sensors covering each valuable part, and
+whole-body energy sensors.
 
 Collisions: robot shapes collide with the floor only (contype 1 / conaffinity 0 on the robot, 0 / 1 on
 the floor): self-collisions are not simulated.
