@@ -137,6 +137,144 @@ def seed(source, robot_name, fall_index, start, end, backend, time_scale, units,
         click.echo(f"wrote {export_sequence(seq, naoqi_path)}")
 
 
+SCENARIO_HELP = ("push-back (pushed from the front, falls backwards), push-front, push-left, push-right, "
+                 "or intentional (the sequence starts at t = 0)")
+
+
+def _scenario_options(f):
+    f = click.option("--scenario", "scenario_name", default="push-back", show_default=True, help=SCENARIO_HELP)(f)
+    f = click.option("--push-speed", type=float, default=None,
+                     help="Push strength as the whole-body speed it would give (m/s); default 1.0.")(f)
+    f = click.option("--timestep", type=float, default=None, help="Simulation timestep (s), at most 0.002.")(f)
+    return click.option("--friction", type=float, default=None, help="Floor friction coefficient; default 1.0.")(f)
+
+
+def _make_scenario(name: str, push_speed, timestep, friction):
+    from retarget.scenario import scenario
+
+    kw = {k: v for k, v in (("speed", push_speed), ("timestep", timestep), ("friction", friction)) if v is not None}
+    return scenario(name, **kw)
+
+
+def _load_fall(arg: str, robot):
+    """A sequence file, or a baseline name (hold, limp)."""
+    from retarget.evaluate import BASELINES
+    from retarget.sequence import load_sequence
+
+    if arg in BASELINES:
+        return arg
+    seq = load_sequence(arg)
+    if seq.robot != robot.name:
+        from retarget.errors import RetargetError
+
+        raise RetargetError(f"the sequence is for robot {seq.robot!r}, not {robot.name!r}", file=arg,
+                            fix=f"pass --robot {seq.robot} or retarget the fall onto {robot.name}")
+    return seq
+
+
+def _report(robot, falls, out, prov) -> None:
+    from retarget.errors import RetargetError
+    from retarget.report import write_report
+
+    summary = write_report(robot, falls, out, provenance=prov)
+    for f in falls:
+        d = f.damage
+        if d.status == "ok":
+            touched = ", ".join(c["part"] for c in d.valuable_contacts) or "none"
+            click.echo(f"{f.label:>14}: f = {d.objective:9.3f}; first contact {d.first_contact} at "
+                       f"{d.impact_speed:.2f} m/s; valuable parts on the ground: {touched}; "
+                       f"{len(d.violations)} threshold/constraint flags")
+        else:
+            click.echo(f"{f.label:>14}: {d.status}: {'; '.join(d.violations)}")
+    if "comparison" in summary and summary["comparison"]["objective"]["ratio_a_over_b"] is not None:
+        click.echo(f"ratio f({falls[0].label}) / f({falls[1].label}) = "
+                   f"{summary['comparison']['objective']['ratio_a_over_b']:.3f}")
+    click.echo(f"report written to {out}/report.html (tables, plots, damage.json)")
+    bad = [f for f in falls if f.damage.status == "diverged"]
+    if bad:
+        raise RetargetError(f"the simulation of {bad[0].label!r} diverged and was not scored: "
+                            + "; ".join(bad[0].damage.violations),
+                            fix="check the sequence (joint speeds, targets) or use a smaller --timestep")
+
+
+@cli.command()
+@click.argument("fall", type=click.Path(dir_okay=False))
+@click.option("--robot", "robot_name", default=None, help="Robot name or folder (default: the sequence's robot).")
+@_scenario_options
+@click.option("--baseline", type=click.Choice(["hold", "limp", "none"]), default="hold", show_default=True,
+              help="Compare with no reaction (hold), servos off (limp), or nothing.")
+@click.option("-o", "--output", type=click.Path(file_okay=False), default="out/score", show_default=True)
+def score(fall, robot_name, scenario_name, push_speed, timestep, friction, baseline, output):
+    """Simulate a fall sequence in a scenario and score its damage (report with tables and plots)."""
+    from retarget.evaluate import evaluate_named
+    from retarget.io import provenance
+    from retarget.robot import load_robot
+    from retarget.sequence import load_sequence
+
+    robot = load_robot(robot_name or load_sequence(fall).robot)
+    scen = _make_scenario(scenario_name, push_speed, timestep, friction)
+    falls = [evaluate_named(robot, scen, _load_fall(fall, robot), "sequence")]
+    if baseline != "none":
+        falls.insert(0, evaluate_named(robot, scen, baseline))
+    _report(robot, falls, output, provenance({"fall": fall}, scenario=scen.as_dict(), baseline=baseline))
+
+
+@cli.command()
+@click.argument("a")
+@click.argument("b")
+@click.option("--robot", "robot_name", default="nao", show_default=True)
+@_scenario_options
+@click.option("-o", "--output", type=click.Path(file_okay=False), default="out/compare", show_default=True)
+def compare(a, b, robot_name, scenario_name, push_speed, timestep, friction, output):
+    """Compare two falls (sequence files, or the baselines hold / limp) side by side, with ratios."""
+    from pathlib import Path
+
+    from retarget.evaluate import evaluate_named
+    from retarget.io import provenance
+    from retarget.robot import load_robot
+
+    robot = load_robot(robot_name)
+    scen = _make_scenario(scenario_name, push_speed, timestep, friction)
+    falls = [evaluate_named(robot, scen, _load_fall(x, robot), Path(x).stem) for x in (a, b)]
+    inputs = {k: v for k, v in (("a", a), ("b", b)) if Path(v).is_file()}
+    _report(robot, falls, output, provenance(inputs, scenario=scen.as_dict()))
+
+
+@cli.command()
+@click.option("--robot", "robot_name", default="nao", show_default=True)
+@click.option("--clip", default=None, help="A shipped clip (mocap_data/) or a BVH file; default: the CMU fall.")
+@click.option("--scenario", "scenario_name", default="push-front", show_default=True, help=SCENARIO_HELP)
+@click.option("-o", "--output", type=click.Path(file_okay=False), default="out/demo", show_default=True)
+def demo(robot_name, clip, scenario_name, output):
+    """The main job: a shipped human fall retargeted onto the robot, simulated after a push, scored against
+    no reaction, report written."""
+    from pathlib import Path
+
+    from retarget.data import DEFAULT_CLIP, shipped_clip
+    from retarget.evaluate import evaluate_named
+    from retarget.falls import choose_fall, find_falls
+    from retarget.io import provenance
+    from retarget.motion import load_motion
+    from retarget.retarget import retarget
+    from retarget.robot import load_robot
+    from retarget.scenario import scenario
+    from retarget.sequence import save_sequence
+
+    path = Path(clip) if clip and Path(clip).is_file() else shipped_clip(clip or DEFAULT_CLIP)
+    robot = load_robot(robot_name)
+    motion = load_motion(path)
+    falls = find_falls(motion)
+    _print_falls(falls)
+    first, last = choose_fall(motion, falls)
+    seq = retarget(motion, robot, first, last)
+    click.echo(quality_summary(seq))
+    save_sequence(seq, Path(output) / "fall.json")
+    scen = scenario(scenario_name)
+    click.echo(f"simulating {scenario_name} on {robot.name}: no reaction, then the retargeted fall")
+    result = [evaluate_named(robot, scen, "hold"), evaluate_named(robot, scen, seq, "retargeted")]
+    _report(robot, result, output, provenance({"clip": path}, scenario=scen.as_dict()))
+
+
 def main() -> None:
     """Console entry point."""
     cli()

@@ -5,7 +5,7 @@ gains and torque limits), joint damping/armature/friction, one site per joint at
 its z axis along the joint axis carrying a `force` and a `torque` sensor, pose and velocity sensors
 (`framepos`, `framequat`, `framelinvel`, `frameangvel`) and a floor `contact` sensor on every link with
 shapes, an IMU (gyro, accelerometer, orientation), `touch` sensors covering each valuable part, and
-whole-body energy sensors.
+whole-body CoM and energy sensors.
 
 Collisions: robot shapes collide with the floor only (contype 1 / conaffinity 0 on the robot, 0 / 1 on
 the floor): self-collisions are not simulated.
@@ -131,6 +131,10 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
             _site_for_shape(body, site, shapes[i], TOUCH_MARGIN)
             spec.add_sensor(name=site, type=mujoco.mjtSensor.mjSENS_TOUCH, objtype=mujoco.mjtObj.mjOBJ_SITE,
                             objname=site)
+    spec.add_sensor(name="com_pos", type=mujoco.mjtSensor.mjSENS_SUBTREECOM, objtype=mujoco.mjtObj.mjOBJ_BODY,
+                    objname=robot.root_link)
+    spec.add_sensor(name="com_linvel", type=mujoco.mjtSensor.mjSENS_SUBTREELINVEL, objtype=mujoco.mjtObj.mjOBJ_BODY,
+                    objname=robot.root_link)
     spec.add_sensor(name="energy_kinetic", type=mujoco.mjtSensor.mjSENS_E_KINETIC)
     spec.add_sensor(name="energy_potential", type=mujoco.mjtSensor.mjSENS_E_POTENTIAL)
     return spec

@@ -1,0 +1,27 @@
+"""Simulate and score one fall: the glue the CLI, the examples and the optimizer share."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from retarget.damage import score
+from retarget.report import Fall
+from retarget.robot import Robot
+from retarget.scenario import Scenario
+from retarget.sequence import FallSequence
+from retarget.simulate import simulate
+
+BASELINES = ("hold", "limp")
+
+
+def evaluate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, label: str | None = None) -> Fall:
+    """Simulate `seq` under `scen` (or the scenario's own reaction for the baselines) and score it."""
+    result = simulate(robot, scen, seq)
+    return Fall(label or (scen.reaction if seq is None else "sequence"), result, score(result, robot))
+
+
+def evaluate_named(robot: Robot, scen: Scenario, what: str | FallSequence, label: str | None = None) -> Fall:
+    """Evaluate a sequence, or a baseline by name ("hold": no reaction, "limp": servos off)."""
+    if isinstance(what, str):
+        return evaluate(robot, replace(scen, reaction=what), None, label or {"hold": "no reaction", "limp": "limp"}[what])
+    return evaluate(robot, replace(scen, reaction="sequence"), what, label)

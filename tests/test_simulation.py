@@ -1,0 +1,222 @@
+"""Physics of the simulated falls and of the damage measurement."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from functools import cache
+
+import mujoco
+import numpy as np
+import pytest
+from conftest import tiny_meta, write_robot
+
+from retarget.damage import load_magnitudes, objective, score
+from retarget.data import shipped_clip
+from retarget.evaluate import evaluate_named
+from retarget.falls import choose_fall, find_falls
+from retarget.mjmodel import MjIndex, mujoco_model, shaped_links, standing_state
+from retarget.motion import load_motion
+from retarget.retarget import retarget
+from retarget.robot import load_robot
+from retarget.scenario import scenario
+from retarget.simulate import simulate, simulate_batch
+
+G = 9.81
+
+
+@cache
+def _cmu_seq():
+    nao = load_robot("nao")
+    m = load_motion(shipped_clip())
+    first, last = choose_fall(m, find_falls(m))
+    return retarget(m, nao, first, last, check_self_collisions=False)
+
+
+def test_paper_objective_reproduces_the_published_fitness():
+    import re
+
+    from conftest import SHARED, shared_or_skip
+
+    text = shared_or_skip(SHARED / "method.md").read_text()
+    for name in ("BackHead", "BackLow"):
+        block = text[text.index(f"{name} (f ="):]
+        published = float(re.search(r"\(f = ([\d.]+)\)", block).group(1))
+        J = np.array([[float(x) for x in re.search(rf"- {k}:\s+([\d. ]+)", block).group(1).split()]
+                      for k in ("axial", "radial", "rot", "rad")]).T
+        assert J.shape == (22, 4)
+        assert objective(J) == pytest.approx(published, rel=1e-3)
+
+
+def test_dropped_robot_contact_impulse_equals_its_momentum_change(nao):
+    """Drop the NAO from 0.2 m: the floor's impulse minus gravity's equals m Δv of the CoM."""
+    model = mujoco_model(nao)
+    data = standing_state(model, nao)
+    data.qpos[2] += 0.2
+    mujoco.mj_forward(model, data)
+    links = shaped_links(nao)
+    idx = MjIndex.of(model, nao)
+    contact = np.array([np.arange(idx.sensors[f"contact:{ln}"].start + 1, idx.sensors[f"contact:{ln}"].start + 4)
+                        for ln in links])
+    vz, fz = [], []
+    for _ in range(400):
+        mujoco.mj_step(model, data)
+        vz.append(data.sensordata[idx.sensors["com_linvel"]][2])
+        fz.append(-data.sensordata[contact][:, 2].sum())  # force on the robot
+    vz, fz = np.array(vz), np.array(fz)
+    first = int(np.argmax(fz > 0))
+    assert vz[first - 1] < -1.5  # it was falling at about sqrt(2 g h)
+    k0, k1 = first - 5, first + 100
+    dt = model.opt.timestep
+    impulse = (fz[k0:k1] - nao.mass * G).sum() * dt  # sensors hold the values at the start of each step
+    assert impulse == pytest.approx(nao.mass * (vz[k1] - vz[k0]), rel=0.01)
+
+
+def test_at_rest_the_ankle_wrenches_carry_the_weight(robot):
+    model = mujoco_model(robot)
+    data = standing_state(model, robot)
+    for _ in range(1000):
+        mujoco.mj_step(model, data)
+    idx = MjIndex.of(model, robot)
+    total = np.zeros(3)
+    below = 0.0
+    for foot in ("left_foot", "right_foot"):
+        parent = {j.child: j for j in robot.joints + robot.fixed_joints}
+        link = robot.frames[foot]
+        while parent[link].kind == "fixed":
+            link = parent[link].parent
+        j = parent[link]
+        R = data.site_xmat[model.site(f"jsite:{j.name}").id].reshape(3, 3)
+        total += R @ data.sensordata[idx.sensors[f"force:{j.name}"]]
+        below += model.body_subtreemass[model.body(j.child).id]
+    assert abs(total[2]) == pytest.approx((robot.mass - below) * G, rel=0.005)
+    assert np.hypot(total[0], total[1]) < 0.01 * robot.mass * G
+
+
+def test_wrench_sensors_agree_with_mujoco_body_forces(nao):
+    """The joint force/torque sensors against a recomputation from cfrc_int (MuJoCo's body interaction
+    forces, expressed at the subtree CoM), moved to the joint site and into its frame."""
+    model = mujoco_model(nao)
+    res = None
+    data = standing_state(model, nao)
+    torso = model.body("torso").id
+    for k in range(600):
+        data.xfrc_applied[torso, 0] = -60.0 if 100 <= k < 150 else 0.0
+        mujoco.mj_step(model, data)
+        if k in (120, 300, 450):
+            mujoco.mj_forward(model, data)  # sensors and cfrc_int of one and the same state
+            idx = MjIndex.of(model, nao)
+            for j in nao.joints:
+                b = model.body(j.child).id
+                site = model.site(f"jsite:{j.name}").id
+                R = data.site_xmat[site].reshape(3, 3)
+                c = data.subtree_com[model.body_rootid[b]]
+                tau_c, f = data.cfrc_int[b, :3], data.cfrc_int[b, 3:]
+                tau_site = tau_c - np.cross(data.site_xpos[site] - c, f)
+                np.testing.assert_allclose(data.sensordata[idx.sensors[f"force:{j.name}"]], R.T @ f, atol=1e-9)
+                np.testing.assert_allclose(data.sensordata[idx.sensors[f"torque:{j.name}"]], R.T @ tau_site,
+                                           atol=1e-9)
+                res = True
+    assert res
+
+
+def test_same_scenario_and_seed_give_identical_numbers(nao):
+    a = score(simulate(nao, scenario("push-back", reaction="hold")), nao)
+    b = score(simulate(nao, scenario("push-back", reaction="hold")), nao)
+    assert a.objective == b.objective
+    np.testing.assert_array_equal(a.impulses, b.impulses)
+
+
+def test_impulses_change_little_when_the_timestep_halves(nao):
+    """Bound reached: objective within 10 %, each load's worst-joint impulse within 20 %, head first in both."""
+    coarse = score(simulate(nao, scenario("push-back", reaction="hold", timestep=0.002)), nao)
+    fine = score(simulate(nao, scenario("push-back", reaction="hold", timestep=0.001)), nao)
+    assert fine.objective == pytest.approx(coarse.objective, rel=0.10)
+    np.testing.assert_allclose(fine.impulses.max(axis=0), coarse.impulses.max(axis=0), rtol=0.20)
+    assert fine.first_contact == coarse.first_contact == "Head"
+
+
+def test_batch_path_gives_the_same_numbers_as_the_single_path(nao):
+    seq = _cmu_seq()
+    slow = replace(seq, times=seq.times * 1.5)
+    scen = scenario("push-front")
+    singles = [simulate(nao, scen, s, engine="python") for s in (seq, slow)]
+    batch = simulate_batch(nao, scen, [seq, slow, seq], nthread=2)
+    ke = singles[0].sensors["energy_kinetic"].start
+    for single, b in zip(singles + singles[:1], batch):
+        np.testing.assert_array_equal(b.qpos, single.qpos)
+        np.testing.assert_array_equal(b.times, single.times)
+        mask = np.ones_like(single.sensordata, dtype=bool)
+        mask[:, ke] = False  # rollout's first energy sample after a thread's first rollout is stale (see doc)
+        np.testing.assert_array_equal(b.sensordata[mask], single.sensordata[mask])
+        assert score(b, nao).objective == score(single, nao).objective
+    assert score(batch[0], nao).objective != score(batch[1], nao).objective
+
+
+@pytest.mark.parametrize("name", ["push-back", "push-front"])
+def test_nao_no_reaction_falls_hit_the_head_first(nao, name):
+    hold = evaluate_named(nao, scenario(name), "hold").damage
+    assert hold.status == "ok"
+    assert hold.first_contact == "Head"
+    assert any(c["part"] == "head" for c in hold.valuable_contacts)
+    assert hold.impact_speed > 2.5
+    # the largest force impulses sit on the head joints (paper IDs 1, 2)
+    assert hold.worst_joint["axial"] in ("HeadYaw", "HeadPitch")
+    assert hold.worst_joint["radial"] in ("HeadYaw", "HeadPitch")
+
+
+def test_nao_front_no_reaction_scores_worse_than_limp(nao):
+    hold = evaluate_named(nao, scenario("push-front"), "hold").damage
+    limp = evaluate_named(nao, scenario("push-front"), "limp").damage
+    assert hold.objective > limp.objective
+
+
+def test_retargeted_fall_that_folds_the_legs_beats_no_reaction(nao):
+    """A LAFAN1 push-and-fall (the subject drops onto a knee) retargeted onto the NAO, pushed backwards."""
+    from conftest import BVH_DIR, shared_or_skip
+
+    m = load_motion(shared_or_skip(BVH_DIR / "lafan1_pushAndFall1_subject1.bvh"))
+    first, last = choose_fall(m, find_falls(m))
+    seq = retarget(m, nao, first, last, check_self_collisions=False)
+    knee = seq.targets[:, nao.index("LKneePitch")]
+    assert knee.max() > nao.standing[nao.index("LKneePitch")] + 0.3  # it folds the legs
+    hold = evaluate_named(nao, scenario("push-back"), "hold").damage
+    fall = evaluate_named(nao, scenario("push-back"), seq).damage
+    assert fall.status == "ok"
+    assert hold.objective / fall.objective > 1.1
+    assert fall.impact_speed < hold.impact_speed
+    assert fall.first_contact != "Head"
+
+
+def test_shipped_demo_fall_beats_no_reaction(nao):
+    seq = _cmu_seq()
+    hold = evaluate_named(nao, scenario("push-front"), "hold").damage
+    fall = evaluate_named(nao, scenario("push-front"), seq).damage
+    assert hold.objective / fall.objective > 1.1
+    assert fall.first_contact != "Head" and fall.impact_speed < hold.impact_speed
+
+
+def test_energy_is_accounted_for_in_a_fall(nao):
+    """Kinetic energy at the head impact cannot exceed the potential energy lost plus the push's work."""
+    res = simulate(nao, scenario("push-back", reaction="hold"))
+    d = score(res, nao)
+    k = int(np.searchsorted(res.times, d.impacts[0].time))
+    ke, pe = res.sensor("energy_kinetic")[:, 0], res.sensor("energy_potential")[:, 0]
+    push_work = 0.5 * nao.mass * 1.0 ** 2 * 2  # generous bound on the push's work (J)
+    assert ke[k - 1] <= (pe[0] - pe[k - 1]) + push_work
+    assert ke[k - 1] > 0.5 * (pe[0] - pe[k - 1])  # most of the lost height became speed
+
+
+def test_diverging_simulation_is_reported_not_scored(tmp_path):
+    meta = tiny_meta()
+    meta["servo"]["default"].update(kp=1e12, kv=0.0, armature=0.0, damping=0.0)
+    robot = load_robot(write_robot(tmp_path / "stiff", meta))
+    res = simulate(robot, scenario("intentional", reaction="hold"))
+    d = score(res, robot)
+    assert res.status == "diverged" and d.status == "diverged"
+    assert d.objective is None and d.violations
+
+
+def test_loads_are_non_negative_magnitudes(nao):
+    res = simulate(nao, scenario("push-left", reaction="hold"))
+    L = load_magnitudes(res, nao)
+    assert L.shape == (len(res.times), nao.n, 4) and (L >= 0).all()
