@@ -12,6 +12,7 @@ from retarget.sequence import FallSequence
 from retarget.simulate import simulate
 
 BASELINES = ("hold", "limp")
+BASELINE_LABELS = {"hold": "no reaction", "limp": "limp"}
 
 
 def evaluate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, label: str | None = None) -> Fall:
@@ -23,5 +24,5 @@ def evaluate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, labe
 def evaluate_named(robot: Robot, scen: Scenario, what: str | FallSequence, label: str | None = None) -> Fall:
     """Evaluate a sequence, or a baseline by name ("hold": no reaction, "limp": servos off)."""
     if isinstance(what, str):
-        return evaluate(robot, replace(scen, reaction=what), None, label or {"hold": "no reaction", "limp": "limp"}[what])
+        return evaluate(robot, replace(scen, reaction=what), None, label or BASELINE_LABELS[what])
     return evaluate(robot, replace(scen, reaction="sequence"), what, label)
