@@ -17,7 +17,7 @@ import numpy as np
 
 from retarget.mjmodel import shaped_links
 from retarget.robot import LOADS, Robot
-from retarget.simulate import SimResult, body_series, sensor_index
+from retarget.simulate import SimResult, body_series, energies, kinematics_at, sensor_index
 
 DEBOUNCE_S = 0.01
 IMPACT_MIN_SPEED = 0.2  # m/s: slower new contacts (settling on the floor) are not impacts
@@ -91,17 +91,6 @@ def load_magnitudes(result: SimResult, robot: Robot) -> np.ndarray:
                      np.abs(Tq[..., 2]), np.linalg.norm(Tq[..., :2], axis=-1)], axis=-1)
 
 
-def _quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate vectors v (..., 3) by unit quaternions q (..., 4) w-x-y-z."""
-    w, u = q[..., :1], q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
-
-
-def _quat_conj(q: np.ndarray) -> np.ndarray:
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
 def debounce(on: np.ndarray, gap: int) -> np.ndarray:
     """(T, B) bool with every False run of at most `gap` steps between two True steps filled in."""
     out = on.copy()
@@ -130,9 +119,10 @@ def foot_links(robot: Robot) -> set[str]:
 
 
 def score(result: SimResult, robot: Robot, params: ObjectiveParams = ObjectiveParams(),
-          window: float | None = None) -> DamageReport:
+          window: float | None = None, series: bool = False) -> DamageReport:
     """Score a simulated fall. A diverged simulation or one where the robot did not fall is reported as
-    such, with no objective."""
+    such, with no objective. `series=True` adds the time series the report plots (energies, first contact
+    point speed)."""
     joints = robot.joint_names
     names = robot.damage.get("paper_joint_ids")
     obj_joints = tuple(names[str(k)] for k in range(1, len(names) + 1)) if names else joints
@@ -155,14 +145,16 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = ObjectivePa
     onset[0] = False
     onset &= after[:, None]
     impacts: list[Impact] = []
-    for step, b in sorted(zip(*np.nonzero(onset)), key=lambda x: (x[0], x[1])):
-        k = max(step - 1, 0)
-        p_c = bs["point"][step, b]
-        r_body = _quat_rotate(_quat_conj(bs["quat"][k, b]), p_c - bs["pos"][step, b])  # contact point, body frame
-        r_world = _quat_rotate(bs["quat"][k, b], r_body)
-        v = bs["linvel"][k, b] + np.cross(bs["angvel"][k, b], r_world)
-        if np.linalg.norm(v) >= IMPACT_MIN_SPEED:
-            impacts.append(Impact(float(t[step]), links[b], float(np.linalg.norm(v)), float(-v[2])))
+    onsets = sorted(zip(*np.nonzero(onset)), key=lambda x: (x[0], x[1]))
+    if onsets:
+        steps = np.array([st for st, _ in onsets])
+        pos, _ = kinematics_at(result, steps, tuple(links[b] for _, b in onsets))
+        for i, (step, b) in enumerate(onsets):
+            k = max(step - 1, 0)  # approach velocity: the sample before the contact
+            r_world = bs["point"][step, b] - pos[i, i]
+            v = bs["linvel"][k, b] + np.cross(bs["angvel"][k, b], r_world)
+            if np.linalg.norm(v) >= IMPACT_MIN_SPEED:
+                impacts.append(Impact(float(t[step]), links[b], float(np.linalg.norm(v)), float(-v[2])))
     in_window = np.zeros(len(t), dtype=bool)
     for imp in impacts:
         in_window |= (t >= imp.time - 1e-12) & (t < imp.time + window - 1e-12)
@@ -201,21 +193,24 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = ObjectivePa
 
     idx = [joints.index(j) for j in obj_joints]
     f = objective(impulses[idx], robot.weights()[idx], params)
-    series = _series(result, robot, bs, links, first)
     return DamageReport(robot.name, "ok", joints, impulses, impacts, first.link if first else None,
-                        first.speed if first else None, valuable, violations, f, obj_joints, pset, series)
+                        first.speed if first else None, valuable, violations, f, obj_joints, pset,
+                        _series(result, bs, links, first) if series else {})
 
 
-def _series(result: SimResult, robot: Robot, bs: dict, links: tuple[str, ...], first: Impact | None) -> dict:
-    """Time series for the plots: energies, and the first contact point's speed (fixed in its link)."""
-    out = {"time": result.times, "kinetic": result.sensor("energy_kinetic")[:, 0],
-           "potential": result.sensor("energy_potential")[:, 0]}
+def _series(result: SimResult, bs: dict, links: tuple[str, ...], first: Impact | None) -> dict:
+    """Time series for the plots: energies, and the first contact point's speed and height (the point fixed
+    in its link where it first touched)."""
+    ke, pe = energies(result)
+    out = {"time": result.times, "kinetic": ke, "potential": pe}
     if first is not None:
         b = links.index(first.link)
         step = int(np.searchsorted(result.times, first.time))
-        r_body = _quat_rotate(_quat_conj(bs["quat"][step, b]), bs["point"][step, b] - bs["pos"][step, b])
-        r_world = _quat_rotate(bs["quat"][:, b], np.broadcast_to(r_body, bs["pos"][:, b].shape))
+        rows = np.arange(len(result.times))
+        pos, rot = kinematics_at(result, rows, (first.link,))
+        r_body = rot[step, 0].T @ (bs["point"][step, b] - pos[step, 0])
+        r_world = rot[:, 0] @ r_body
         v = bs["linvel"][:, b] + np.cross(bs["angvel"][:, b], r_world)
         out.update({"contact_link": first.link, "contact_speed": np.linalg.norm(v, axis=1),
-                    "contact_height": (bs["pos"][:, b] + r_world)[:, 2]})
+                    "contact_height": (pos[:, 0] + r_world)[:, 2]})
     return out

@@ -18,7 +18,7 @@ BASELINE_LABELS = {"hold": "no reaction", "limp": "limp"}
 def evaluate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, label: str | None = None) -> Fall:
     """Simulate `seq` under `scen` (or the scenario's own reaction for the baselines) and score it."""
     result = simulate(robot, scen, seq)
-    return Fall(label or (scen.reaction if seq is None else "sequence"), result, score(result, robot))
+    return Fall(label or (scen.reaction if seq is None else "sequence"), result, score(result, robot, series=True))
 
 
 def evaluate_named(robot: Robot, scen: Scenario, what: str | FallSequence, label: str | None = None) -> Fall:

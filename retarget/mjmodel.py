@@ -2,10 +2,11 @@
 
 What is added in code: a free joint on the root link, a floor, one position servo per motor (the robot's
 gains and torque limits), joint damping/armature/friction, one site per joint at the joint anchor with
-its z axis along the joint axis carrying a `force` and a `torque` sensor, pose and velocity sensors
-(`framepos`, `framequat`, `framelinvel`, `frameangvel`) and a floor `contact` sensor on every link with
-shapes, an IMU (gyro, accelerometer, orientation), `touch` sensors covering each valuable part, and
-whole-body CoM and energy sensors.
+its z axis along the joint axis carrying a `force` and a `torque` sensor, body-point velocity sensors
+(`framelinvel`, `frameangvel` at the link origin) and a floor `contact` sensor on every link with shapes, an
+IMU (gyro, accelerometer, orientation), `touch` sensors covering each valuable part, and whole-body CoM
+position and velocity. Link poses and energies are not sensors: they follow from the recorded qpos/qvel
+(`retarget.simulate.kinematics_at`), computed only where a report needs them.
 
 Collisions: robot shapes collide with the floor only (contype 1 / conaffinity 0 on the robot, 0 / 1 on
 the floor): self-collisions are not simulated.
@@ -22,8 +23,7 @@ from scipy.spatial.transform import Rotation
 from retarget.kinematics import standing_base_height
 from retarget.robot import Robot
 
-BODY_SENSORS = (("pos", mujoco.mjtSensor.mjSENS_FRAMEPOS), ("quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT),
-                ("linvel", mujoco.mjtSensor.mjSENS_FRAMELINVEL), ("angvel", mujoco.mjtSensor.mjSENS_FRAMEANGVEL))
+BODY_SENSORS = (("linvel", mujoco.mjtSensor.mjSENS_FRAMELINVEL), ("angvel", mujoco.mjtSensor.mjSENS_FRAMEANGVEL))
 DEFAULT_TIMESTEP = 0.002  # s; damage impulses want <= 2 ms (see README, "Damage measurement")
 TOUCH_MARGIN = 0.005  # m by which a valuable part's touch site exceeds its shape
 
@@ -68,7 +68,6 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
     spec.modelname = robot.name
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
     # elliptic friction cones with a high impratio stop the slow slip of soft contacts under a steady
     # sideways load (a standing robot's feet would otherwise creep apart)
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
@@ -135,8 +134,6 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
                     objname=robot.root_link)
     spec.add_sensor(name="com_linvel", type=mujoco.mjtSensor.mjSENS_SUBTREELINVEL, objtype=mujoco.mjtObj.mjOBJ_BODY,
                     objname=robot.root_link)
-    spec.add_sensor(name="energy_kinetic", type=mujoco.mjtSensor.mjSENS_E_KINETIC)
-    spec.add_sensor(name="energy_potential", type=mujoco.mjtSensor.mjSENS_E_POTENTIAL)
     return spec
 
 

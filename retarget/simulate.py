@@ -36,7 +36,9 @@ class SimulationError(RetargetError):
 @dataclass
 class SimResult:
     """One simulated fall. times (T,) s of each recorded step; qpos (T, n) joint angles (robot order);
-    base (T, 7) root position and w-x-y-z quaternion; sensordata (T, nsensordata) raw sensors."""
+    base (T, 7) root position and w-x-y-z quaternion; state_qpos (T, nq) and state_qvel (T, nv) the full
+    MuJoCo state; sensordata (T, nsensordata) raw sensors. As `mujoco.rollout` records them, row k holds the
+    state after step k and the sensors computed at the start of step k, i.e. at the state of row k - 1."""
 
     robot: str
     scenario: dict
@@ -44,8 +46,11 @@ class SimResult:
     times: np.ndarray
     qpos: np.ndarray
     base: np.ndarray
+    state_qpos: np.ndarray
+    state_qvel: np.ndarray
     sensordata: np.ndarray
     sensors: dict  # name -> slice into sensordata
+    model: mujoco.MjModel
     trigger_time: float | None
     start_time: float | None
     status: str  # "ok", "diverged" or "no_fall"
@@ -93,19 +98,22 @@ def _tilt_and_rate(sensordata: np.ndarray, quat: slice, gyro: slice) -> tuple[fl
 
 @dataclass
 class _Recorder:
+    """Rows recorded after each mj_step, as `mujoco.rollout` records them: time, full qpos and qvel after
+    the step, and the sensors (computed at the step's start)."""
+
     times: list
     qpos: list
-    base: list
+    qvel: list
     sens: list
 
     @staticmethod
     def new() -> _Recorder:
         return _Recorder([], [], [], [])
 
-    def add(self, data: mujoco.MjData, qadr: np.ndarray) -> None:
+    def add(self, data: mujoco.MjData) -> None:
         self.times.append(data.time)
-        self.qpos.append(data.qpos[qadr].copy())
-        self.base.append(data.qpos[:7].copy())
+        self.qpos.append(data.qpos.copy())
+        self.qvel.append(data.qvel.copy())
         self.sens.append(data.sensordata.copy())
 
 
@@ -146,7 +154,7 @@ def run_to_trigger(robot: Robot, scen: Scenario) -> TriggerState:
         else:
             data.xfrc_applied[torso] = 0.0
         mujoco.mj_step(model, data)
-        rec.add(data, idx.qpos)
+        rec.add(data)
         if trigger is None:
             tilt, rate = _tilt_and_rate(data.sensordata, idx.sensors["imu_quat"], idx.sensors["imu_gyro"])
             if data.time > (scen.push.start if scen.push else 0.0) and scen.detector.fires(tilt, rate):
@@ -190,9 +198,11 @@ def reaction_controls(robot: Robot, model: mujoco.MjModel, scen: Scenario, seqs:
     out = np.empty_like(targets)
     c = np.clip(np.broadcast_to(ctrl0, (B, model.nu)), lo, hi)
     d = np.empty_like(c)
+    neg = -max_step
     for k in range(n_steps):
         np.subtract(targets[:, k], c, out=d)
-        np.clip(d, -max_step, max_step, out=d)
+        np.minimum(d, max_step, out=d)
+        np.maximum(d, neg, out=d)
         c += d
         out[:, k] = c
     return out
@@ -218,24 +228,30 @@ def _check(times: np.ndarray, qvel_max: float, base: np.ndarray, sens: np.ndarra
     return problems
 
 
-def _finish(robot: Robot, scen: Scenario, pre: TriggerState, times, qpos, base, sens, qvel_max: float,
-            problems: list[str]) -> SimResult:
+def _finish(robot: Robot, scen: Scenario, pre: TriggerState, times: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+            sens: np.ndarray, problems: list[str]) -> SimResult:
+    """Join the shared pre-trigger record and one reaction's record (full qpos (T, nq), qvel (T, nv))."""
+    model = pre.model
     r = pre.record
-    T = np.concatenate([np.asarray(r.times), times]) if len(r.times) else times
-    Q = np.concatenate([np.asarray(r.qpos).reshape(-1, robot.n), qpos])
-    B = np.concatenate([np.asarray(r.base).reshape(-1, 7), base])
-    S = np.concatenate([np.asarray(r.sens).reshape(-1, pre.model.nsensordata), sens])
-    problems = list(pre.problems) + problems + _check(T, qvel_max, B, S)
+    T = np.concatenate([np.asarray(r.times), times])
+    Q = np.concatenate([np.asarray(r.qpos).reshape(-1, model.nq), qpos])
+    V = np.concatenate([np.asarray(r.qvel).reshape(-1, model.nv), qvel])
+    S = np.concatenate([np.asarray(r.sens).reshape(-1, model.nsensordata), sens])
+    idx = MjIndex.of(model, robot)
+    qvel_max = float(np.abs(V).max()) if np.isfinite(V).all() and len(V) else (np.inf if len(V) else 0.0)
+    problems = list(pre.problems) + problems + _check(T, qvel_max, Q[:, :7], S)
     status = "diverged" if problems else ("no_fall" if pre.start_time is None else "ok")
     if pre.start_time is None and not problems:
         problems.append(f"the detector never fired within {scen.max_wait} s after the push: the robot did not fall")
-    sensors = MjIndex.of(pre.model, robot).sensors
-    meta = {"timestep_s": pre.model.opt.timestep, "integrator": "implicitfast", "cone": "elliptic",
-            "impratio": float(pre.model.opt.impratio), "floor_friction": scen.friction,
-            "floor_solref": [float(x) for x in pre.model.geom_solref[pre.model.geom("floor").id]],
-            "versions": versions()}
-    return SimResult(robot.name, scen.as_dict(), scen.reaction, T, Q, B, S, sensors, pre.trigger_time,
-                     pre.start_time, status, problems, meta)
+    meta = {"timestep_s": model.opt.timestep, "integrator": "implicitfast", "cone": "elliptic",
+            "impratio": float(model.opt.impratio), "floor_friction": scen.friction,
+            "floor_solref": [float(x) for x in model.geom_solref[model.geom("floor").id]], "versions": versions()}
+    return SimResult(robot.name, scen.as_dict(), scen.reaction, T, Q[:, idx.qpos], Q[:, :7], Q, V, S, idx.sensors,
+                     model, pre.trigger_time, pre.start_time, status, problems, meta)
+
+
+def _empty(model: mujoco.MjModel) -> tuple[np.ndarray, ...]:
+    return np.zeros((0,)), np.zeros((0, model.nq)), np.zeros((0, model.nv)), np.zeros((0, model.nsensordata))
 
 
 def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, engine: str = "rollout") -> SimResult:
@@ -249,8 +265,7 @@ def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, e
     pre = run_to_trigger(robot, scen)
     model = pre.model
     if pre.start_time is None:
-        return _finish(robot, scen, pre, np.zeros((0,)), np.zeros((0, robot.n)), np.zeros((0, 7)),
-                       np.zeros((0, model.nsensordata)), 0.0, [])
+        return _finish(robot, scen, pre, *_empty(model), [])
     run_model = limp_model(model) if scen.reaction == "limp" else model
     data = mujoco.MjData(run_model)
     mujoco.mj_setState(run_model, data, pre.state, STATE_SPEC)
@@ -265,35 +280,28 @@ def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, e
         max_step = robot.speed_limit[idx.actuator_joint] * model.opt.timestep
     lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
     rec = _Recorder.new()
-    qvel_max = 0.0
     c = pre.ctrl.copy()
     for k in range(n_steps):
         if scen.reaction == "sequence":
             c = rate_limit_step(c, targets[k], max_step, lo, hi)
         data.ctrl[:] = c
         mujoco.mj_step(run_model, data)
-        rec.add(data, idx.qpos)
-        qvel_max = max(qvel_max, float(np.abs(data.qvel).max()))
-    return _finish(robot, scen, pre, np.asarray(rec.times), np.asarray(rec.qpos), np.asarray(rec.base),
-                   np.asarray(rec.sens), qvel_max, _warnings(data))
+        rec.add(data)
+    return _finish(robot, scen, pre, np.asarray(rec.times), np.asarray(rec.qpos), np.asarray(rec.qvel),
+                   np.asarray(rec.sens), _warnings(data))
 
 
 def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None], *, nthread: int | None = None,
                    pre: TriggerState | None = None) -> list[SimResult]:
     """The batch path: simulate to the trigger once (or reuse `pre`), then roll out every sequence from
     that state with `mujoco.rollout` (multithreaded, no Python in the loop). With reaction "hold" the
-    sequences are ignored (pass [None]).
-
-    MuJoCo's rollout reuses one MjData per thread, so the first recorded sample of the kinetic-energy sensor
-    of every rollout after a thread's first is stale (it belongs to the previous rollout); no damage signal is
-    affected (tests compare everything else exactly)."""
+    sequences are ignored (pass [None])."""
     if scen.reaction == "limp":
         raise SimulationError("the limp baseline changes the model at detection; use simulate(engine='python')")
     pre = pre or run_to_trigger(robot, scen)
     model = pre.model
     if pre.start_time is None:
-        return [_finish(robot, scen, pre, np.zeros((0,)), np.zeros((0, robot.n)), np.zeros((0, 7)),
-                        np.zeros((0, model.nsensordata)), 0.0, []) for _ in seqs]
+        return [_finish(robot, scen, pre, *_empty(model), []) for _ in seqs]
     n_steps = int(round(scen.after / model.opt.timestep))
     controls = reaction_controls(robot, model, scen, seqs, pre.ctrl)
     B = len(seqs)
@@ -302,14 +310,11 @@ def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None]
     state0 = np.repeat(pre.state[None], B, axis=0)
     warm = np.repeat(pre.warmstart[None], B, axis=0)
     state, sens = mujoco.rollout.rollout(model, datas, state0, controls, nstep=n_steps, initial_warmstart=warm)
-    nq = model.nq
-    idx = MjIndex.of(model, robot)
-    qpos_all = state[:, :, 1:1 + nq]
-    qvel_all = state[:, :, 1 + nq:1 + nq + model.nv]
+    nq, nv = model.nq, model.nv
     out = []
     for b in range(B):
-        out.append(_finish(robot, scen, pre, state[b, :, 0], qpos_all[b][:, idx.qpos], qpos_all[b][:, :7], sens[b],
-                           float(np.abs(qvel_all[b]).max()) if np.isfinite(qvel_all[b]).all() else np.inf, []))
+        out.append(_finish(robot, scen, pre, state[b, :, 0], state[b, :, 1:1 + nq], state[b, :, 1 + nq:1 + nq + nv],
+                           sens[b], []))
     return out
 
 
@@ -319,14 +324,49 @@ def sensor_index(result: SimResult, names: list[str]) -> np.ndarray:
 
 
 def body_series(result: SimResult, links: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """Per shaped link: pos (T, B, 3), quat (T, B, 4), linvel, angvel (T, B, 3), contact found (T, B),
-    contact force (T, B, 3), contact point (T, B, 3)."""
+    """Per shaped link, from the sensors: linvel, angvel (T, B, 3) at the link origin, contact found (T, B),
+    contact force (T, B, 3) and contact point (T, B, 3)."""
     S = result.sensordata
-    out = {tag: S[:, sensor_index(result, [f"{tag}:{ln}" for ln in links])] for tag in ("pos", "quat", "linvel",
-                                                                                        "angvel")}
+    out = {tag: S[:, sensor_index(result, [f"{tag}:{ln}" for ln in links])] for tag in ("linvel", "angvel")}
     contact = S[:, sensor_index(result, [f"contact:{ln}" for ln in links])]
     out.update({"found": contact[:, :, 0], "force": contact[:, :, 1:4], "point": contact[:, :, 4:7]})
     return out
 
 
-__all__ = ["SimResult", "simulate", "simulate_batch", "run_to_trigger", "shaped_links", "body_series"]
+def kinematics_at(result: SimResult, rows: np.ndarray, links: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """World position (len(rows), B, 3) and rotation (len(rows), B, 3, 3) of links at the instants the sensors
+    of `rows` describe (the state of the row before; the initial standing state for row 0 is not recorded,
+    so row 0 uses its own state)."""
+    model = result.model
+    data = mujoco.MjData(model)
+    ids = [model.body(ln).id for ln in links]
+    pos = np.empty((len(rows), len(ids), 3))
+    rot = np.empty((len(rows), len(ids), 3, 3))
+    for i, k in enumerate(rows):
+        data.qpos[:] = result.state_qpos[max(int(k) - 1, 0)]
+        mujoco.mj_kinematics(model, data)
+        pos[i] = data.xpos[ids]
+        rot[i] = data.xmat[ids].reshape(-1, 3, 3)
+    return pos, rot
+
+
+def energies(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
+    """Whole-body kinetic and potential energy (T,) J at each row's sensor instant (for reports)."""
+    model = copy.deepcopy(result.model)
+    model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+    data = mujoco.MjData(model)
+    T = len(result.times)
+    ke, pe = np.empty(T), np.empty(T)
+    for k in range(T):
+        j = max(k - 1, 0)
+        data.qpos[:], data.qvel[:] = result.state_qpos[j], result.state_qvel[j]
+        mujoco.mj_fwdPosition(model, data)
+        mujoco.mj_fwdVelocity(model, data)
+        mujoco.mj_energyPos(model, data)
+        mujoco.mj_energyVel(model, data)
+        pe[k], ke[k] = data.energy
+    return ke, pe
+
+
+__all__ = ["SimResult", "simulate", "simulate_batch", "run_to_trigger", "shaped_links", "body_series",
+           "kinematics_at", "energies"]

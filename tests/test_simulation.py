@@ -19,7 +19,7 @@ from retarget.motion import load_motion
 from retarget.retarget import retarget
 from retarget.robot import load_robot
 from retarget.scenario import scenario
-from retarget.simulate import simulate, simulate_batch
+from retarget.simulate import energies, simulate, simulate_batch
 
 G = 9.81
 
@@ -141,13 +141,11 @@ def test_batch_path_gives_the_same_numbers_as_the_single_path(nao):
     scen = scenario("push-front")
     singles = [simulate(nao, scen, s, engine="python") for s in (seq, slow)]
     batch = simulate_batch(nao, scen, [seq, slow, seq], nthread=2)
-    ke = singles[0].sensors["energy_kinetic"].start
     for single, b in zip(singles + singles[:1], batch):
-        np.testing.assert_array_equal(b.qpos, single.qpos)
+        np.testing.assert_array_equal(b.state_qpos, single.state_qpos)
+        np.testing.assert_array_equal(b.state_qvel, single.state_qvel)
         np.testing.assert_array_equal(b.times, single.times)
-        mask = np.ones_like(single.sensordata, dtype=bool)
-        mask[:, ke] = False  # rollout's first energy sample after a thread's first rollout is stale (see doc)
-        np.testing.assert_array_equal(b.sensordata[mask], single.sensordata[mask])
+        np.testing.assert_array_equal(b.sensordata, single.sensordata)
         assert score(b, nao).objective == score(single, nao).objective
     assert score(batch[0], nao).objective != score(batch[1], nao).objective
 
@@ -200,7 +198,7 @@ def test_energy_is_accounted_for_in_a_fall(nao):
     res = simulate(nao, scenario("push-back", reaction="hold"))
     d = score(res, nao)
     k = int(np.searchsorted(res.times, d.impacts[0].time))
-    ke, pe = res.sensor("energy_kinetic")[:, 0], res.sensor("energy_potential")[:, 0]
+    ke, pe = energies(res)
     push_work = 0.5 * nao.mass * 1.0 ** 2 * 2  # generous bound on the push's work (J)
     assert ke[k - 1] <= (pe[0] - pe[k - 1]) + push_work
     assert ke[k - 1] > 0.5 * (pe[0] - pe[k - 1])  # most of the lost height became speed

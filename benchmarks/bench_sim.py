@@ -1,0 +1,90 @@
+"""Benchmark: one NAO fall simulated and scored (x real time), batch throughput on 1 and 2 threads, and the
+cost of the damage sensors and scoring over a bare `mujoco.rollout` of the same model. Prints its figures and the
+ratios measured in the same run; run `python benchmarks/bench_sim.py`."""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from retarget.damage import score
+from retarget.data import shipped_clip
+from retarget.falls import choose_fall, find_falls
+from retarget.mjmodel import build_spec
+from retarget.motion import load_motion
+from retarget.retarget import retarget
+from retarget.robot import load_robot
+from retarget.scenario import scenario
+from retarget.simulate import reaction_controls, run_to_trigger, simulate, simulate_batch
+
+
+def timed(fn, n: int) -> float:
+    """Median wall time (s) of n calls."""
+    out = []
+    for _ in range(n):
+        t = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t)
+    return statistics.median(out)
+
+
+def bare_model(robot) -> mujoco.MjModel:
+    """The same model without any sensor and without energy computation."""
+    spec = build_spec(robot)
+    for s in list(spec.sensors):
+        spec.delete(s)
+    spec.option.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    return spec.compile()
+
+
+def main() -> None:
+    nao = load_robot("nao")
+    m = load_motion(shipped_clip())
+    first, last = choose_fall(m, find_falls(m))
+    seq = retarget(m, nao, first, last, check_self_collisions=False)
+    scen = scenario("push-front", after=2.7)  # a 3-second fall: 0.3 s to the trigger + 2.7 s
+    res = simulate(nao, scen, seq)
+    sim_s = res.times[-1]
+    t = timed(lambda: score(simulate(nao, scen, seq), nao), 15)
+    print(f"one NAO fall ({sim_s:.2f} s simulated, {len(res.times)} steps of {res.meta['timestep_s'] * 1000:.0f} ms) "
+          f"simulated and scored in {t * 1000:.1f} ms: {sim_s / t:.1f} x real time (target 40 x)")
+
+    pre = run_to_trigger(nao, scen)
+    after = sim_s - pre.start_time
+    seqs = [seq] * 32
+    rates = {}
+    for nthread in (1, 2):
+        t = timed(lambda nthread=nthread: simulate_batch(nao, scen, seqs, nthread=nthread, pre=pre), 3)
+        rates[nthread] = len(seqs) * after / t
+        print(f"batch of {len(seqs)} candidates from one trigger state, {nthread} thread(s): "
+              f"{rates[nthread]:.0f} simulated s per wall s ({len(seqs) / t:.1f} candidates of {after:.2f} s per s)")
+    print(f"2 threads / 1 thread: {rates[2] / rates[1]:.2f} x (target 1.7 x)")
+    t_score = timed(lambda: [score(r, nao) for r in simulate_batch(nao, scen, seqs, nthread=2, pre=pre)], 3)
+    print(f"batch of {len(seqs)} simulated and scored on 2 threads: {len(seqs) / t_score:.1f} candidates per s")
+
+    # overhead: bare rollout vs the full model's rollout plus scoring, same start state and controls
+    full = pre.model
+    bare = bare_model(nao)
+    controls = reaction_controls(nao, full, scen, [seq], pre.ctrl)
+    n = controls.shape[1]
+    state0, warm = pre.state[None], pre.warmstart[None]
+
+    def roll(model):
+        return mujoco.rollout.rollout(model, [mujoco.MjData(model)], state0, controls, nstep=n, initial_warmstart=warm)
+
+    t_bare = timed(lambda: roll(bare), 15)
+    t_full = timed(lambda: roll(full), 15)
+    one = simulate_batch(nao, scen, [seq], nthread=1, pre=pre)[0]
+    t_sc = timed(lambda: score(one, nao), 15)
+    print(f"bare rollout {t_bare * 1000:.1f} ms; with damage sensors {t_full * 1000:.1f} ms "
+          f"(+{(t_full / t_bare - 1) * 100:.1f} %); scoring {t_sc * 1000:.1f} ms; sensors + scoring "
+          f"+{((t_full + t_sc) / t_bare - 1) * 100:.1f} % over the bare rollout (target <= 15 %)")
+    assert np.isfinite(one.sensordata).all()
+
+
+if __name__ == "__main__":
+    main()
