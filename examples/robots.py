@@ -1,0 +1,11 @@
+"""List the shipped robots and load one (a user's robot folder loads the same way: load_robot("path"))."""
+
+from retarget.kinematics import robot_height
+from retarget.mjmodel import mujoco_model
+from retarget.robot import available_robots, load_robot
+
+for name in available_robots():
+    robot = load_robot(name)
+    model = mujoco_model(robot)  # built from the same URDF, with servos and damage sensors
+    print(f"{name}: {robot.n} joints, {robot.mass:.2f} kg, {robot_height(robot):.2f} m, "
+          f"MuJoCo model with {model.nu} servos and {model.nsensor} sensors")

@@ -1,0 +1,22 @@
+"""Simulate a retargeted fall after a push, score it against no reaction, and write the report."""
+
+from retarget.data import shipped_clip
+from retarget.evaluate import evaluate_named
+from retarget.falls import choose_fall, find_falls
+from retarget.motion import load_motion
+from retarget.report import comparison, write_report
+from retarget.retarget import retarget
+from retarget.robot import load_robot
+from retarget.scenario import scenario
+
+nao = load_robot("nao")
+motion = load_motion(shipped_clip())
+seq = retarget(motion, nao, *choose_fall(motion, find_falls(motion)))
+scen = scenario("push-front", speed=1.0)  # pushed from behind: falls forwards
+baseline = evaluate_named(nao, scen, "hold")  # no reaction (the paper's "Head" fall)
+fall = evaluate_named(nao, scen, seq, "retargeted")
+c = comparison(baseline.damage, fall.damage)
+print(f"no reaction f = {baseline.damage.objective:.3f}, retargeted f = {fall.damage.objective:.3f}, "
+      f"ratio {c['objective']['ratio_a_over_b']:.2f}; first contact {fall.damage.first_contact}")
+write_report(nao, [baseline, fall], "out/example_score")
+print("report: out/example_score/report.html")
