@@ -68,10 +68,12 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
     spec.modelname = robot.name
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    # elliptic friction cones with a high impratio stop the slow slip of soft contacts under a steady
-    # sideways load (a standing robot's feet would otherwise creep apart)
-    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    spec.option.impratio = 10.0
+    # friction cone per robot (robot.json "simulation"). The shipped robots use elliptic cones with impratio 10:
+    # the more faithful friction model, and without it a standing H1's feet creep apart. Pyramidal (MuJoCo's
+    # default) runs about 20 % faster but changes fall objectives by up to 25 % (measured on the NAO).
+    cone = robot.simulation.get("cone", "elliptic")
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
+    spec.option.impratio = float(robot.simulation.get("impratio", 10.0 if cone == "elliptic" else 1.0))
     root = spec.body(robot.root_link)
     root.add_freejoint(name="root")
     root.pos = [0.0, 0.0, standing_base_height(robot)]

@@ -101,6 +101,7 @@ class Robot:
     standing: np.ndarray  # (n,) rad
     servos: tuple[ServoParams, ...]  # (n,)
     damage: Mapping[str, Any] = field(default_factory=dict)
+    simulation: Mapping[str, Any] = field(default_factory=dict)  # MuJoCo options: friction cone, impratio
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -370,8 +371,13 @@ def load_robot(name_or_path: str | Path) -> Robot:
         if j not in names:
             raise RobotFileError(f"unknown joint {j!r}", file=meta_path, where="damage")
 
+    simulation = meta.get("simulation", {})
+    if not isinstance(simulation, dict) or simulation.get("cone", "elliptic") not in ("pyramidal", "elliptic") \
+            or not isinstance(simulation.get("impratio", 1.0), (int, float)) or simulation.get("impratio", 1.0) < 1:
+        raise RobotFileError("simulation needs cone 'pyramidal' or 'elliptic' and impratio >= 1", file=meta_path,
+                             where="simulation")
     return Robot(name=name, folder=folder, urdf_path=urdf_path, description=str(meta.get("description", "")),
                  root_link=root_link, joints=joints, fixed_joints=tuple(j for j in all_joints if j.kind == "fixed"),
                  links=MappingProxyType(links), frames=MappingProxyType(dict(frames)), imu_link=imu_link,
                  valuable_parts=tuple(parts), standing=standing, servos=tuple(servos),
-                 damage=MappingProxyType(damage))
+                 damage=MappingProxyType(damage), simulation=MappingProxyType(dict(simulation)))

@@ -122,7 +122,11 @@ class TriggerState:
     """The shared part of a fall: the record up to the start of the reaction, and the full state there."""
 
     model: mujoco.MjModel
-    record: _Recorder
+    idx: MjIndex
+    times: np.ndarray  # (T0,) the record up to the start of the reaction
+    qpos: np.ndarray  # (T0, nq)
+    qvel: np.ndarray  # (T0, nv)
+    sens: np.ndarray  # (T0, nsensordata)
     state: np.ndarray  # (nstate,) FULLPHYSICS
     warmstart: np.ndarray  # (nv,)
     ctrl: np.ndarray  # (nu,) servo command at the start
@@ -163,7 +167,10 @@ def run_to_trigger(robot: Robot, scen: Scenario) -> TriggerState:
     state = np.empty(mujoco.mj_stateSize(model, STATE_SPEC))
     mujoco.mj_getState(model, data, state, STATE_SPEC)
     start = None if trigger is None else (trigger if scen.intentional else trigger + scen.detector.latency)
-    return TriggerState(model, rec, state, data.qacc_warmstart.copy(), data.ctrl.copy(), trigger, start, problems)
+    return TriggerState(model, idx, np.asarray(rec.times), np.asarray(rec.qpos).reshape(-1, model.nq),
+                        np.asarray(rec.qvel).reshape(-1, model.nv),
+                        np.asarray(rec.sens).reshape(-1, model.nsensordata), state, data.qacc_warmstart.copy(),
+                        data.ctrl.copy(), trigger, start, problems)
 
 
 def _warnings(data: mujoco.MjData) -> list[str]:
@@ -231,19 +238,18 @@ def _check(times: np.ndarray, qvel_max: float, base: np.ndarray, sens: np.ndarra
 def _finish(robot: Robot, scen: Scenario, pre: TriggerState, times: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
             sens: np.ndarray, problems: list[str]) -> SimResult:
     """Join the shared pre-trigger record and one reaction's record (full qpos (T, nq), qvel (T, nv))."""
-    model = pre.model
-    r = pre.record
-    T = np.concatenate([np.asarray(r.times), times])
-    Q = np.concatenate([np.asarray(r.qpos).reshape(-1, model.nq), qpos])
-    V = np.concatenate([np.asarray(r.qvel).reshape(-1, model.nv), qvel])
-    S = np.concatenate([np.asarray(r.sens).reshape(-1, model.nsensordata), sens])
-    idx = MjIndex.of(model, robot)
+    model, idx = pre.model, pre.idx
+    T = np.concatenate([pre.times, times])
+    Q = np.concatenate([pre.qpos, qpos])
+    V = np.concatenate([pre.qvel, qvel])
+    S = np.concatenate([pre.sens, sens])
     qvel_max = float(np.abs(V).max()) if np.isfinite(V).all() and len(V) else (np.inf if len(V) else 0.0)
     problems = list(pre.problems) + problems + _check(T, qvel_max, Q[:, :7], S)
     status = "diverged" if problems else ("no_fall" if pre.start_time is None else "ok")
     if pre.start_time is None and not problems:
         problems.append(f"the detector never fired within {scen.max_wait} s after the push: the robot did not fall")
-    meta = {"timestep_s": model.opt.timestep, "integrator": "implicitfast", "cone": "elliptic",
+    meta = {"timestep_s": model.opt.timestep, "integrator": "implicitfast",
+            "cone": "elliptic" if model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC else "pyramidal",
             "impratio": float(model.opt.impratio), "floor_friction": scen.friction,
             "floor_solref": [float(x) for x in model.geom_solref[model.geom("floor").id]], "versions": versions()}
     return SimResult(robot.name, scen.as_dict(), scen.reaction, T, Q[:, idx.qpos], Q[:, :7], Q, V, S, idx.sensors,
