@@ -68,6 +68,8 @@ class DamageReport:
     objective_joints: tuple[str, ...]
     params: dict = field(default_factory=dict)
     series: dict = field(default_factory=dict)  # time series for plots (first contact point, energies)
+    # per valuable part: the lowest height its shapes reach over the fall (m); about 0 when it touches
+    clearance: dict = field(default_factory=dict)
 
     @property
     def worst_joint(self) -> dict[str, str]:
@@ -89,6 +91,29 @@ def load_magnitudes(result: SimResult, robot: Robot) -> np.ndarray:
     Tq = result.sensordata[:, sensor_index(result, [f"torque:{j}" for j in robot.joint_names])]
     return np.stack([np.abs(F[..., 2]), np.linalg.norm(F[..., :2], axis=-1),
                      np.abs(Tq[..., 2]), np.linalg.norm(Tq[..., :2], axis=-1)], axis=-1)
+
+
+def part_lowest_point(robot: Robot, part, pos: np.ndarray, quat_wxyz: np.ndarray) -> np.ndarray:
+    """(T,) lowest world z (m) of a valuable part's shapes, for its link at positions (T, 3) and
+    orientations (T, 4) w-x-y-z."""
+    from scipy.spatial.transform import Rotation
+
+    R = Rotation.from_quat(quat_wxyz[:, [1, 2, 3, 0]]).as_matrix()  # (T, 3, 3)
+    low = np.full(len(pos), np.inf)
+    for i in part.shape_index:
+        sh = robot.links[part.link][1][i]
+        Rs = R @ Rotation.from_euler("xyz", sh.rpy).as_matrix()
+        cz = pos[:, 2] + R[:, 2, :] @ np.asarray(sh.xyz)
+        if sh.kind == "sphere":
+            z = cz - sh.size[0]
+        elif sh.kind == "box":
+            z = cz - 0.5 * np.abs(Rs[:, 2, :]) @ np.asarray(sh.size)
+        else:
+            r, h = sh.size
+            az = np.abs(Rs[:, 2, 2])
+            z = cz - 0.5 * h * az - r * np.sqrt(np.maximum(0.0, 1.0 - az * az))
+        low = np.minimum(low, z)
+    return low
 
 
 def debounce(on: np.ndarray, gap: int) -> np.ndarray:
@@ -164,7 +189,11 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = ObjectivePa
     first = next((imp for imp in impacts if imp.link not in feet), None)
 
     valuable = []
+    clearance = {}
     for part in robot.valuable_parts:
+        low = part_lowest_point(robot, part, result.sensor(f"vpos:{part.name}")[after],
+                                result.sensor(f"vquat:{part.name}")[after])
+        clearance[part.name] = float(low.min()) if len(low) else None
         touch = sum(result.sensor(f"touch:{part.name}:{i}")[:, 0] for i in part.shape_index)
         hit = np.nonzero((touch > 0) & after)[0]
         if len(hit):
@@ -195,7 +224,7 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = ObjectivePa
     f = objective(impulses[idx], robot.weights()[idx], params)
     return DamageReport(robot.name, "ok", joints, impulses, impacts, first.link if first else None,
                         first.speed if first else None, valuable, violations, f, obj_joints, pset,
-                        _series(result, bs, links, first) if series else {})
+                        _series(result, bs, links, first) if series else {}, clearance)
 
 
 def _series(result: SimResult, bs: dict, links: tuple[str, ...], first: Impact | None) -> dict:

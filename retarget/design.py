@@ -7,7 +7,8 @@ joints (the NAO's RHipYawPitch) follow their leader.
 
 Cost of a candidate in one scenario: the paper's objective f plus penalties for every constraint it violates
 (impulse above threshold, impact speed above the limit, a valuable part touching the ground, a joint leaving its
-range); a candidate whose simulation diverged or where the robot did not fall costs `FAIL_COST`. Over several
+range) and a smooth penalty when a valuable part comes closer to the floor than a margin (its clearance); a
+candidate whose simulation diverged or where the robot did not fall costs `FAIL_COST`. Over several
 scenarios the cost is their mean (default) or worst case.
 
 Runs are reproducible (fixed seed), show progress, write every evaluation to `history.jsonl` as it is made and a
@@ -44,7 +45,12 @@ class Penalties:
     impact_speed: float = 2.0  # per m/s above the robot's max_impact_speed
     valuable_touch: float = 5.0  # per valuable part touching the ground ...
     valuable_speed: float = 5.0  # ... plus this per m/s of its vertical speed
+    clearance: float = 10.0  # per valuable part, times the fraction of `clearance_margin` it lacks (a smooth
+    clearance_margin: float = 0.05  # m; signal that leads the search away from touching)
     joint_range: float = 20.0  # per rad a joint leaves its range
+    # joint importance weights beta_i used in the design cost (not in the reported objective, which keeps the
+    # robot's own weights): a larger weight on the joints that carry a valuable part moves the load elsewhere
+    joint_weights: tuple[tuple[str, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -98,12 +104,22 @@ def penalised_cost(d: DamageReport, robot: Robot, pen: Penalties) -> tuple[float
     if d.status != "ok":
         return FAIL_COST, {"status": d.status}
     parts = {"objective": d.objective}
+    if pen.joint_weights:
+        from retarget.damage import objective
+
+        beta = robot.weights()
+        for name, w in pen.joint_weights:
+            beta[robot.index(name)] = w
+        idx = [robot.index(j) for j in d.objective_joints]
+        parts["objective"] = objective(d.impulses[idx], beta[idx])
     thr = robot.thresholds()
     parts["threshold"] = pen.threshold * float(np.maximum(d.impulses / thr - 1.0, 0.0).sum())
     v_max = float(robot.damage.get("max_impact_speed", np.inf))
     parts["impact_speed"] = pen.impact_speed * max(0.0, (d.impact_speed or 0.0) - v_max)
     parts["valuable"] = sum(pen.valuable_touch + pen.valuable_speed * max(0.0, c["vertical_speed"])
                             for c in d.valuable_contacts)
+    parts["clearance"] = pen.clearance * sum(max(0.0, pen.clearance_margin - c) / pen.clearance_margin
+                                             for c in d.clearance.values() if c is not None)
     parts["joint_range"] = pen.joint_range * sum(
         float(v.split("by ")[1].split(" rad")[0]) for v in d.violations if "left its range" in v)
     return float(sum(parts.values())), parts
@@ -198,7 +214,8 @@ def optimize(robot: Robot, seed_seq: FallSequence, scenarios: list[Scenario], ou
                 np.random.seed(seed + es.countiter)  # cma samples from numpy's global generator
                 X = es.ask()
                 state["pending"] = {"generation": es.countiter, "X": [np.asarray(x) for x in X]}
-                write_bytes_atomic(ckpt_path, pickle.dumps(state))
+                state = _checkpoint(ckpt_path, state)
+                es = state["es"]
             gen, X = state["pending"]["generation"], state["pending"]["X"]
             done = {h["index"]: h for h in history if h["generation"] == gen}
             todo = [i for i in range(len(X)) if i not in done]
@@ -213,9 +230,11 @@ def optimize(robot: Robot, seed_seq: FallSequence, scenarios: list[Scenario], ou
                 evals += len(todo)
                 if progress:
                     progress(len(todo), min(h["cost"] for h in history))
+            np.random.seed(seed + 100_003 + gen)  # tell may draw too: the same numbers after a resume
             es.tell(X, [done[i]["cost"] for i in range(len(X))])
             state["pending"] = None
-            write_bytes_atomic(ckpt_path, pickle.dumps(state))
+            state = _checkpoint(ckpt_path, state)
+            es = state["es"]
     ranked = [h for h in history if h["generation"] >= 0]
     best_rec = min(ranked, key=lambda h: h["cost"]) if ranked else history[0]
     x_best = np.asarray(best_rec["x"]) if best_rec["x"] is not None else np.zeros(design.dim)
@@ -229,6 +248,14 @@ def optimize(robot: Robot, seed_seq: FallSequence, scenarios: list[Scenario], ou
                                              "best_scenarios": best_rec["scenarios"],
                                              "evaluations_to_90_percent": evaluations_to_fraction(history, 0.9)})
     return OptimizeResult(best, float(best_rec["cost"]), float(seed_cost), evals, history, out)
+
+
+def _checkpoint(path: Path, state: dict) -> dict:
+    """Write the checkpoint and continue from what was written: a resumed run and an uninterrupted one then
+    work on the very same (unpickled) optimizer state, so they give the same numbers."""
+    blob = pickle.dumps(state)
+    write_bytes_atomic(path, blob)
+    return pickle.loads(blob)
 
 
 def evaluations_to_fraction(history: list[dict], fraction: float) -> int | None:

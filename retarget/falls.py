@@ -5,8 +5,9 @@ From the pelvis height h(t) (smoothed over 0.1 s) and the standing pelvis height
   needs the pelvis back above 0.75 h_s;
 - onset: the last frame before the drop whose pelvis descent speed is below 0.2 m/s while above 0.6 h_s;
 - impact: the first frame after onset where a body point other than the feet comes within 0.1 m of the floor
-  (the first contact body), or, when none does, the frame of peak descent speed;
-- end: the first frame after impact where the pelvis is back within 2 cm of its lowest point of the fall.
+  (0.15 m for the pelvis and hips, whose joint centres sit higher when the body touches): the first contact
+  body; when none does, the frame of peak descent speed;
+- end: the first frame, not before the impact, where the pelvis is within 2 cm of its lowest point of the fall.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ from retarget.errors import RetargetError
 from retarget.motion import Motion
 
 CONTACT_HEIGHT_M = 0.10
+# a joint centre is this far above the floor when the body around it touches: the pelvis (buttocks) sits higher
+CONTACT_HEIGHT_BY_KEYPOINT = {"pelvis": 0.15, "l_hip": 0.15, "r_hip": 0.15}
 NON_FOOT = ("head", "head_top", "chest", "pelvis", "l_shoulder", "r_shoulder", "l_elbow", "r_elbow",
             "l_wrist", "r_wrist", "l_knee", "r_knee", "l_hip", "r_hip")
 
@@ -57,8 +60,8 @@ def find_falls(motion: Motion) -> list[Fall]:
     h = _smooth(motion.kp("pelvis")[:, 2], max(1, round(0.1 / dt)))
     hs = float(np.percentile(h, 90))
     v = np.gradient(h, dt)
-    low = np.array([motion.kp(k)[:, 2] for k in NON_FOOT if motion.has(k)])  # (K, T)
     low_names = [k for k in NON_FOOT if motion.has(k)]
+    low = np.array([motion.kp(k)[:, 2] - CONTACT_HEIGHT_BY_KEYPOINT.get(k, CONTACT_HEIGHT_M) for k in low_names])
     falls: list[Fall] = []
     armed = False
     t = 0
@@ -75,7 +78,7 @@ def find_falls(motion: Motion) -> list[Fall]:
         onset = ground
         while onset > 0 and not (-v[onset] < 0.2 and h[onset] > 0.6 * hs):
             onset -= 1
-        touching = np.argwhere(low[:, onset:ground + round(1.0 / dt)] < CONTACT_HEIGHT_M)
+        touching = np.argwhere(low[:, onset:ground + round(1.0 / dt)] < 0.0)
         if len(touching):
             first = touching[np.argmin(touching[:, 1])]
             impact, contact = onset + int(first[1]), low_names[int(first[0])]
@@ -87,7 +90,7 @@ def find_falls(motion: Motion) -> list[Fall]:
         if len(rise):
             stop = ground + int(rise[0])
         h_min = float(h[ground:stop].min())
-        end = ground + int(np.nonzero(h[ground:stop] <= h_min + 0.02)[0][0])
+        end = max(impact, ground + int(np.nonzero(h[ground:stop] <= h_min + 0.02)[0][0]))
         if h[onset] - h_min >= 0.4 * hs:
             falls.append(Fall(len(falls), onset, impact, end, onset * dt, impact * dt, end * dt,
                               float(h[onset] - h_min), float(-v[onset:end + 1].min()), contact))

@@ -4,7 +4,8 @@ What is added in code: a free joint on the root link, a floor, one position serv
 gains and torque limits), joint damping/armature/friction, one site per joint at the joint anchor with
 its z axis along the joint axis carrying a `force` and a `torque` sensor, body-point velocity sensors
 (`framelinvel`, `frameangvel` at the link origin) and a floor `contact` sensor on every link with shapes, an
-IMU (gyro, accelerometer, orientation), `touch` sensors covering each valuable part, and whole-body CoM
+IMU (gyro, accelerometer, orientation), `touch` sensors covering each valuable part and the pose of its
+link (for its clearance above the floor), and whole-body CoM
 position and velocity. Link poses and energies are not sensors: they follow from the recorded qpos/qvel
 (`retarget.simulate.kinematics_at`), computed only where a report needs them.
 
@@ -125,6 +126,9 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
         spec.add_sensor(name=tag, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
 
     for part in robot.valuable_parts:
+        for tag, kind in (("vpos", mujoco.mjtSensor.mjSENS_FRAMEPOS), ("vquat", mujoco.mjtSensor.mjSENS_FRAMEQUAT)):
+            spec.add_sensor(name=f"{tag}:{part.name}", type=kind, objtype=mujoco.mjtObj.mjOBJ_XBODY,
+                            objname=part.link)
         body = spec.body(part.link)
         shapes = robot.links[part.link][1]
         for i in part.shape_index:

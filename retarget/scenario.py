@@ -26,18 +26,21 @@ REACTIONS = ("sequence", "hold", "limp")
 class Push:
     """A push at the torso: it makes the robot fall towards `direction`. `speed` (m/s) is the whole-body
     speed change it would give a free body (impulse = mass × speed), spread over `duration` (s) from `start`
-    (s), applied `height` (m) above the torso link's origin."""
+    (s), applied `height` (m) above the torso link's origin, turned by `angle_deg` about the vertical."""
 
     direction: str = "back"
     speed: float = 1.0
     duration: float = 0.1
     start: float = 0.2
     height: float = 0.0
+    angle_deg: float = 0.0  # the push direction turned about the vertical (counter-clockwise seen from above)
 
     def force(self, robot: Robot) -> np.ndarray:
         """(3,) world force (N) during the push."""
         dx, dy = DIRECTIONS[self.direction]
-        return robot.mass * self.speed / self.duration * np.array([dx, dy, 0.0])
+        a = np.radians(self.angle_deg)
+        d = np.array([dx * np.cos(a) - dy * np.sin(a), dx * np.sin(a) + dy * np.cos(a), 0.0])
+        return robot.mass * self.speed / self.duration * d
 
 
 @dataclass(frozen=True)
@@ -91,7 +94,8 @@ SCENARIOS = ("push-front", "push-back", "push-left", "push-right", "intentional"
 
 def scenario(name: str, **overrides) -> Scenario:
     """A named scenario (see module doc) with optional field overrides (e.g. reaction="hold")."""
-    push_fields = {k: overrides.pop(k) for k in ("speed", "duration", "start", "height") if k in overrides}
+    push_fields = {k: overrides.pop(k) for k in ("speed", "duration", "start", "height", "angle_deg")
+                   if k in overrides}
     if name == "intentional":
         return Scenario(name, push=None, **overrides)
     if not name.startswith("push-") or name[5:] not in DIRECTIONS:
