@@ -5,7 +5,7 @@ per-joint table, the figures, the objective ratio, where the worst impulses sit,
 ground, impact speeds; then every design re-scored under pushes it was not optimized for. Writes
 docs/case_study/ and the README's case-study section.
 
-    python examples/case_study.py [--budget 1500] [--robots nao,h1] [--out docs/case_study]
+    python examples/case_study.py [--budget 900] [--robots nao,h1] [--out docs/case_study]
 
 Seeds: front falls from the shipped CMU dive; back falls from the LAFAN1 push-and-fall (subject 1, first fall)
 when ../shared/data/bvh holds it (test data, not shipped), otherwise from the shipped authored back breakfall.
@@ -34,7 +34,10 @@ from retarget.scenario import scenario
 ROOT = Path(__file__).resolve().parents[1]
 LAFAN_BACK = ROOT.parent / "shared" / "data" / "bvh" / "lafan1_pushAndFall1_subject1.bvh"
 ALPHA = np.array([0.25, 0.25, 1.0, 1.0])
-ROBUST = [(speed, angle) for speed in (0.7, 1.0, 1.3) for angle in (-20.0, 0.0, 20.0) if (speed, angle) != (1.0, 0.0)]
+HEAD_WEIGHT = 5.0  # design-cost weight of the joints carrying the NAO's head (reported objectives keep beta = 1)
+DESIGN_SPEEDS = (0.8, 1.0, 1.25)  # push strengths (m/s) the designs are optimized over, averaged
+# pushes the designs were not optimized for: other strengths and directions
+ROBUST = [(speed, angle) for speed in (0.7, 1.0, 1.4) for angle in (-20.0, 0.0, 20.0) if (speed, angle) != (1.0, 0.0)]
 
 
 def seed_clip(direction: str) -> Path:
@@ -52,7 +55,7 @@ def worst(d, robot) -> dict:
 def study(robot_name: str, budget: int, out: Path) -> list[dict]:
     robot = load_robot(robot_name)
     head_joints = [j for j in ("HeadYaw", "HeadPitch") if j in robot.joint_names]
-    pen = Penalties(joint_weights=tuple((j, 3.0) for j in head_joints))
+    pen = Penalties(joint_weights=tuple((j, HEAD_WEIGHT) for j in head_joints))
     rows = []
     for direction in ("front", "back"):
         name = f"push-{direction}"
@@ -61,8 +64,8 @@ def study(robot_name: str, budget: int, out: Path) -> list[dict]:
         seq = retarget(motion, robot, *choose_fall(motion, find_falls(motion)), check_self_collisions=False)
         scen = scenario(name)
         t0 = time.perf_counter()
-        res = optimize(robot, seq, [scen], out / robot.name / f"{direction}_optimize", budget=budget, seed=1,
-                       penalties=pen, resume=False)
+        res = optimize(robot, seq, [scenario(name, speed=v) for v in DESIGN_SPEEDS],
+                       out / robot.name / f"{direction}_optimize", budget=budget, seed=1, penalties=pen, resume=False)
         wall = time.perf_counter() - t0
         label = direction.capitalize()
         head = evaluate_named(robot, scen, "hold", f"{label}Head")
@@ -131,7 +134,7 @@ def markdown(rows: list[dict], out: Path) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--budget", type=int, default=1500)
+    ap.add_argument("--budget", type=int, default=900)
     ap.add_argument("--robots", default="nao,h1")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "case_study")
     ap.add_argument("--readme", type=Path, default=ROOT / "README.md")

@@ -5,11 +5,12 @@ x (one value per keyframe and joint, in units of `step` times the joint's range)
 decoded angles are clipped to the joint ranges, and the servos' rate limiter keeps the joint speeds. Coupled
 joints (the NAO's RHipYawPitch) follow their leader.
 
-Cost of a candidate in one scenario: the paper's objective f plus penalties for every constraint it violates
-(impulse above threshold, impact speed above the limit, a valuable part touching the ground, a joint leaving its
-range) and a smooth penalty when a valuable part comes closer to the floor than a margin (its clearance); a
-candidate whose simulation diverged or where the robot did not fall costs `FAIL_COST`. Over several
-scenarios the cost is their mean (default) or worst case.
+Cost of a candidate in one scenario: the paper's objective f, relative to the no-reaction fall's, plus
+penalties for every constraint it violates (impulse above threshold, impact speed above the limit, a valuable
+part touching the ground, a joint leaving its range) and a smooth penalty when a valuable part comes closer to
+the floor than a margin (its clearance); a candidate whose simulation diverged or where the robot did not fall
+costs `FAIL_COST`. A cost below 1 is a fall better than not reacting. Over several scenarios the cost is their
+mean (default) or worst case.
 
 Runs are reproducible (fixed seed), show progress, write every evaluation to `history.jsonl` as it is made and a
 checkpoint after every step, and resume from the checkpoint without re-running evaluations already made.
@@ -31,7 +32,7 @@ from retarget.io import provenance, write_bytes_atomic, write_json_atomic
 from retarget.robot import Robot
 from retarget.scenario import Scenario
 from retarget.sequence import FallSequence, extract_keyframes, save_sequence
-from retarget.simulate import run_to_trigger, simulate_batch
+from retarget.simulate import run_to_trigger, simulate, simulate_batch
 
 FAIL_COST = 1e3
 CHECKPOINT_FORMAT = "retarget-optimize/1"
@@ -39,15 +40,17 @@ CHECKPOINT_FORMAT = "retarget-optimize/1"
 
 @dataclass(frozen=True)
 class Penalties:
-    """Weights of the constraint penalties, in units of the objective f."""
+    """Weights of the constraint penalties. The design cost is f / f_ref + penalties, with f_ref the objective
+    of the no-reaction fall in the same scenario, so the weights mean the same for every robot (1.0 = as bad
+    as the whole no-reaction fall)."""
 
-    threshold: float = 1.0  # per unit of relative excess of an impulse over its threshold
-    impact_speed: float = 2.0  # per m/s above the robot's max_impact_speed
-    valuable_touch: float = 5.0  # per valuable part touching the ground ...
-    valuable_speed: float = 5.0  # ... plus this per m/s of its vertical speed
-    clearance: float = 10.0  # per valuable part, times the fraction of `clearance_margin` it lacks (a smooth
+    threshold: float = 0.2  # per unit of relative excess of an impulse over its threshold
+    impact_speed: float = 0.4  # per m/s above the robot's max_impact_speed
+    valuable_touch: float = 1.0  # per valuable part touching the ground ...
+    valuable_speed: float = 1.0  # ... plus this per m/s of its vertical speed
+    clearance: float = 2.0  # per valuable part, times the fraction of `clearance_margin` it lacks (a smooth
     clearance_margin: float = 0.05  # m; signal that leads the search away from touching)
-    joint_range: float = 20.0  # per rad a joint leaves its range
+    joint_range: float = 4.0  # per rad a joint leaves its range
     # joint importance weights beta_i used in the design cost (not in the reported objective, which keeps the
     # robot's own weights): a larger weight on the joints that carry a valuable part moves the load elsewhere
     joint_weights: tuple[tuple[str, float], ...] = ()
@@ -99,8 +102,8 @@ def decode(design: Design, robot: Robot, x: np.ndarray) -> FallSequence:
     return FallSequence(robot.name, robot.joint_names, times - times[0], full, tuple(range(K)), prov, {})
 
 
-def penalised_cost(d: DamageReport, robot: Robot, pen: Penalties) -> tuple[float, dict]:
-    """Objective plus penalties of one scored fall, and the parts of the sum."""
+def penalised_cost(d: DamageReport, robot: Robot, pen: Penalties, f_ref: float = 1.0) -> tuple[float, dict]:
+    """Objective (relative to `f_ref`) plus penalties of one scored fall, and the parts of the sum."""
     if d.status != "ok":
         return FAIL_COST, {"status": d.status}
     parts = {"objective": d.objective}
@@ -112,6 +115,7 @@ def penalised_cost(d: DamageReport, robot: Robot, pen: Penalties) -> tuple[float
             beta[robot.index(name)] = w
         idx = [robot.index(j) for j in d.objective_joints]
         parts["objective"] = objective(d.impulses[idx], beta[idx])
+    parts["objective"] /= f_ref
     thr = robot.thresholds()
     parts["threshold"] = pen.threshold * float(np.maximum(d.impulses / thr - 1.0, 0.0).sum())
     v_max = float(robot.damage.get("max_impact_speed", np.inf))
@@ -134,6 +138,7 @@ class Evaluator:
     penalties: Penalties = field(default_factory=Penalties)
     aggregate: str = "mean"
     nthread: int | None = None
+    stop_at_rest: bool = True  # end each candidate's simulation once it is at rest (see simulate_batch)
 
     def __post_init__(self) -> None:
         if self.aggregate not in ("mean", "max"):
@@ -143,12 +148,19 @@ class Evaluator:
             if p.start_time is None:
                 raise RetargetError(f"in scenario {s.name} the robot does not fall: nothing to design",
                                     fix="use a stronger push (--push-speed) or another scenario")
+        # the no-reaction fall of each scenario: the unit of its cost
+        self.f_ref = []
+        for s in self.scenarios:
+            d = score(simulate(self.robot, replace(s, reaction="hold")), self.robot)
+            self.f_ref.append(d.objective if d.status == "ok" and d.objective else 1.0)
 
     def __call__(self, seqs: list[FallSequence]) -> list[tuple[float, list[dict]]]:
         per = []
         for scen, pre in zip(self.scenarios, self.pre):
-            results = simulate_batch(self.robot, scen, seqs, nthread=self.nthread, pre=pre)
-            per.append([penalised_cost(score(r, self.robot), self.robot, self.penalties) for r in results])
+            results = simulate_batch(self.robot, scen, seqs, nthread=self.nthread, pre=pre,
+                                     stop_at_rest=self.stop_at_rest)
+            f_ref = self.f_ref[len(per)]
+            per.append([penalised_cost(score(r, self.robot), self.robot, self.penalties, f_ref) for r in results])
         out = []
         for i in range(len(seqs)):
             costs = [per[s][i][0] for s in range(len(self.scenarios))]
@@ -172,7 +184,7 @@ def optimize(robot: Robot, seed_seq: FallSequence, scenarios: list[Scenario], ou
              budget: int = 3000, seed: int = 1, n_keyframes: int = 6, step: float = 0.15, sigma0: float = 0.5,
              popsize: int | None = None, aggregate: str = "mean", penalties: Penalties = Penalties(),
              resume: bool = True, progress: Callable[[int, float], None] | None = None,
-             nthread: int | None = None) -> OptimizeResult:
+             nthread: int | None = None, stop_at_rest: bool = True) -> OptimizeResult:
     """CMA-ES over the keyframes of `seed_seq`, `budget` evaluations (one evaluation = one candidate in every
     scenario). Writes out/history.jsonl, out/checkpoint.pkl, out/best.json, out/optimize.json."""
     import cma
@@ -180,10 +192,11 @@ def optimize(robot: Robot, seed_seq: FallSequence, scenarios: list[Scenario], ou
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     design = design_from_sequence(robot, seed_seq, n_keyframes=n_keyframes, step=step)
-    evaluate = Evaluator(robot, scenarios, penalties, aggregate, nthread)
+    evaluate = Evaluator(robot, scenarios, penalties, aggregate, nthread, stop_at_rest)
     params = {"budget": budget, "seed": seed, "n_keyframes": n_keyframes, "step": step, "sigma0": sigma0,
               "popsize": popsize, "aggregate": aggregate, "penalties": asdict(penalties),
-              "scenarios": [s.as_dict() for s in scenarios], "robot": robot.name, "dim": design.dim}
+              "scenarios": [s.as_dict() for s in scenarios], "robot": robot.name, "dim": design.dim,
+              "stop_at_rest": stop_at_rest}
     ckpt_path, hist_path = out / "checkpoint.pkl", out / "history.jsonl"
     history: list[dict] = []
     state = None

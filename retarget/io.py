@@ -52,6 +52,23 @@ def write_json_atomic(path: str | Path, obj: Any, indent: int | None = 1) -> Pat
     return write_text_atomic(path, json.dumps(obj, indent=indent, default=_default) + "\n")
 
 
+def read_json(path: str | Path, what: str = "file", error=None):
+    """Parse a JSON file; a missing file or invalid JSON raises `error` (default `RetargetError`) naming the
+    file and the line and column."""
+    from retarget.errors import RetargetError
+
+    error = error or RetargetError
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise error(f"{what} not found", file=path) from None
+    except UnicodeDecodeError:
+        raise error(f"{what} is not text", file=path) from None
+    except json.JSONDecodeError as exc:
+        raise error(f"invalid JSON: {exc.msg}", file=path, where=f"line {exc.lineno} column {exc.colno}") from None
+
+
 def file_sha256(path: str | Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:

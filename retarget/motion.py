@@ -7,7 +7,6 @@ and puts the floor (lowest foot joint, 5th percentile over the clip) at z = 0.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -194,14 +193,16 @@ def save_motion(motion: Motion, path: str | Path) -> None:
 
 def read_motion_json(path: Path) -> Motion:
     """Read a Motion written by `save_motion`."""
+    from retarget.io import read_json
+
+    d = read_json(path, "motion file")
+    if not isinstance(d, dict) or d.get("format") != MOTION_FORMAT:
+        raise RetargetError("not a motion file", file=path, fix=f'the format field must be "{MOTION_FORMAT}"')
     try:
-        d = json.loads(path.read_text())
-        if d.get("format") != MOTION_FORMAT:
-            raise RetargetError("not a motion file", file=path, fix=f'the format field must be "{MOTION_FORMAT}"')
         return Motion(tuple(d["names"]), np.array(d["parents"]), float(d["frame_time"]),
                       np.array(d["positions"], dtype=float), dict(d["keypoints"]), d.get("source", {}))
-    except (OSError, json.JSONDecodeError, KeyError, ValueError) as exc:
-        raise RetargetError(f"cannot read motion file: {exc}", file=path) from None
+    except (KeyError, ValueError, TypeError) as exc:
+        raise RetargetError(f"invalid motion file: {exc}", file=path) from None
 
 
 __all__ = ["Motion", "load_motion", "save_motion", "BvhError", "UNITS"]

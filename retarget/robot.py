@@ -8,7 +8,6 @@ Pinocchio, PlaCo and MuJoCo models are all built from its URDF (see `retarget.ki
 
 from __future__ import annotations
 
-import json
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from retarget.errors import RobotFileError
+from retarget.io import read_json
 
 ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
 FORMAT = "retarget-robot/1"
@@ -283,14 +283,10 @@ def load_robot(name_or_path: str | Path) -> Robot:
     the field and what is expected."""
     folder = robot_folder(name_or_path)
     meta_path = folder / "robot.json"
-    try:
-        meta = json.loads(meta_path.read_text())
-    except FileNotFoundError:
+    if not meta_path.is_file():
         raise RobotFileError("robot.json is missing", file=meta_path,
-                             fix="a robot folder holds robot.json and the URDF it names") from None
-    except json.JSONDecodeError as exc:
-        raise RobotFileError(f"invalid JSON: {exc.msg}", file=meta_path,
-                             where=f"line {exc.lineno} column {exc.colno}") from None
+                             fix="a robot folder holds robot.json and the URDF it names")
+    meta = read_json(meta_path, "robot.json", RobotFileError)
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise RobotFileError("unknown format", file=meta_path, where="format", fix=f'set "format": "{FORMAT}"')
     name = _require(meta, "name", str, meta_path, "the robot's name (text)")

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -18,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from retarget.errors import RetargetError
-from retarget.io import write_json_atomic, write_text_atomic
+from retarget.io import read_json, write_json_atomic, write_text_atomic
 
 SEQUENCE_FORMAT = "retarget-fall/1"
 
@@ -76,12 +75,7 @@ def save_sequence(seq: FallSequence, path: str | Path) -> Path:
 def load_sequence(path: str | Path) -> FallSequence:
     """Read a sequence file; a file that is not one gets a `RetargetError` naming the field."""
     path = Path(path)
-    try:
-        d = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise RetargetError("file not found", file=path) from None
-    except json.JSONDecodeError as exc:
-        raise RetargetError(f"invalid JSON: {exc.msg}", file=path, where=f"line {exc.lineno}") from None
+    d = read_json(path, "sequence file")
     if not isinstance(d, dict) or d.get("format") != SEQUENCE_FORMAT:
         raise RetargetError("not a fall sequence file", file=path, where="format",
                             fix=f'a sequence file has "format": "{SEQUENCE_FORMAT}" (made by retarget seed)')

@@ -297,11 +297,22 @@ def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, e
                    np.asarray(rec.sens), _warnings(data))
 
 
+REST_CHUNK_S = 0.5  # s of simulation per rollout call when stopping at rest
+REST_SPEED = 0.02  # m/s or rad/s: every generalized speed below this ...
+REST_WINDOW_S = 0.1  # ... for this long, with no new floor contact and a constant servo command: at rest
+
+
 def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None], *, nthread: int | None = None,
-                   pre: TriggerState | None = None) -> list[SimResult]:
+                   pre: TriggerState | None = None, stop_at_rest: bool = False) -> list[SimResult]:
     """The batch path: simulate to the trigger once (or reuse `pre`), then roll out every sequence from
     that state with `mujoco.rollout` (multithreaded, no Python in the loop). With reaction "hold" the
-    sequences are ignored (pass [None])."""
+    sequences are ignored (pass [None]).
+
+    stop_at_rest: roll out in chunks of REST_CHUNK_S and stop a candidate once it is at rest (every speed below
+    REST_SPEED for REST_WINDOW_S, no new floor contact in that time, and a servo command that no longer changes):
+    nothing more can happen to it, so its damage is final, and its record ends there. A continued chunk starts
+    its constraint solver without the previous step's warm start, so these numbers differ from the unchunked
+    path within the solver's tolerance; the optimizer uses it, the single path and reports do not."""
     if scen.reaction == "limp":
         raise SimulationError("the limp baseline changes the model at detection; use simulate(engine='python')")
     pre = pre or run_to_trigger(robot, scen)
@@ -315,12 +326,44 @@ def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None]
     datas = [mujoco.MjData(model) for _ in range(nthread)]
     state0 = np.repeat(pre.state[None], B, axis=0)
     warm = np.repeat(pre.warmstart[None], B, axis=0)
-    state, sens = mujoco.rollout.rollout(model, datas, state0, controls, nstep=n_steps, initial_warmstart=warm)
     nq, nv = model.nq, model.nv
+    if not stop_at_rest:
+        state, sens = mujoco.rollout.rollout(model, datas, state0, controls, nstep=n_steps, initial_warmstart=warm)
+        return [_finish(robot, scen, pre, state[b, :, 0], state[b, :, 1:1 + nq], state[b, :, 1 + nq:1 + nq + nv],
+                        sens[b], []) for b in range(B)]
+    chunk = int(round(REST_CHUNK_S / model.opt.timestep))
+    window = int(round(REST_WINDOW_S / model.opt.timestep))
+    found_cols = np.array([pre.idx.sensors[f"contact:{ln}"].start for ln in shaped_links(robot)])
+    # the step after which each candidate's servo command stays constant
+    changing = np.any(np.abs(np.diff(controls, axis=1)) > 0, axis=2)  # (B, N-1)
+    settled_cmd = np.array([int(np.nonzero(c)[0][-1]) + 2 if c.any() else 0 for c in changing])
+    parts: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in range(B)]
+    active = list(range(B))
+    cur, k0 = state0, 0
+    while active and k0 < n_steps:
+        n = min(chunk, n_steps - k0)
+        st, se = mujoco.rollout.rollout(model, datas[:max(1, min(nthread, len(active)))], cur[active],
+                                        controls[active, k0:k0 + n], nstep=n,
+                                        initial_warmstart=warm[active] if k0 == 0 else None)
+        still = []
+        for i, b in enumerate(active):
+            parts[b].append((st[i], se[i]))
+            vel = st[i, -window:, 1 + nq:1 + nq + nv]
+            found = np.concatenate([p[1] for p in parts[b]])[:, found_cols] > 0
+            new_contact = (found[-window:] & ~found[-window - 1:-1]).any() if len(found) > window else True
+            at_rest = (k0 + n >= settled_cmd[b] + window and np.abs(vel).max() < REST_SPEED and not new_contact)
+            if not at_rest:
+                still.append((i, b))
+        cur = np.zeros_like(state0)
+        for i, b in still:
+            cur[b] = st[i, -1]
+        active = [b for _, b in still]
+        k0 += n
     out = []
     for b in range(B):
-        out.append(_finish(robot, scen, pre, state[b, :, 0], state[b, :, 1:1 + nq], state[b, :, 1 + nq:1 + nq + nv],
-                           sens[b], []))
+        st = np.concatenate([p[0] for p in parts[b]])
+        se = np.concatenate([p[1] for p in parts[b]])
+        out.append(_finish(robot, scen, pre, st[:, 0], st[:, 1:1 + nq], st[:, 1 + nq:1 + nq + nv], se, []))
     return out
 
 

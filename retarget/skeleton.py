@@ -69,14 +69,10 @@ def map_skeleton(names: tuple[str, ...], mapping_file: str | Path | None = None,
                 out[key] = index[cand]
                 break
     if mapping_file is not None:
+        from retarget.io import read_json
+
         path = Path(mapping_file)
-        try:
-            user = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise RetargetError("mapping file not found", file=path) from None
-        except json.JSONDecodeError as exc:
-            raise RetargetError(f"invalid JSON: {exc.msg}", file=path,
-                                where=f"line {exc.lineno} column {exc.colno}") from None
+        user = read_json(path, "mapping file")
         if not isinstance(user, dict):
             raise RetargetError("a mapping file is a JSON object {keypoint: joint name}", file=path)
         for key, joint in user.items():

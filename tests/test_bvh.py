@@ -223,3 +223,20 @@ def test_cli_reports_a_broken_file_without_traceback(tmp_path):
     assert res.returncode == 2
     assert "Traceback" not in res.stderr
     assert f"{path}: line 21" in res.stderr
+
+
+def test_motion_file_round_trip_and_errors(tmp_path):
+    from retarget.motion import save_motion
+
+    m = load_motion(_real("cmu_90_16_fall_on_face_crop_120fps.bvh"))
+    save_motion(m, tmp_path / "m.motion.json")
+    back = load_motion(tmp_path / "m.motion.json")
+    np.testing.assert_allclose(back.positions, m.positions, atol=1e-9)
+    assert back.names == m.names and dict(back.keypoints) == dict(m.keypoints)
+    assert back.frame_time == m.frame_time
+    (tmp_path / "bad.motion.json").write_text('{"format": "retarget-motion/1",\n "names": [}')
+    with pytest.raises(RetargetError, match="line 2 column"):
+        load_motion(tmp_path / "bad.motion.json")
+    (tmp_path / "other.motion.json").write_text('{"format": "x"}')
+    with pytest.raises(RetargetError, match="not a motion file"):
+        load_motion(tmp_path / "other.motion.json")

@@ -18,3 +18,17 @@ def test_manifest_describes_every_shipped_clip():
         assert find_falls(m), f"{c['file']}: no fall found"
         for key in ("source", "licence", "what", "kind"):
             assert c[key]
+        assert c["kind"] in ("captured", "authored")
+
+
+def test_authored_breakfall_is_its_generator_output(tmp_path):
+    import importlib.util
+    import sys
+
+    spec = importlib.util.spec_from_file_location("make_breakfall", MOCAP_DIR / "authored" / "make_breakfall.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["make_breakfall"] = mod
+    spec.loader.exec_module(mod)
+    n = int(mod.KEYS[-1][0] * mod.FPS) + 1
+    text = mod._text(mod._rows(mod.root_heights(n, tmp_path / "x.tmp")))
+    assert text == (MOCAP_DIR / "authored_back_breakfall.bvh").read_text()

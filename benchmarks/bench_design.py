@@ -1,0 +1,46 @@
+"""Benchmark: candidate falls (3 s) evaluated per second by the optimizer's evaluator on this machine, and how
+many evaluations a run needs to reach 90 % of its final improvement. Run `python benchmarks/bench_design.py`."""
+
+from __future__ import annotations
+
+import tempfile
+import time
+
+import numpy as np
+
+from retarget.data import shipped_clip
+from retarget.design import Evaluator, decode, design_from_sequence, evaluations_to_fraction, optimize
+from retarget.falls import choose_fall, find_falls
+from retarget.motion import load_motion
+from retarget.retarget import retarget
+from retarget.robot import load_robot
+from retarget.scenario import scenario
+
+
+def main(budget: int = 600) -> None:
+    nao = load_robot("nao")
+    m = load_motion(shipped_clip())
+    seq = retarget(m, nao, *choose_fall(m, find_falls(m)), check_self_collisions=False)
+    scen = scenario("push-front", after=2.7)  # 3-second falls
+    design = design_from_sequence(nao, seq)
+    rng = np.random.default_rng(0)
+    cands = [decode(design, nao, rng.normal(0, 0.5, design.dim)) for _ in range(18)]  # one CMA-ES generation
+    for nthread in (1, 2):
+        ev = Evaluator(nao, [scen], nthread=nthread)
+        ev(cands[:2])
+        t = time.perf_counter()
+        ev(cands)
+        el = time.perf_counter() - t
+        print(f"{nthread} thread(s): {len(cands) / el:.1f} candidate falls of 3 s simulated and scored per second")
+    with tempfile.TemporaryDirectory() as out:
+        t = time.perf_counter()
+        res = optimize(nao, seq, [scen], out, budget=budget, seed=1, resume=False)
+        el = time.perf_counter() - t
+    n90 = evaluations_to_fraction(res.history, 0.9)
+    print(f"optimize, NAO push-front from the CMU seed, {res.evaluations} evaluations in {el:.0f} s "
+          f"({res.evaluations / el:.1f} per s): cost {res.seed_cost:.2f} → {res.best_cost:.2f}; 90 % of the "
+          f"improvement after {n90} evaluations")
+
+
+if __name__ == "__main__":
+    main()
