@@ -22,6 +22,10 @@ class _Group(click.Group):
         except RetargetError as exc:
             click.echo(f"error: {exc.render()}", err=True)
             sys.exit(2)
+        except KeyboardInterrupt:
+            click.echo("interrupted: the files already written are kept (optimize resumes from its checkpoint "
+                       "when run again with the same options)", err=True)
+            sys.exit(130)
 
 
 @click.group(cls=_Group)
@@ -103,7 +107,7 @@ def quality_summary(seq) -> str:
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default="fall.json", show_default=True)
 def seed(source, robot_name, fall_index, start, end, backend, time_scale, units, up, mapping, keyframes,
          csv_path, naoqi_path, list_only, output):
-    """Retarget a human fall (BVH, or a tracked video's .motion.json) onto a robot: a fall sequence file."""
+    """Retarget a human fall (BVH, or a human motion saved as .motion.json) onto a robot: a fall sequence file."""
     from tqdm import tqdm
 
     from retarget.falls import choose_fall, find_falls

@@ -299,7 +299,8 @@ def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, e
 
 REST_CHUNK_S = 0.5  # s of simulation per rollout call when stopping at rest
 REST_SPEED = 0.02  # m/s or rad/s: every generalized speed below this ...
-REST_WINDOW_S = 0.1  # ... for this long, with no new floor contact and a constant servo command: at rest
+REST_WINDOW_S = 0.1  # ... for this long, with a constant servo command: at rest (no impact can start: an impact
+# needs an approach speed of IMPACT_MIN_SPEED, 0.2 m/s, ten times more)
 
 
 def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None], *, nthread: int | None = None,
@@ -309,10 +310,12 @@ def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None]
     sequences are ignored (pass [None]).
 
     stop_at_rest: roll out in chunks of REST_CHUNK_S and stop a candidate once it is at rest (every speed below
-    REST_SPEED for REST_WINDOW_S, no new floor contact in that time, and a servo command that no longer changes):
+    REST_SPEED for REST_WINDOW_S, and a servo command that no longer changes):
     nothing more can happen to it, so its damage is final, and its record ends there. A continued chunk starts
     its constraint solver without the previous step's warm start, so these numbers differ from the unchunked
-    path within the solver's tolerance; the optimizer uses it, the single path and reports do not."""
+    path within the solver's tolerance (costs within 1e-7, measured); the optimizer uses it, the single path and
+    reports do not. Chunking also keeps the rollout's output arrays small, which alone makes a batch about 1.5
+    times faster on this machine."""
     if scen.reaction == "limp":
         raise SimulationError("the limp baseline changes the model at detection; use simulate(engine='python')")
     pre = pre or run_to_trigger(robot, scen)
@@ -333,7 +336,6 @@ def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None]
                         sens[b], []) for b in range(B)]
     chunk = int(round(REST_CHUNK_S / model.opt.timestep))
     window = int(round(REST_WINDOW_S / model.opt.timestep))
-    found_cols = np.array([pre.idx.sensors[f"contact:{ln}"].start for ln in shaped_links(robot)])
     # the step after which each candidate's servo command stays constant
     changing = np.any(np.abs(np.diff(controls, axis=1)) > 0, axis=2)  # (B, N-1)
     settled_cmd = np.array([int(np.nonzero(c)[0][-1]) + 2 if c.any() else 0 for c in changing])
@@ -349,9 +351,7 @@ def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None]
         for i, b in enumerate(active):
             parts[b].append((st[i], se[i]))
             vel = st[i, -window:, 1 + nq:1 + nq + nv]
-            found = np.concatenate([p[1] for p in parts[b]])[:, found_cols] > 0
-            new_contact = (found[-window:] & ~found[-window - 1:-1]).any() if len(found) > window else True
-            at_rest = (k0 + n >= settled_cmd[b] + window and np.abs(vel).max() < REST_SPEED and not new_contact)
+            at_rest = k0 + n >= settled_cmd[b] + window and np.abs(vel).max() < REST_SPEED
             if not at_rest:
                 still.append((i, b))
         cur = np.zeros_like(state0)
