@@ -332,6 +332,79 @@ def optimize(fall, robot_name, scenario_names, push_speeds, frictions, aggregate
     click.echo(f"wrote {output}/best.json, history.jsonl, optimize.json, report/report.html")
 
 
+def _pair(text: str, what: str, n: int) -> list[float]:
+    from retarget.errors import RetargetError
+
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) != n:
+        raise RetargetError(f"{what}: expected {n} comma-separated numbers, got {text!r}")
+    return vals
+
+
+@cli.command()
+@click.argument("video", type=click.Path())
+@click.option("--fps", type=float, default=None, help="Capture rate (frames/s); overrides the file's.")
+@click.option("--point", "points", multiple=True, help="A point to track: NAME=X,Y (pixels in the first frame).")
+@click.option("--points", "points_file", type=click.Path(dir_okay=False), default=None,
+              help='JSON file {"name": [x, y], ...} of points to track.')
+@click.option("--scale-bar", default=None, help="X1,Y1,X2,Y2,LENGTH_M: two pixels a known distance apart.")
+@click.option("--method", type=click.Choice(["rts", "butterworth", "savgol"]), default="rts", show_default=True,
+              help="Smoother for speed, acceleration and jerk.")
+@click.option("--template", type=int, default=12, show_default=True, help="Template half-size (px).")
+@click.option("--min-quality", type=float, default=0.7, show_default=True, help="Match quality below: invalid.")
+@click.option("-o", "--output", type=click.Path(file_okay=False), default="out/track", show_default=True)
+def track(video, fps, points, points_file, scale_bar, method, template, min_quality, output):
+    """Track points in a (high-speed) video: positions, and with --scale-bar speed, acceleration and jerk."""
+    from tqdm import tqdm
+
+    from retarget.errors import RetargetError
+    from retarget.smoothing import kinematics
+    from retarget.track_report import write_track
+    from retarget.tracking import scale_bar as make_scale_bar
+    from retarget.tracking import to_metres, track_points
+    from retarget.video import frames, probe
+
+    pts = {}
+    if points_file:
+        from retarget.io import read_json
+
+        pts.update({k: tuple(map(float, v)) for k, v in read_json(points_file, "points file").items()})
+    for p in points:
+        if "=" not in p:
+            raise RetargetError(f"--point {p!r}: write NAME=X,Y")
+        name, xy = p.split("=", 1)
+        pts[name] = tuple(_pair(xy, f"--point {name}", 2))
+    if not pts:
+        raise RetargetError("no point to track", fix="give --point NAME=X,Y or --points FILE.json")
+    info = probe(video, fps)
+    if info.fps_source == "container":
+        click.echo(f"note: using the container's frame rate {info.fps:g} fps; high-speed exports often carry the "
+                   "playback rate: give the capture rate with --fps")
+    with tqdm(total=info.n_frames or None, unit="frame", disable=None) as bar:
+        def stream():
+            for item in frames(video, fps):
+                bar.update(1)
+                yield item
+
+        tr = track_points(stream(), pts, template_half=template, min_quality=min_quality)
+    kin = None
+    if scale_bar:
+        x1, y1, x2, y2, length = _pair(scale_bar, "--scale-bar", 5)
+        tr.calibration = make_scale_bar((x1, y1), (x2, y2), length)
+        kin = kinematics(to_metres(tr, tr.calibration), tr.times, method)
+    summary = write_track(tr, kin, output, inputs={"video": video} if Path(video).is_file() else {})
+    for n, bad in summary["invalid_frames"].items():
+        click.echo(f"{n}: {len(tr.times) - len(bad)} of {len(tr.times)} frames valid")
+    if kin:
+        for n, pk in summary["kinematics"]["peak"].items():
+            click.echo(f"{n}: peak speed {pk['speed_m_s']:.3f} m/s, peak acceleration {pk['acceleration_m_s2']:.1f} "
+                       f"m/s² at {pk['time_of_peak_acceleration_s']:.4f} s")
+    click.echo(f"wrote {output}/ (CSV per point, track.json{', speed_acceleration.png' if kin else ''})")
+
+
 def main() -> None:
     """Console entry point."""
     cli()

@@ -1,0 +1,76 @@
+"""Outputs of a tracked recording: CSV per point, a JSON summary, and a plot of speed and acceleration."""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+import numpy as np
+
+from retarget.io import provenance, write_bytes_atomic, write_json_atomic, write_text_atomic
+from retarget.tracking import Track
+
+
+def write_track(track: Track, kin: dict | None, out: str | Path, *, inputs: dict | None = None) -> dict:
+    """Write <point>.csv (pixels, validity, quality, and metres/kinematics when calibrated), track.json and
+    speed_acceleration.png into `out`; returns the summary."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {"format": "retarget-track/1", "points": list(track.names), "frames": len(track.times),
+               "fps": float(1 / np.median(np.diff(track.times))) if len(track.times) > 1 else None,
+               "tracking": track.meta, "calibration": track.calibration,
+               "invalid_frames": {n: np.nonzero(~track.valid[:, p])[0].tolist() for p, n in enumerate(track.names)},
+               "provenance": provenance(inputs or {})}
+    for p, name in enumerate(track.names):
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        head = ["time_s", "x_px", "y_px", "valid", "quality"]
+        if kin:
+            head += ["x_m", "y_m", "vx_m_s", "vy_m_s", "speed_m_s", "ax_m_s2", "ay_m_s2", "jx_m_s3", "jy_m_s3"]
+        w.writerow(head)
+        for k, t in enumerate(track.times):
+            row = [f"{t:.6f}", f"{track.pos[k, p, 0]:.4f}", f"{track.pos[k, p, 1]:.4f}", int(track.valid[k, p]),
+                   f"{track.quality[k, p]:.4f}"]
+            if kin:
+                row += [f"{v:.6g}" for v in (*kin["position"][k, p], *kin["velocity"][k, p], kin["speed"][k, p],
+                                             *kin["acceleration"][k, p], *kin["jerk"][k, p])]
+            w.writerow(row)
+        write_text_atomic(out / f"{name}.csv", buf.getvalue())
+    if kin:
+        acc = np.linalg.norm(kin["acceleration"], axis=-1)
+        summary["kinematics"] = {
+            "method": kin["method"],
+            "noise_floor": {n: {"position_m": kin["noise_floor"][p, :, 0].tolist(),
+                                "velocity_m_s": kin["noise_floor"][p, :, 1].tolist(),
+                                "acceleration_m_s2": kin["noise_floor"][p, :, 2].tolist(),
+                                "jerk_m_s3": kin["noise_floor"][p, :, 3].tolist()} for p, n in enumerate(track.names)},
+            "peak": {n: {"speed_m_s": float(kin["speed"][:, p].max()), "acceleration_m_s2": float(acc[:, p].max()),
+                         "time_of_peak_acceleration_s": float(track.times[int(np.argmax(acc[:, p]))]),
+                         "jerk_m_s3": float(np.linalg.norm(kin["jerk"][:, p], axis=-1).max())}
+                     for p, n in enumerate(track.names)},
+            "impact_frames": {track.names[int(p)]: sorted(set(v)) for p, v in kin.get("impact_frames", {}).items()}}
+        write_bytes_atomic(out / "speed_acceleration.png", _plot(track, kin, acc))
+    write_json_atomic(out / "track.json", summary)
+    return summary
+
+
+def _plot(track: Track, kin: dict, acc: np.ndarray) -> bytes:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for p, n in enumerate(track.names):
+        axes[0].plot(track.times, kin["speed"][:, p], label=n)
+        axes[1].plot(track.times, acc[:, p], label=n)
+    axes[0].set_ylabel("speed (m/s)")
+    axes[1].set_ylabel("acceleration (m/s²)")
+    axes[1].set_xlabel("time (s)")
+    axes[0].legend()
+    axes[0].set_title(f"tracked points ({kin['method']} smoother)")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return buf.getvalue()

@@ -1,0 +1,147 @@
+"""Track points in video for measurement: fixed key-frame template matching with sub-pixel peak fitting.
+
+Each point's template is cut from the key frame (the first) around its given pixel position; in every frame it
+is searched for in a window around the predicted position (last position plus last velocity), with normalised
+cross-correlation (`cv2.matchTemplate`, TM_CCOEFF_NORMED) and a parabolic fit through the peak and its neighbours
+in x and y. The peak value is the frame's match quality; below `min_quality`, or on the window's edge, the frame
+is marked invalid and no position is invented (NaN). After a loss the search window grows (re-acquisition) until
+the point is found again.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from retarget.errors import RetargetError
+
+
+class TrackingError(RetargetError):
+    """Points that cannot be tracked (outside the image, no frames)."""
+
+
+@dataclass
+class Track:
+    """Tracked points: times (T,) s; pos (T, P, 2) px (x right, y down), NaN where invalid; quality (T, P) in
+    [-1, 1]; valid (T, P) bool. `calibration` maps pixels to metres once set."""
+
+    names: tuple[str, ...]
+    times: np.ndarray
+    pos: np.ndarray
+    quality: np.ndarray
+    valid: np.ndarray
+    meta: dict = field(default_factory=dict)
+    calibration: dict | None = None
+
+
+def _subpixel(r: np.ndarray, i: int, j: int) -> tuple[float, float]:
+    """Parabolic peak offsets (dy, dx) in [-0.5, 0.5] around the integer peak (i, j) of r."""
+    def fit(a: float, b: float, c: float) -> float:
+        d = a - 2 * b + c
+        return 0.0 if d >= 0 else float(np.clip(0.5 * (a - c) / d, -0.5, 0.5))
+
+    return fit(r[i - 1, j], r[i, j], r[i + 1, j]), fit(r[i, j - 1], r[i, j], r[i, j + 1])
+
+
+def track_points(frames: Iterable[tuple[int, float, np.ndarray]], points: dict[str, tuple[float, float]], *,
+                 template_half: int = 12, search_half: int = 30, min_quality: float = 0.7,
+                 reacquire: bool = True) -> Track:
+    """Track `points` (name → (x, y) px in the first frame) through `frames` (index, time s, grey image)."""
+    it = iter(frames)
+    try:
+        _, t0, key = next(it)
+    except StopIteration:
+        raise TrackingError("the recording holds no frames") from None
+    H, W = key.shape
+    names = tuple(points)
+    th = template_half
+    templates, offsets, last, vel = [], [], [], []
+    for n in names:
+        x, y = points[n]
+        if not (th + 1 <= x < W - th - 1 and th + 1 <= y < H - th - 1):
+            raise TrackingError(f"point {n!r} at ({x}, {y}) px is outside the image or too close to its edge "
+                                f"({W} x {H} px, template half-size {th} px)",
+                                fix="give a position inside the image, at least the template half-size from the edge")
+        xi, yi = int(round(x)), int(round(y))
+        templates.append(np.ascontiguousarray(key[yi - th:yi + th + 1, xi - th:xi + th + 1]))
+        offsets.append(np.array([x - xi, y - yi]))  # the point inside its template, from the template centre
+        last.append(np.array([float(x), float(y)]))
+        vel.append(np.zeros(2))
+    times, pos, qual = [t0], [np.array(last)], [np.ones(len(names))]
+    lost = np.zeros(len(names), dtype=int)
+    prev_t = t0
+    for _, t, img in it:
+        row, q = np.full((len(names), 2), np.nan), np.zeros(len(names))
+        dt = t - prev_t
+        for p in range(len(names)):
+            grow = min(4, 1 + lost[p]) if reacquire and lost[p] else 1
+            sh = search_half * grow
+            guess = last[p] + vel[p] * dt * (1 + lost[p])
+            cx, cy = int(round(guess[0])), int(round(guess[1]))
+            x0, x1 = max(0, cx - sh - th), min(W, cx + sh + th + 1)
+            y0, y1 = max(0, cy - sh - th), min(H, cy + sh + th + 1)
+            if x1 - x0 < 2 * th + 3 or y1 - y0 < 2 * th + 3:
+                lost[p] += 1
+                continue
+            r = cv2.matchTemplate(img[y0:y1, x0:x1], templates[p], cv2.TM_CCOEFF_NORMED)
+            i, j = np.unravel_index(int(np.argmax(r)), r.shape)
+            q[p] = float(r[i, j])
+            if q[p] < min_quality or not (0 < i < r.shape[0] - 1 and 0 < j < r.shape[1] - 1):
+                lost[p] += 1
+                continue
+            dy, dx = _subpixel(r, i, j)
+            new = np.array([x0 + j + dx + th, y0 + i + dy + th]) + offsets[p]
+            vel[p] = (new - last[p]) / (dt * (1 + lost[p])) if dt > 0 else vel[p]
+            last[p], lost[p] = new, 0
+            row[p] = new
+        times.append(t)
+        pos.append(row)
+        qual.append(q)
+        prev_t = t
+    pos_a = np.array(pos)
+    valid = ~np.isnan(pos_a[..., 0])
+    for p, n in enumerate(names):
+        bad = int((~valid[:, p]).sum())
+        if bad:
+            warnings.warn(f"point {n!r}: {bad} of {len(times)} frames invalid (match quality below {min_quality} "
+                          "or lost): they are marked, not filled in", stacklevel=2)
+    return Track(names, np.array(times), pos_a, np.array(qual), valid,
+                 {"method": "template", "template_half_px": th, "search_half_px": search_half,
+                  "min_quality": min_quality, "reacquire": reacquire, "key_frame": 0})
+
+
+def scale_bar(p1: tuple[float, float], p2: tuple[float, float], length_m: float) -> dict:
+    """A calibration from two image points (px) a known distance apart (m): metres per pixel."""
+    d = float(np.hypot(p2[0] - p1[0], p2[1] - p1[1]))
+    if d <= 0 or not length_m > 0:
+        raise TrackingError("a scale bar needs two different points and a positive length")
+    return {"kind": "scale_bar", "points_px": [list(p1), list(p2)], "length_m": length_m, "m_per_px": length_m / d}
+
+
+def homography(image_px: np.ndarray, world_m: np.ndarray) -> dict:
+    """A planar calibration from four or more image points (N, 2) px and their plane positions (N, 2) m."""
+    image_px, world_m = np.asarray(image_px, float), np.asarray(world_m, float)
+    if len(image_px) < 4 or image_px.shape != world_m.shape:
+        raise TrackingError("a homography needs at least 4 matching image and world points")
+    Hm, _ = cv2.findHomography(image_px, world_m)
+    if Hm is None:
+        raise TrackingError("the points do not define a homography (are 3 of them on a line?)")
+    return {"kind": "homography", "H": Hm.tolist()}
+
+
+def to_metres(track: Track, calibration: dict) -> np.ndarray:
+    """(T, P, 2) positions in metres, x right and y up (image y is down), NaN where invalid."""
+    if calibration["kind"] == "scale_bar":
+        m = calibration["m_per_px"]
+        out = track.pos * m
+        out[..., 1] *= -1
+        return out
+    Hm = np.asarray(calibration["H"])
+    flat = track.pos.reshape(-1, 2)
+    pts = cv2.perspectiveTransform(flat[None].astype(np.float64), Hm)[0] if np.isfinite(flat).any() else flat
+    out = np.where(np.isfinite(flat), pts, np.nan).reshape(track.pos.shape)
+    return out

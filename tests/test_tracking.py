@@ -1,0 +1,161 @@
+"""Tracking synthetic high-speed video with known marker trajectories; video input and its errors."""
+
+from __future__ import annotations
+
+import warnings
+
+import cv2
+import numpy as np
+import pytest
+from video_fixtures import FPS, H, W, render, trajectory
+
+from retarget.errors import RetargetError
+from retarget.smoothing import kinematics
+from retarget.tracking import TrackingError, homography, scale_bar, to_metres, track_points
+from retarget.video import VideoError, frames, probe
+
+OCCLUDED = (60, 70)
+
+
+@pytest.fixture(scope="module")
+def fall_video():
+    frames_, truth = render(200, occlude=OCCLUDED)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        track = track_points(frames_, {"marker": (640.3, 300.7)})
+    return track, truth
+
+
+def test_position_error_below_a_tenth_of_a_pixel(fall_video):
+    track, truth = fall_video
+    v = track.valid[:, 0]
+    err = np.linalg.norm(track.pos[v, 0] - truth[v], axis=1)
+    assert np.sqrt(np.mean(err ** 2)) < 0.1
+
+
+def test_occluded_frames_are_flagged_and_the_point_is_reacquired(fall_video):
+    track, _ = fall_video
+    invalid = np.nonzero(~track.valid[:, 0])[0]
+    assert invalid.tolist() == list(range(*OCCLUDED))
+    assert np.isnan(track.pos[invalid, 0]).all()  # no invented positions
+    assert track.valid[OCCLUDED[1]:, 0].all()
+
+
+def test_speed_and_impact_acceleration(fall_video):
+    """Speed error below 2 % of the fall's peak speed outside the impact (and away from the occluded stretch);
+    the impact-aware smoother's peak acceleration within 15 %, where fixed low-pass filters cut the peak."""
+    track, _ = fall_video
+    pos = to_metres(track, scale_bar((0.0, 0.0), (1000.0, 0.0), 1.0))
+    t = track.times
+    _, v_true, _, A = trajectory(t)
+    peak_true = A - 9.81  # upward deceleration at the middle of the impact (m/s^2)
+    away = (np.abs(t - 0.205) > 0.025) & (t > 0.02) & (t < t[-1] - 0.02)
+    away &= (t < OCCLUDED[0] / FPS - 0.01) | (t > OCCLUDED[1] / FPS + 0.01)
+    peaks = {}
+    for method in ("rts", "butterworth", "savgol"):
+        k = kinematics(pos, t, method)
+        vz = -k["velocity"][:, 0, 1]  # image y is down: downward speed is -v_y
+        peaks[method] = float(-(-k["acceleration"][:, 0, 1]).min())
+        if method == "rts":
+            err = np.abs(vz[away] - v_true[away])
+            assert err.max() < 0.02 * np.abs(v_true).max()
+            assert abs(peaks["rts"] - peak_true) < 0.15 * peak_true
+            assert any(abs(f / FPS - 0.205) < 0.01 for f in k["impact_frames"][0])
+            assert (k["noise_floor"][0, 1, 1:] > 0).all()
+    assert peaks["butterworth"] < 0.85 * peak_true and peaks["savgol"] < 0.85 * peak_true
+
+
+def test_tracking_speed_is_far_above_camera_rate(fall_video):
+    import time
+
+    frames_, _ = render(40)
+    t0 = time.perf_counter()
+    track_points(frames_, {"marker": (640.3, 300.7)})
+    assert len(frames_) / (time.perf_counter() - t0) > 500
+
+
+def test_point_outside_the_image_is_an_error():
+    frames_, _ = render(3)
+    with pytest.raises(TrackingError, match="outside the image"):
+        track_points(frames_, {"head": (W + 5, 100)})
+
+
+def test_lost_track_is_a_warning_not_a_fill(tmp_path):
+    frames_, _ = render(30, occlude=(10, 30))
+    with pytest.warns(UserWarning, match="20 of 30 frames invalid"):
+        track = track_points(frames_, {"m": (640.3, 300.7)})
+    assert np.isnan(track.pos[10:, 0]).all()
+
+
+def test_image_folder_8_and_16_bit_and_the_fps_it_needs(tmp_path):
+    frames_, truth = render(6, noise=0.0)
+    for k, _, img in frames_:
+        cv2.imwrite(str(tmp_path / f"f{k:04d}.png"), (np.clip(img, 0, 1) * 65535).astype(np.uint16))
+    with pytest.raises(VideoError, match="no frame rate"):
+        probe(tmp_path)
+    info = probe(tmp_path, fps=500)
+    assert (info.width, info.height, info.bit_depth, info.n_frames) == (W, H, 16, 6)
+    track = track_points(frames(tmp_path, fps=500), {"m": (640.3, 300.7)})
+    assert np.abs(track.pos[:, 0] - truth).max() < 0.1
+    np.testing.assert_allclose(track.times, np.arange(6) / 500)
+
+
+def test_video_file_rate_from_container_or_override(tmp_path):
+    path = tmp_path / "fall.avi"
+    out = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (320, 240), False)
+    for k in range(10):
+        img = np.zeros((240, 320), np.uint8)
+        cv2.circle(img, (160, 60 + 3 * k), 8, 255, -1)
+        out.write(img)
+    out.release()
+    info = probe(path)
+    assert info.fps_source == "container" and info.fps == pytest.approx(30.0) and info.n_frames == 10
+    assert probe(path, fps=500).fps == 500
+    assert sum(1 for _ in frames(path, fps=500)) == 10
+
+
+def test_unreadable_and_missing_files(tmp_path):
+    (tmp_path / "x.mp4").write_text("not a video")
+    with pytest.raises(VideoError, match="OpenCV cannot read"):
+        probe(tmp_path / "x.mp4")
+    with pytest.raises(VideoError, match="file not found"):
+        probe(tmp_path / "none.mp4")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(VideoError, match="holds no images"):
+        probe(tmp_path / "empty", fps=500)
+
+
+def test_homography_calibration_recovers_plane_positions():
+    world = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.2]], float)
+    Hm = np.array([[400, 30, 200], [-20, 380, 150], [0.05, 0.02, 1.0]])
+    img = np.array([(Hm @ [x, y, 1])[:2] / (Hm @ [x, y, 1])[2] for x, y in world])
+    cal = homography(img, world)
+    from retarget.tracking import Track
+
+    tr = Track(("a",), np.zeros(5), img[:, None, :], np.ones((5, 1)), np.ones((5, 1), bool))
+    np.testing.assert_allclose(to_metres(tr, cal)[:, 0], world, atol=1e-6)  # 1 micrometre
+    with pytest.raises(RetargetError):
+        homography(img[:3], world[:3])
+
+
+def test_cli_track(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    frames_, _ = render(40)
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for k, _, img in frames_:
+        cv2.imwrite(str(folder / f"f{k:04d}.png"), (np.clip(img, 0, 1) * 255).astype(np.uint8))
+    cmd = [sys.executable, "-m", "retarget.cli", "track", str(folder), "--fps", "500", "--point", "m=640.3,300.7",
+           "--scale-bar", "0,0,1000,0,1.0", "-o", str(tmp_path / "out")]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    summary = json.loads((tmp_path / "out" / "track.json").read_text())
+    assert summary["fps"] == pytest.approx(500) and summary["invalid_frames"]["m"] == []
+    lines = (tmp_path / "out" / "m.csv").read_text().splitlines()
+    assert len(lines) == 41 and "speed_m_s" in lines[0]
+    assert (tmp_path / "out" / "speed_acceleration.png").is_file()
+    bad = subprocess.run(cmd[:7] + ["--point", "m=5000,10"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "outside the image" in bad.stderr and "Traceback" not in bad.stderr
