@@ -1,0 +1,49 @@
+"""Benchmark: decoding and tracking at 1280 x 1024 (synthetic 500 fps fall video): frames per second for decoding
+(PNG folder, MJPG AVI) and for tracking one and several points on one core.
+Run `python benchmarks/bench_tracking.py`."""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from video_fixtures import render  # noqa: E402
+
+from retarget.tracking import track_points  # noqa: E402
+from retarget.video import frames  # noqa: E402
+
+cv2.setNumThreads(1)
+
+
+def main() -> None:
+    clip, _ = render(100)
+    for n_points in (1, 4):
+        pts = {f"p{i}": (640.3, 300.7) for i in range(n_points)}  # the one marker, n times: the cost per point
+        t = time.perf_counter()
+        track_points(clip, pts)
+        el = time.perf_counter() - t
+        print(f"tracking {n_points} point(s), 1280 x 1024, one core: {len(clip) / el:.0f} frames/s "
+              f"({len(clip) * n_points / el:.0f} point-frames/s; target 500 frames/s for one point)")
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / "png"
+        folder.mkdir()
+        avi = cv2.VideoWriter(str(Path(tmp) / "f.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 500.0, (1280, 1024), False)
+        for k, _, img in clip:
+            u8 = (np.clip(img, 0, 1) * 255).astype(np.uint8)
+            cv2.imwrite(str(folder / f"{k:05d}.png"), u8)
+            avi.write(u8)
+        avi.release()
+        for label, path, fps in (("PNG folder", folder, 500), ("MJPG AVI", Path(tmp) / "f.avi", None)):
+            t = time.perf_counter()
+            n = sum(1 for _ in frames(path, fps))
+            print(f"decoding {label}, 1280 x 1024: {n / (time.perf_counter() - t):.0f} frames/s")
+
+
+if __name__ == "__main__":
+    main()
