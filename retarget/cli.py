@@ -405,6 +405,53 @@ def track(video, fps, points, points_file, scale_bar, method, template, min_qual
     click.echo(f"wrote {output}/ (CSV per point, track.json{', speed_acceleration.png' if kin else ''})")
 
 
+@cli.command("track-compare")
+@click.argument("track_dir", type=click.Path(file_okay=False))
+@click.option("--point", required=True, help="The tracked point to compare.")
+@click.option("--fall", default="hold", show_default=True, help="The simulated fall: a sequence file, hold or limp.")
+@click.option("--robot", "robot_name", default="nao", show_default=True)
+@click.option("--scenario", "scenario_name", default="push-back", show_default=True, help=SCENARIO_HELP)
+@click.option("--link", required=True, help="The robot link carrying the tracked point (e.g. Head).")
+@click.option("--offset", default="0,0,0", show_default=True, help="The point in the link frame: X,Y,Z (m).")
+@click.option("-o", "--output", type=click.Path(file_okay=False), default="out/track_compare", show_default=True)
+def track_compare(track_dir, point, fall, robot_name, scenario_name, link, offset, output):
+    """Compare a tracked point (from `retarget track` with a calibration) with the same body point of a
+    simulated fall: speed, acceleration and jerk, aligned at impact."""
+    import csv as _csv
+
+    import numpy as np
+
+    from retarget.errors import RetargetError
+    from retarget.evaluate import evaluate_named
+    from retarget.io import provenance, write_json_atomic
+    from retarget.robot import load_robot
+    from retarget.validate import compare, simulated_point
+
+    path = Path(track_dir) / f"{point}.csv"
+    if not path.is_file():
+        raise RetargetError(f"no track of point {point!r}", file=path, fix="run retarget track first, with --point")
+    with open(path) as f:
+        rows = list(_csv.DictReader(f))
+    if not rows or "vx_m_s" not in rows[0]:
+        raise RetargetError("the track has no kinematics", file=path, fix="track with --scale-bar to calibrate it")
+    col = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+    tracked = {"times": col["time_s"], "velocity": np.stack([col["vx_m_s"], col["vy_m_s"]], 1),
+               "acceleration": np.stack([col["ax_m_s2"], col["ay_m_s2"]], 1),
+               "jerk": np.stack([col["jx_m_s3"], col["jy_m_s3"]], 1)}
+    robot = load_robot(robot_name)
+    scen = _make_scenario(scenario_name, None, None, None)
+    sim = evaluate_named(robot, scen, _load_fall(fall, robot)).result
+    c = compare(tracked, simulated_point(sim, robot, link, tuple(_pair(offset, "--offset", 3))))
+    c["provenance"] = provenance({"track": path}, fall=fall, robot=robot.name, scenario=scen.as_dict(), link=link)
+    write_json_atomic(Path(output) / "compare.json", c)
+    r = c["ratios_tracked_over_simulated"]
+    click.echo(f"aligned at impact (shift {c['time_shift_s'] * 1000:.1f} ms); speed RMS difference "
+               f"{c['speed_rms_difference_m_s']:.3f} m/s; tracked / simulated: speed before impact "
+               f"{r['speed_before_m_s']:.2f}, peak acceleration {r['peak_acceleration_m_s2']:.2f}, peak jerk "
+               f"{r['peak_jerk_m_s3']:.2f}, vertical acceleration impulse {r['vertical_acceleration_impulse_m_s']:.2f}")
+    click.echo(f"wrote {output}/compare.json")
+
+
 def main() -> None:
     """Console entry point."""
     cli()

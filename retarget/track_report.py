@@ -10,6 +10,7 @@ import numpy as np
 
 from retarget.io import provenance, write_bytes_atomic, write_json_atomic, write_text_atomic
 from retarget.tracking import Track
+from retarget.validate import impact_measures
 
 
 def write_track(track: Track, kin: dict | None, out: str | Path, *, inputs: dict | None = None) -> dict:
@@ -49,7 +50,9 @@ def write_track(track: Track, kin: dict | None, out: str | Path, *, inputs: dict
                          "time_of_peak_acceleration_s": float(track.times[int(np.argmax(acc[:, p]))]),
                          "jerk_m_s3": float(np.linalg.norm(kin["jerk"][:, p], axis=-1).max())}
                      for p, n in enumerate(track.names)},
-            "impact_frames": {track.names[int(p)]: sorted(set(v)) for p, v in kin.get("impact_frames", {}).items()}}
+            "impact_frames": {track.names[int(p)]: sorted(set(v)) for p, v in kin.get("impact_frames", {}).items()},
+            "impact": {n: impact_measures(track.times, kin["velocity"][:, p], kin["acceleration"][:, p],
+                                          kin["jerk"][:, p]) for p, n in enumerate(track.names)}}
         write_bytes_atomic(out / "speed_acceleration.png", _plot(track, kin, acc))
     write_json_atomic(out / "track.json", summary)
     return summary

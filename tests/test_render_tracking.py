@@ -40,3 +40,8 @@ def test_tracked_head_speed_matches_the_simulation(nao):
     rel = np.abs(kin["speed"][fast, 0] - v_true[fast]) / v_true[fast]
     assert rel.mean() < 0.05
     assert abs(kin["speed"][fast, 0].max() - v_true[fast].max()) < 0.05 * v_true[fast].max()
+    # the simulated body point the comparison uses is the rendered marker's path
+    from retarget.validate import simulated_point
+
+    sim = simulated_point(res, nao, "Head", (0.0, -0.07, 0.055))
+    np.testing.assert_allclose(sim["position"][list(rows)], marker[:, [0, 2]], atol=1e-9)

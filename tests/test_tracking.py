@@ -159,3 +159,28 @@ def test_cli_track(tmp_path):
     assert (tmp_path / "out" / "speed_acceleration.png").is_file()
     bad = subprocess.run(cmd[:7] + ["--point", "m=5000,10"], capture_output=True, text=True)
     assert bad.returncode == 2 and "outside the image" in bad.stderr and "Traceback" not in bad.stderr
+    cmp = subprocess.run([sys.executable, "-m", "retarget.cli", "track-compare", str(tmp_path / "out"), "--point", "m",
+                          "--link", "Head", "--scenario", "push-back", "-o", str(tmp_path / "cmp")],
+                         capture_output=True, text=True)
+    assert cmp.returncode == 0, cmp.stderr[-2000:]
+    assert "speed_rms_difference_m_s" in json.loads((tmp_path / "cmp" / "compare.json").read_text())
+
+
+def test_comparison_with_a_known_trajectory_is_aligned_and_close(fall_video):
+    from retarget.validate import compare
+
+    track, _ = fall_video
+    pos = to_metres(track, scale_bar((0.0, 0.0), (1000.0, 0.0), 1.0))
+    k = kinematics(pos, track.times, "rts")
+    tracked = {"times": track.times, "velocity": k["velocity"][:, 0], "acceleration": k["acceleration"][:, 0],
+               "jerk": k["jerk"][:, 0]}
+    t = np.arange(0, 0.4, 0.002)
+    _, v, a, _ = trajectory(t)
+    zero = np.zeros_like(t)
+    truth = {"times": t, "velocity": np.stack([zero, -v], 1), "acceleration": np.stack([zero, -a], 1),
+             "jerk": np.stack([zero, -np.gradient(a, t)], 1)}
+    c = compare(tracked, truth)
+    assert abs(c["time_shift_s"]) <= 1 / FPS
+    assert c["speed_rms_difference_m_s"] < 0.05
+    r = c["ratios_tracked_over_simulated"]
+    assert abs(r["speed_before_m_s"] - 1) < 0.03 and abs(r["peak_acceleration_m_s2"] - 1) < 0.15
