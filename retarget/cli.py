@@ -89,7 +89,7 @@ def quality_summary(seq) -> str:
 
 
 @cli.command()
-@click.argument("source", type=click.Path(dir_okay=False))
+@click.argument("source", type=click.Path())
 @click.option("--robot", "robot_name", default="nao", show_default=True, help="Robot name or robot folder.")
 @click.option("--fall", "fall_index", type=int, default=None, help="Index of the fall to use (default: the first).")
 @click.option("--start", type=float, default=None, help="Start of the range to retarget (s), instead of --fall.")
@@ -107,7 +107,9 @@ def quality_summary(seq) -> str:
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default="fall.json", show_default=True)
 def seed(source, robot_name, fall_index, start, end, backend, time_scale, units, up, mapping, keyframes,
          csv_path, naoqi_path, list_only, output):
-    """Retarget a human fall (BVH, or a human motion saved as .motion.json) onto a robot: a fall sequence file."""
+    """Retarget a human fall onto a robot: a fall sequence file. SOURCE is a BVH file, a .motion.json human
+    motion, or the folder of a side-view video tracked by `retarget track` (points head, shoulder, elbow, wrist,
+    hip, knee, ankle, toe; calibrated with --scale-bar)."""
     from tqdm import tqdm
 
     from retarget.falls import choose_fall, find_falls
@@ -116,7 +118,13 @@ def seed(source, robot_name, fall_index, start, end, backend, time_scale, units,
     from retarget.robot import load_robot
     from retarget.sequence import export_sequence, extract_keyframes, save_sequence
 
-    motion = load_motion(source, units=units, up=up, mapping=mapping)
+    if Path(source).is_dir():
+        from retarget.tracking import motion_from_track, read_track_dir
+
+        track_, metres = read_track_dir(source)
+        motion = motion_from_track(track_, metres, source=str(source))
+    else:
+        motion = load_motion(source, units=units, up=up, mapping=mapping)
     src = motion.source
     click.echo(f"{source}: {motion.n_frames} frames at {1 / motion.frame_time:.1f} fps, units {src.get('units')}, "
                f"up {src.get('up_axis')}, skeleton {src.get('skeleton_height_m', 0):.2f} m")

@@ -145,3 +145,82 @@ def to_metres(track: Track, calibration: dict) -> np.ndarray:
     pts = cv2.perspectiveTransform(flat[None].astype(np.float64), Hm)[0] if np.isfinite(flat).any() else flat
     out = np.where(np.isfinite(flat), pts, np.nan).reshape(track.pos.shape)
     return out
+
+
+SIDE_POINTS = ("head", "shoulder", "elbow", "wrist", "hip", "knee", "ankle", "toe")
+HALF_WIDTH_M = {"shoulder": 0.18, "elbow": 0.2, "wrist": 0.2, "hip": 0.1, "knee": 0.1, "ankle": 0.1, "toe": 0.1}
+
+
+def motion_from_track(track: Track, positions_m: np.ndarray, *, facing: str = "right", source: str = ""):
+    """A planar human motion from a side view: points named as `SIDE_POINTS` (the visible side), positions
+    (T, P, 2) m (x right, y up). Both sides of the body take the visible side's path, apart by a typical half
+    width; the floor goes to z = 0 (lowest ankle/toe, 5th percentile). Frames where a point is invalid are
+    bridged linearly. Returns a `retarget.motion.Motion` for the retargeter."""
+    from retarget.motion import Motion, floor_height
+
+    missing = [p for p in SIDE_POINTS if p not in track.names and p != "toe"]
+    if missing:
+        raise TrackingError(f"a human seed needs the points {', '.join(SIDE_POINTS)} (toe optional); missing: "
+                            f"{', '.join(missing)}", fix="track them with --point NAME=X,Y")
+    sign = 1.0 if facing == "right" else -1.0
+    T = len(track.times)
+    idx = np.arange(T)
+
+    def path(name: str) -> np.ndarray:
+        p = positions_m[:, track.names.index(name)]
+        out = np.empty((T, 3))
+        for d, src in ((0, 0), (2, 1)):
+            ok = np.isfinite(p[:, src])
+            out[:, d] = np.interp(idx, idx[ok], p[ok, src]) * (sign if d == 0 else 1.0)
+        out[:, 1] = 0.0
+        return out
+
+    pts = {n: path(n) for n in SIDE_POINTS if n in track.names}
+    names, cols = [], []
+    for side, s in (("l", 1.0), ("r", -1.0)):
+        for n in ("shoulder", "elbow", "wrist", "hip", "knee", "ankle", "toe"):
+            if n in pts:
+                p = pts[n].copy()
+                p[:, 1] = s * HALF_WIDTH_M[n]
+                names.append(f"{side}_{n}")
+                cols.append(p)
+    pelvis = 0.5 * (cols[names.index("l_hip")] + cols[names.index("r_hip")])
+    neck = 0.5 * (cols[names.index("l_shoulder")] + cols[names.index("r_shoulder")])
+    chest = pelvis + 0.7 * (neck - pelvis)
+    names += ["pelvis", "chest", "neck", "head"]
+    cols += [pelvis, chest, neck, pts["head"]]
+    pos = np.stack(cols, axis=1)
+    kps = {n: i for i, n in enumerate(names)}
+    pos[..., 2] -= floor_height(pos, kps)
+    parents = np.full(len(names), -1)
+    return Motion(tuple(names), parents, float(np.median(np.diff(track.times))), pos, kps,
+                  {"file": source, "format": "video-track", "units": "m", "up_axis": "image", "facing": facing,
+                   "first_frame": 0, "mapping": {n: n for n in names}})
+
+
+def read_track_dir(folder) -> tuple[Track, np.ndarray]:
+    """A track written by `retarget track` (track.json and one CSV per point, calibrated): the Track and its
+    positions (T, P, 2) m."""
+    import csv
+    from pathlib import Path
+
+    from retarget.io import read_json
+
+    folder = Path(folder)
+    summary = read_json(folder / "track.json", "track summary")
+    names = tuple(summary.get("points", ()))
+    cols = []
+    for n in names:
+        with open(folder / f"{n}.csv") as f:
+            rows = list(csv.DictReader(f))
+        if not rows or "x_m" not in rows[0]:
+            raise TrackingError("the track is not calibrated", file=folder / f"{n}.csv",
+                                fix="track with --scale-bar so positions are in metres")
+        cols.append(rows)
+    times = np.array([float(r["time_s"]) for r in cols[0]])
+    px = np.array([[[float(r["x_px"]), float(r["y_px"])] for r in rows] for rows in cols]).transpose(1, 0, 2)
+    valid = np.array([[r["valid"] == "1" for r in rows] for rows in cols]).T
+    m = np.array([[[float(r["x_m"]), float(r["y_m"])] for r in rows] for rows in cols]).transpose(1, 0, 2)
+    m[~valid] = np.nan
+    q = np.array([[float(r["quality"]) for r in rows] for rows in cols]).T
+    return Track(names, times, px, q, valid, summary.get("tracking", {}), summary.get("calibration")), m

@@ -184,3 +184,45 @@ def test_comparison_with_a_known_trajectory_is_aligned_and_close(fall_video):
     assert c["speed_rms_difference_m_s"] < 0.05
     r = c["ratios_tracked_over_simulated"]
     assert abs(r["speed_before_m_s"] - 1) < 0.03 and abs(r["peak_acceleration_m_s2"] - 1) < 0.15
+
+
+def test_human_fall_from_video_becomes_a_motion_that_retargets(tmp_path, nao):
+    """A side view of a simple articulated human falling backwards (markers on the joints): tracked, turned into a
+    planar human motion matching the true joint paths, and retargeted onto the NAO like a BVH fall (also through
+    the CLI: track, then seed the track folder)."""
+    import subprocess
+    import sys
+
+    from video_fixtures import render_human
+
+    from retarget.falls import choose_fall, find_falls
+    from retarget.retarget import retarget
+    from retarget.tracking import motion_from_track
+
+    frames_, truth, px = render_human()
+    tr = track_points(frames_, {n: tuple(p[0]) for n, p in px.items()}, template_half=10, search_half=20)
+    assert tr.valid.all()
+    pm = to_metres(tr, scale_bar((0.0, 0.0), (1 / 0.0035, 0.0), 1.0))
+    m = motion_from_track(tr, pm)
+    for n in ("head", "shoulder", "wrist", "hip", "knee", "ankle"):
+        key = n if n == "head" else f"l_{n}"
+        d = m.kp(key)[:, [0, 2]] - truth[n]
+        assert np.abs(d - d[0]).max() < 0.005, n  # the same path, up to the floor and image offsets (m)
+    falls = find_falls(m)
+    assert len(falls) == 1
+    seq = retarget(m, nao, *choose_fall(m, falls), check_self_collisions=False)
+    assert seq.diagnostics["joint_limit_violations"] == 0 and seq.diagnostics["lowest_point_after_lift_m"] > -0.005
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for k, _, img in frames_:
+        cv2.imwrite(str(folder / f"f{k:04d}.png"), (np.clip(img, 0, 1) * 255).astype(np.uint8))
+    pts = [a for n, p in px.items() for a in ("--point", f"{n}={p[0, 0]:.3f},{p[0, 1]:.3f}")]
+    run = [sys.executable, "-m", "retarget.cli"]
+    track_cmd = ["track", str(folder), "--fps", "100", *pts, "--template", "10", "--scale-bar",
+                 f"0,0,{1 / 0.0035:.6f},0,1.0", "-o", str(tmp_path / "trk")]
+    res = subprocess.run(run + track_cmd, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    res = subprocess.run(run + ["seed", str(tmp_path / "trk"), "--robot", "nao", "-o", str(tmp_path / "fall.json")],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "joint-limit violations: 0" in res.stdout
