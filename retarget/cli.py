@@ -359,12 +359,19 @@ def _pair(text: str, what: str, n: int) -> list[float]:
 @click.option("--points", "points_file", type=click.Path(dir_okay=False), default=None,
               help='JSON file {"name": [x, y], ...} of points to track.')
 @click.option("--scale-bar", default=None, help="X1,Y1,X2,Y2,LENGTH_M: two pixels a known distance apart.")
-@click.option("--method", type=click.Choice(["rts", "butterworth", "savgol"]), default="rts", show_default=True,
-              help="Smoother for speed, acceleration and jerk.")
+@click.option("--aruco-id", "aruco_ids", type=int, multiple=True, help="Track this ArUco marker (repeat for several).")
+@click.option("--aruco-dict", default="4X4_50", show_default=True, help="ArUco dictionary.")
+@click.option("--detect-round", type=int, default=None, help="Find this many bright round markers in the first frame.")
+@click.option("--tracker", type=click.Choice(["template", "lk", "aruco"]), default=None,
+              help="template (default: fixed key-frame template matching, sub-pixel), lk (Lucas-Kanade from the key "
+                   "frame), aruco (markers' sub-pixel corners; the default with --aruco-id).")
+@click.option("--smoother", type=click.Choice(["rts", "butterworth", "savgol"]), default="rts", show_default=True,
+              help="Smoother for speed, acceleration and jerk (rts keeps impact peaks).")
 @click.option("--template", type=int, default=12, show_default=True, help="Template half-size (px).")
 @click.option("--min-quality", type=float, default=0.7, show_default=True, help="Match quality below: invalid.")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/track", show_default=True)
-def track(video, fps, points, points_file, scale_bar, method, template, min_quality, output):
+def track(video, fps, points, points_file, scale_bar, aruco_ids, aruco_dict, detect_round, tracker, smoother,
+          template, min_quality, output):
     """Track points in a (high-speed) video: positions, and with --scale-bar speed, acceleration and jerk."""
     from tqdm import tqdm
 
@@ -385,8 +392,17 @@ def track(video, fps, points, points_file, scale_bar, method, template, min_qual
             raise RetargetError(f"--point {p!r}: write NAME=X,Y")
         name, xy = p.split("=", 1)
         pts[name] = tuple(_pair(xy, f"--point {name}", 2))
-    if not pts:
-        raise RetargetError("no point to track", fix="give --point NAME=X,Y or --points FILE.json")
+    tracker = tracker or ("aruco" if aruco_ids else "template")
+    if tracker == "aruco" and not aruco_ids:
+        raise RetargetError("--tracker aruco needs --aruco-id ID (repeat for several)")
+    if detect_round:
+        from retarget.tracking import find_round_markers
+
+        pts.update(find_round_markers(next(iter(frames(video, fps)))[2], detect_round))
+        click.echo("round markers: " + ", ".join(f"{n}=({x:.1f}, {y:.1f})" for n, (x, y) in pts.items()))
+    if not pts and tracker != "aruco":
+        raise RetargetError("no point to track", fix="give --point NAME=X,Y, --points FILE.json, --detect-round N "
+                                                     "or --aruco-id ID")
     info = probe(video, fps)
     if info.fps_source == "container":
         click.echo(f"note: using the container's frame rate {info.fps:g} fps; high-speed exports often carry the "
@@ -397,12 +413,21 @@ def track(video, fps, points, points_file, scale_bar, method, template, min_qual
                 bar.update(1)
                 yield item
 
-        tr = track_points(stream(), pts, template_half=template, min_quality=min_quality)
+        if tracker == "aruco":
+            from retarget.tracking import track_aruco
+
+            tr = track_aruco(stream(), list(aruco_ids), aruco_dict)
+        elif tracker == "lk":
+            from retarget.tracking import track_lk
+
+            tr = track_lk(stream(), pts)
+        else:
+            tr = track_points(stream(), pts, template_half=template, min_quality=min_quality)
     kin = None
     if scale_bar:
         x1, y1, x2, y2, length = _pair(scale_bar, "--scale-bar", 5)
         tr.calibration = make_scale_bar((x1, y1), (x2, y2), length)
-        kin = kinematics(to_metres(tr, tr.calibration), tr.times, method)
+        kin = kinematics(to_metres(tr, tr.calibration), tr.times, smoother)
     summary = write_track(tr, kin, output, inputs={"video": video} if Path(video).is_file() else {})
     for n, bad in summary["invalid_frames"].items():
         click.echo(f"{n}: {len(tr.times) - len(bad)} of {len(tr.times)} frames valid")

@@ -226,3 +226,70 @@ def test_human_fall_from_video_becomes_a_motion_that_retargets(tmp_path, nao):
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-2000:]
     assert "joint-limit violations: 0" in res.stdout
+
+
+def _aruco_frames(n: int = 30):
+    d = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
+    marker = np.pad(cv2.aruco.generateImageMarker(d, 7, 80), 10, constant_values=255).astype(np.float32) / 255
+    out, truth = [], []
+    for k in range(n):
+        x, y = 200.0 + 3.37 * k, 150.0 + 1.91 * k  # the marker's top-left corner (sub-pixel motion)
+        M = np.array([[1, 0, x], [0, 1, y]], np.float32)
+        img = cv2.warpAffine(marker, M, (640, 480), flags=cv2.INTER_LINEAR, borderValue=0.5)
+        out.append((k, k / 500, img))
+        truth.append([x + 10 + 40 - 0.5, y + 10 + 40 - 0.5])  # centre of the 80-px marker inside its padding
+    return out, np.array(truth)
+
+
+def test_aruco_markers_by_id_are_found_and_tracked():
+    from retarget.tracking import find_aruco, track_aruco
+
+    frames_, truth = _aruco_frames()
+    assert list(find_aruco(frames_[0][2], [7])) == ["aruco7"]
+    with pytest.raises(TrackingError, match=r"markers \[3\] not found"):
+        find_aruco(frames_[0][2], [3])
+    tr = track_aruco(frames_, [7])
+    assert tr.valid.all()
+    assert np.abs(tr.pos[:, 0] - truth).max() < 0.3
+
+
+def test_lucas_kanade_from_the_key_frame(fall_video):
+    from retarget.tracking import track_lk
+
+    frames_, truth = render(60)
+    tr = track_lk(frames_, {"marker": (640.3, 300.7)})
+    v = tr.valid[:, 0]
+    assert v.mean() > 0.95
+    assert np.sqrt(np.mean(np.sum((tr.pos[v, 0] - truth[v]) ** 2, axis=1))) < 0.3
+
+
+def test_round_markers_are_found_automatically():
+    from video_fixtures import render_human
+
+    from retarget.tracking import find_round_markers
+
+    frames_, truth = render(1, noise=0.0)
+    (name, xy), = find_round_markers(frames_[0][2], 1).items()
+    assert np.hypot(xy[0] - 640.3, xy[1] - truth[0, 1]) < 0.2
+    human, _, px = render_human(duration=0.05)
+    found = np.array(list(find_round_markers(human[0][2], 8).values()))
+    for p in px.values():
+        assert np.hypot(*(found - p[0]).T).min() < 0.5
+
+
+def test_cli_track_aruco_and_round_markers(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    frames_, truth = _aruco_frames(10)
+    folder = tmp_path / "aruco"
+    folder.mkdir()
+    for k, _, img in frames_:
+        cv2.imwrite(str(folder / f"f{k:04d}.png"), (np.clip(img, 0, 1) * 255).astype(np.uint8))
+    run = [sys.executable, "-m", "retarget.cli", "track", str(folder), "--fps", "500"]
+    res = subprocess.run(run + ["--aruco-id", "7", "-o", str(tmp_path / "a")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert json.loads((tmp_path / "a" / "track.json").read_text())["invalid_frames"] == {"aruco7": []}
+    res = subprocess.run(run + ["--detect-round", "5", "-o", str(tmp_path / "b")], capture_output=True, text=True)
+    assert res.returncode == 2 and "round markers" in res.stderr and "Traceback" not in res.stderr
