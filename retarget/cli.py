@@ -369,9 +369,10 @@ def _pair(text: str, what: str, n: int) -> list[float]:
               help="Smoother for speed, acceleration and jerk (rts keeps impact peaks).")
 @click.option("--template", type=int, default=12, show_default=True, help="Template half-size (px).")
 @click.option("--min-quality", type=float, default=0.7, show_default=True, help="Match quality below: invalid.")
+@click.option("--annotate", is_flag=True, help="Also write annotated.avi: the recording with the tracked points.")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/track", show_default=True)
 def track(video, fps, points, points_file, scale_bar, aruco_ids, aruco_dict, detect_round, tracker, smoother,
-          template, min_quality, output):
+          template, min_quality, annotate, output):
     """Track points in a (high-speed) video: positions, and with --scale-bar speed, acceleration and jerk."""
     from tqdm import tqdm
 
@@ -429,6 +430,10 @@ def track(video, fps, points, points_file, scale_bar, aruco_ids, aruco_dict, det
         tr.calibration = make_scale_bar((x1, y1), (x2, y2), length)
         kin = kinematics(to_metres(tr, tr.calibration), tr.times, smoother)
     summary = write_track(tr, kin, output, inputs={"video": video} if Path(video).is_file() else {})
+    if annotate:
+        from retarget.track_report import write_annotated
+
+        click.echo(f"wrote {write_annotated(frames(video, fps), tr, Path(output) / 'annotated.avi')}")
     for n, bad in summary["invalid_frames"].items():
         click.echo(f"{n}: {len(tr.times) - len(bad)} of {len(tr.times)} frames valid")
     if kin:
@@ -483,6 +488,20 @@ def track_compare(track_dir, point, fall, robot_name, scenario_name, link, offse
                f"{r['speed_before_m_s']:.2f}, peak acceleration {r['peak_acceleration_m_s2']:.2f}, peak jerk "
                f"{r['peak_jerk_m_s3']:.2f}, vertical acceleration impulse {r['vertical_acceleration_impulse_m_s']:.2f}")
     click.echo(f"wrote {output}/compare.json")
+
+
+@cli.command("track-plot")
+@click.argument("a", type=click.Path(file_okay=False))
+@click.argument("b", type=click.Path(file_okay=False))
+@click.option("--point", required=True, help="The tracked contact point (the same name in both tracks).")
+@click.option("--labels", default="A,B", show_default=True, help="Two labels, comma-separated.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default="out/two_falls.png", show_default=True)
+def track_plot(a, b, point, labels, output):
+    """Speed and acceleration of the contact point of two tracked falls side by side (the paper's Figs. 9-10)."""
+    from retarget.track_report import plot_two_falls, read_kinematics
+
+    names = tuple((labels.split(",") + ["B"])[:2])
+    click.echo(f"wrote {plot_two_falls(read_kinematics(a, point), read_kinematics(b, point), names, output)}")
 
 
 def main() -> None:

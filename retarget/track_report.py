@@ -77,3 +77,65 @@ def _plot(track: Track, kin: dict, acc: np.ndarray) -> bytes:
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
     plt.close(fig)
     return buf.getvalue()
+
+
+def read_kinematics(folder: str | Path, point: str) -> dict:
+    """times (T,), speed (T,), acceleration magnitude (T,) of a calibrated tracked point (from its CSV)."""
+    from retarget.errors import RetargetError
+
+    path = Path(folder) / f"{point}.csv"
+    if not path.is_file():
+        raise RetargetError(f"no track of point {point!r}", file=path, fix="run retarget track with --point")
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    if not rows or "speed_m_s" not in rows[0]:
+        raise RetargetError("the track has no kinematics", file=path, fix="track with --scale-bar")
+    col = {k: np.array([float(r[k]) for r in rows]) for k in ("time_s", "speed_m_s", "ax_m_s2", "ay_m_s2")}
+    return {"times": col["time_s"], "speed": col["speed_m_s"], "acc": np.hypot(col["ax_m_s2"], col["ay_m_s2"])}
+
+
+def plot_two_falls(a: dict, b: dict, labels: tuple[str, str], out: str | Path) -> Path:
+    """The paper's Figs. 9-10 style: speed and acceleration of the contact point of two falls, side by side,
+    each aligned at its impact (peak acceleration)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True, sharey="row")
+    for c, (d, label) in enumerate(zip((a, b), labels)):
+        t = d["times"] - d["times"][int(np.nanargmax(d["acc"]))]
+        axes[0, c].plot(t, d["speed"])
+        axes[1, c].plot(t, d["acc"])
+        axes[0, c].set_title(f"{label}: peak acceleration {np.nanmax(d['acc']):.0f} m/s²")
+        axes[1, c].set_xlabel("time from impact (s)")
+    axes[0, 0].set_ylabel("speed (m/s)")
+    axes[1, 0].set_ylabel("acceleration (m/s²)")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return write_bytes_atomic(out, buf.getvalue())
+
+
+def write_annotated(frames, track: Track, path: str | Path, fps: float = 30.0) -> Path:
+    """The recording with the tracked points drawn (green: valid, red: invalid), as an MJPG AVI."""
+    import cv2
+
+    path = Path(path)
+    writer = None
+    try:
+        for k, _, img in frames:
+            bgr = cv2.cvtColor((np.clip(img, 0, 1) * 255).astype(np.uint8), cv2.COLOR_GRAY2BGR)
+            if writer is None:
+                writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, bgr.shape[1::-1])
+            for p, name in enumerate(track.names):
+                x, y = track.pos[k, p] if track.valid[k, p] else track.pos[max(0, k - 1), p]
+                if np.isfinite(x):
+                    color = (0, 220, 0) if track.valid[k, p] else (0, 0, 255)
+                    cv2.circle(bgr, (int(round(x)), int(round(y))), 10, color, 2, cv2.LINE_AA)
+                    cv2.putText(bgr, name, (int(x) + 12, int(y) - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.5, color, 1)
+            writer.write(bgr)
+    finally:
+        if writer is not None:
+            writer.release()
+    return path

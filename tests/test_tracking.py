@@ -149,7 +149,7 @@ def test_cli_track(tmp_path):
     for k, _, img in frames_:
         cv2.imwrite(str(folder / f"f{k:04d}.png"), (np.clip(img, 0, 1) * 255).astype(np.uint8))
     cmd = [sys.executable, "-m", "retarget.cli", "track", str(folder), "--fps", "500", "--point", "m=640.3,300.7",
-           "--scale-bar", "0,0,1000,0,1.0", "-o", str(tmp_path / "out")]
+           "--scale-bar", "0,0,1000,0,1.0", "--annotate", "-o", str(tmp_path / "out")]
     res = subprocess.run(cmd, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-2000:]
     summary = json.loads((tmp_path / "out" / "track.json").read_text())
@@ -157,6 +157,11 @@ def test_cli_track(tmp_path):
     lines = (tmp_path / "out" / "m.csv").read_text().splitlines()
     assert len(lines) == 41 and "speed_m_s" in lines[0]
     assert (tmp_path / "out" / "speed_acceleration.png").is_file()
+    assert probe(tmp_path / "out" / "annotated.avi").n_frames == 40
+    plot = subprocess.run([sys.executable, "-m", "retarget.cli", "track-plot", str(tmp_path / "out"),
+                           str(tmp_path / "out"), "--point", "m", "-o", str(tmp_path / "two.png")],
+                          capture_output=True, text=True)
+    assert plot.returncode == 0 and cv2.imread(str(tmp_path / "two.png")) is not None
     bad = subprocess.run(cmd[:7] + ["--point", "m=5000,10"], capture_output=True, text=True)
     assert bad.returncode == 2 and "outside the image" in bad.stderr and "Traceback" not in bad.stderr
     cmp = subprocess.run([sys.executable, "-m", "retarget.cli", "track-compare", str(tmp_path / "out"), "--point", "m",
