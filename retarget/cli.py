@@ -370,9 +370,11 @@ def _pair(text: str, what: str, n: int) -> list[float]:
 @click.option("--template", type=int, default=12, show_default=True, help="Template half-size (px).")
 @click.option("--min-quality", type=float, default=0.7, show_default=True, help="Match quality below: invalid.")
 @click.option("--annotate", is_flag=True, help="Also write annotated.avi: the recording with the tracked points.")
+@click.option("--camera", "camera_file", type=click.Path(dir_okay=False), default=None,
+              help="Lens calibration (from retarget calibrate-camera): positions are undistorted first.")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/track", show_default=True)
 def track(video, fps, points, points_file, scale_bar, aruco_ids, aruco_dict, detect_round, tracker, smoother,
-          template, min_quality, annotate, output):
+          template, min_quality, annotate, camera_file, output):
     """Track points in a (high-speed) video: positions, and with --scale-bar speed, acceleration and jerk."""
     from tqdm import tqdm
 
@@ -424,6 +426,11 @@ def track(video, fps, points, points_file, scale_bar, aruco_ids, aruco_dict, det
             tr = track_lk(stream(), pts)
         else:
             tr = track_points(stream(), pts, template_half=template, min_quality=min_quality)
+    if camera_file:
+        from retarget.io import read_json
+        from retarget.tracking import undistort
+
+        tr = undistort(tr, read_json(camera_file, "camera calibration"))
     kin = None
     if scale_bar:
         x1, y1, x2, y2, length = _pair(scale_bar, "--scale-bar", 5)
@@ -488,6 +495,27 @@ def track_compare(track_dir, point, fall, robot_name, scenario_name, link, offse
                f"{r['speed_before_m_s']:.2f}, peak acceleration {r['peak_acceleration_m_s2']:.2f}, peak jerk "
                f"{r['peak_jerk_m_s3']:.2f}, vertical acceleration impulse {r['vertical_acceleration_impulse_m_s']:.2f}")
     click.echo(f"wrote {output}/compare.json")
+
+
+@cli.command("calibrate-camera")
+@click.argument("images", type=click.Path(file_okay=False))
+@click.option("--board", default="9x6", show_default=True, help="Checkerboard inner corners, COLUMNSxROWS.")
+@click.option("--square", type=float, required=True, help="Square size (m).")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default="camera.json", show_default=True)
+def calibrate_camera_cmd(images, board, square, output):
+    """Lens calibration from a folder of checkerboard images (for retarget track --camera)."""
+    from retarget.errors import RetargetError
+    from retarget.io import write_json_atomic
+    from retarget.tracking import calibrate_camera
+    from retarget.video import frames
+
+    try:
+        cols, rows = (int(v) for v in board.lower().split("x"))
+    except ValueError:
+        raise RetargetError(f"--board {board!r}: write COLUMNSxROWS, e.g. 9x6") from None
+    cam = calibrate_camera([img for _, _, img in frames(images, 1.0)], (cols, rows), square)
+    write_json_atomic(output, cam)
+    click.echo(f"{cam['views']} views, reprojection error {cam['rms_px']:.3f} px; wrote {output}")
 
 
 @cli.command("track-plot")

@@ -330,3 +330,40 @@ def find_round_markers(img: np.ndarray, n: int, *, min_radius: int = 3, max_radi
         yy, xx = np.mgrid[0:patch.shape[0], 0:patch.shape[1]]
         out[f"m{i}"] = (max(0, x0) + float((w * xx).sum() / w.sum()), max(0, y0) + float((w * yy).sum() / w.sum()))
     return out
+
+
+def calibrate_camera(images: list[np.ndarray], board: tuple[int, int], square_m: float) -> dict:
+    """Lens calibration from checkerboard images (grey float, any poses): `board` = inner corners (columns, rows),
+    square size (m). Returns {"kind": "camera", "K", "dist", "rms_px", "image_size", "views"}."""
+    cols, rows = board
+    obj = np.zeros((cols * rows, 3), np.float32)
+    obj[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * square_m
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
+    objs, imgs = [], []
+    size = None
+    for img in images:
+        u8 = _u8(img)
+        size = u8.shape[::-1]
+        ok, corners = cv2.findChessboardCorners(u8, (cols, rows))
+        if ok:
+            imgs.append(cv2.cornerSubPix(u8, corners, (7, 7), (-1, -1), crit))
+            objs.append(obj)
+    if len(imgs) < 3:
+        raise TrackingError(f"the checkerboard ({cols} x {rows} inner corners) was found in {len(imgs)} images; "
+                            "at least 3 are needed", fix="check --board (inner corners) and the images")
+    rms, K, dist, _, _ = cv2.calibrateCamera(objs, imgs, size, None, None)
+    return {"kind": "camera", "K": K.tolist(), "dist": dist.ravel().tolist(), "rms_px": float(rms),
+            "image_size": list(size), "views": len(imgs)}
+
+
+def undistort(track: Track, camera: dict) -> Track:
+    """The track with its pixel positions corrected for lens distortion (same camera matrix)."""
+    K, dist = np.asarray(camera["K"]), np.asarray(camera["dist"])
+    flat = track.pos.reshape(-1, 1, 2)
+    ok = np.isfinite(flat[:, 0, 0])
+    out = np.full_like(flat, np.nan)
+    if ok.any():
+        out[ok] = cv2.undistortPoints(flat[ok].astype(np.float64), K, dist, P=K)
+    meta = {**track.meta, "undistorted_with": {k: camera[k] for k in ("K", "dist", "rms_px")}}
+    return Track(track.names, track.times, out.reshape(track.pos.shape), track.quality, track.valid, meta,
+                 track.calibration)

@@ -298,3 +298,64 @@ def test_cli_track_aruco_and_round_markers(tmp_path):
     assert json.loads((tmp_path / "a" / "track.json").read_text())["invalid_frames"] == {"aruco7": []}
     res = subprocess.run(run + ["--detect-round", "5", "-o", str(tmp_path / "b")], capture_output=True, text=True)
     assert res.returncode == 2 and "round markers" in res.stderr and "Traceback" not in res.stderr
+
+
+def _board_image(K, dist, rvec, tvec, board=(9, 6), square=0.03, size=(640, 480)):
+    """A checkerboard seen through a distorting camera: every pixel's ray is undistorted and meets the board."""
+    w, h = size
+    uv = np.stack(np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5), -1).reshape(-1, 1, 2).astype(np.float64)
+    rays = cv2.undistortPoints(uv, K, dist).reshape(-1, 2)
+    d = np.concatenate([rays, np.ones((len(rays), 1))], 1)
+    R, _ = cv2.Rodrigues(rvec)
+    n = R[:, 2]
+    lam = (n @ tvec) / (d @ n)
+    local = (lam[:, None] * d - tvec) @ R  # board coordinates
+    cols, rows = board[0] + 1, board[1] + 1  # squares
+    i, j = np.floor(local[:, 0] / square + 1), np.floor(local[:, 1] / square + 1)
+    inside = (i >= 0) & (i < cols) & (j >= 0) & (j < rows) & (lam > 0)
+    val = np.where(inside, np.where((i + j) % 2 == 0, 0.1, 0.9), 0.9)
+    return val.reshape(h, w).astype(np.float32)
+
+
+def test_lens_calibration_and_undistortion():
+    from retarget.tracking import Track, calibrate_camera, undistort
+
+    K = np.array([[700.0, 0, 322.0], [0, 700.0, 238.0], [0, 0, 1]])
+    dist = np.array([-0.28, 0.09, 0.0, 0.0, 0.0])
+    rng = np.random.default_rng(2)
+    images = []
+    for _ in range(10):
+        rvec = rng.normal(0, 0.25, 3)
+        tvec = np.array([-0.15 + rng.normal(0, 0.03), -0.1 + rng.normal(0, 0.03), 0.55 + rng.normal(0, 0.05)])
+        images.append(_board_image(K, dist, rvec, tvec))
+    cam = calibrate_camera(images, (9, 6), 0.03)
+    assert cam["views"] >= 8 and cam["rms_px"] < 0.5
+    # points seen through the lens, undistorted, land where an ideal camera would put them
+    # points in the area the boards covered (the distortion model is not extrapolated)
+    pts3 = np.array([[x, y, 0.6] for x in np.linspace(-0.2, 0.2, 7) for y in np.linspace(-0.13, 0.13, 5)])
+    seen, _ = cv2.projectPoints(pts3, np.zeros(3), np.zeros(3), K, dist)
+    ideal, _ = cv2.projectPoints(pts3, np.zeros(3), np.zeros(3), K, np.zeros(5))
+    tr = Track(tuple(f"p{i}" for i in range(len(pts3))), np.zeros(1), seen.reshape(1, -1, 2),
+               np.ones((1, len(pts3))), np.ones((1, len(pts3)), bool))
+    fixed = undistort(tr, cam)
+    assert np.abs(fixed.pos[0] - ideal.reshape(-1, 2)).max() < 1.0
+    assert np.abs(seen.reshape(-1, 2) - ideal.reshape(-1, 2)).max() > 5  # the lens did distort them (up to 10 px)
+    with pytest.raises(TrackingError, match="found in 0 images"):
+        calibrate_camera(images[:3], (7, 4), 0.03)
+
+
+def test_cli_calibrate_camera(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    K = np.array([[700.0, 0, 322.0], [0, 700.0, 238.0], [0, 0, 1]])
+    rng = np.random.default_rng(3)
+    for k in range(6):
+        tvec = np.array([-0.15 + rng.normal(0, 0.03), -0.1 + rng.normal(0, 0.03), 0.55])
+        img = _board_image(K, np.array([-0.2, 0.05, 0, 0, 0]), rng.normal(0, 0.2, 3), tvec)
+        cv2.imwrite(str(tmp_path / f"b{k}.png"), (img * 255).astype(np.uint8))
+    res = subprocess.run([sys.executable, "-m", "retarget.cli", "calibrate-camera", str(tmp_path), "--square", "0.03",
+                          "-o", str(tmp_path / "cam.json")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert json.loads((tmp_path / "cam.json").read_text())["rms_px"] < 0.5
