@@ -359,3 +359,19 @@ def test_cli_calibrate_camera(tmp_path):
                           "-o", str(tmp_path / "cam.json")], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-2000:]
     assert json.loads((tmp_path / "cam.json").read_text())["rms_px"] < 0.5
+
+
+def test_photron_mraw_recording_gives_the_capture_rate_and_tracks(tmp_path):
+    pyMRAW = pytest.importorskip("pyMRAW")
+    frames_, truth = render(20, noise=0.005)
+    stack = np.array([(np.clip(img, 0, 1) * 4095).astype(np.uint16) for _, _, img in frames_])
+    files = pyMRAW.save_mraw(stack, str(tmp_path / "fall.cih"), bit_depth=16, ext="mraw",
+                             info_dict={"Record Rate(fps)": 500})
+    cih = next(f for f in files if f.endswith((".cih", ".cihx")))
+    info = probe(cih)
+    assert (info.kind, info.fps, info.fps_source, info.n_frames) == ("photron", 500.0, "metadata", 20)
+    tr = track_points(frames(cih), {"m": (640.3, 300.7)})
+    assert np.sqrt(np.mean(np.sum((tr.pos[:, 0] - truth) ** 2, axis=1))) < 0.1
+    (tmp_path / "lonely.mraw").write_bytes(b"\0" * 16)
+    with pytest.raises(VideoError, match="needs its .cih"):
+        probe(tmp_path / "lonely.mraw")
