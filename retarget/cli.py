@@ -462,27 +462,14 @@ def track(video, fps, points, points_file, scale_bar, aruco_ids, aruco_dict, det
 def track_compare(track_dir, point, fall, robot_name, scenario_name, link, offset, output):
     """Compare a tracked point (from `retarget track` with a calibration) with the same body point of a
     simulated fall: speed, acceleration and jerk, aligned at impact."""
-    import csv as _csv
-
-    import numpy as np
-
-    from retarget.errors import RetargetError
     from retarget.evaluate import evaluate_named
     from retarget.io import provenance, write_json_atomic
     from retarget.robot import load_robot
+    from retarget.track_report import read_kinematics
     from retarget.validate import compare, simulated_point
 
     path = Path(track_dir) / f"{point}.csv"
-    if not path.is_file():
-        raise RetargetError(f"no track of point {point!r}", file=path, fix="run retarget track first, with --point")
-    with open(path) as f:
-        rows = list(_csv.DictReader(f))
-    if not rows or "vx_m_s" not in rows[0]:
-        raise RetargetError("the track has no kinematics", file=path, fix="track with --scale-bar to calibrate it")
-    col = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
-    tracked = {"times": col["time_s"], "velocity": np.stack([col["vx_m_s"], col["vy_m_s"]], 1),
-               "acceleration": np.stack([col["ax_m_s2"], col["ay_m_s2"]], 1),
-               "jerk": np.stack([col["jx_m_s3"], col["jy_m_s3"]], 1)}
+    tracked = read_kinematics(track_dir, point)
     robot = load_robot(robot_name)
     scen = _make_scenario(scenario_name, None, None, None)
     sim = evaluate_named(robot, scen, _load_fall(fall, robot)).result

@@ -80,7 +80,8 @@ def _plot(track: Track, kin: dict, acc: np.ndarray) -> bytes:
 
 
 def read_kinematics(folder: str | Path, point: str) -> dict:
-    """times (T,), speed (T,), acceleration magnitude (T,) of a calibrated tracked point (from its CSV)."""
+    """A calibrated tracked point from its CSV: times (T,), velocity, acceleration, jerk (T, 2), speed (T,) and
+    acceleration magnitude `acc` (T,)."""
     from retarget.errors import RetargetError
 
     path = Path(folder) / f"{point}.csv"
@@ -89,9 +90,12 @@ def read_kinematics(folder: str | Path, point: str) -> dict:
     with open(path) as f:
         rows = list(csv.DictReader(f))
     if not rows or "speed_m_s" not in rows[0]:
-        raise RetargetError("the track has no kinematics", file=path, fix="track with --scale-bar")
-    col = {k: np.array([float(r[k]) for r in rows]) for k in ("time_s", "speed_m_s", "ax_m_s2", "ay_m_s2")}
-    return {"times": col["time_s"], "speed": col["speed_m_s"], "acc": np.hypot(col["ax_m_s2"], col["ay_m_s2"])}
+        raise RetargetError("the track has no kinematics", file=path, fix="track with --scale-bar to calibrate it")
+    col = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+    acc = np.stack([col["ax_m_s2"], col["ay_m_s2"]], 1)
+    return {"times": col["time_s"], "velocity": np.stack([col["vx_m_s"], col["vy_m_s"]], 1), "acceleration": acc,
+            "jerk": np.stack([col["jx_m_s3"], col["jy_m_s3"]], 1), "speed": col["speed_m_s"],
+            "acc": np.linalg.norm(acc, axis=1)}
 
 
 def plot_two_falls(a: dict, b: dict, labels: tuple[str, str], out: str | Path) -> Path:

@@ -7,7 +7,7 @@ import warnings
 import cv2
 import numpy as np
 import pytest
-from video_fixtures import FPS, H, W, render, trajectory
+from video_fixtures import FPS, H, W, render, trajectory, write_png_folder
 
 from retarget.errors import RetargetError
 from retarget.smoothing import kinematics
@@ -89,8 +89,7 @@ def test_lost_track_is_a_warning_not_a_fill(tmp_path):
 
 def test_image_folder_8_and_16_bit_and_the_fps_it_needs(tmp_path):
     frames_, truth = render(6, noise=0.0)
-    for k, _, img in frames_:
-        cv2.imwrite(str(tmp_path / f"f{k:04d}.png"), (np.clip(img, 0, 1) * 65535).astype(np.uint16))
+    write_png_folder(frames_, tmp_path, bits=16)
     with pytest.raises(VideoError, match="no frame rate"):
         probe(tmp_path)
     info = probe(tmp_path, fps=500)
@@ -144,10 +143,7 @@ def test_cli_track(tmp_path):
     import sys
 
     frames_, _ = render(40)
-    folder = tmp_path / "frames"
-    folder.mkdir()
-    for k, _, img in frames_:
-        cv2.imwrite(str(folder / f"f{k:04d}.png"), (np.clip(img, 0, 1) * 255).astype(np.uint8))
+    folder = write_png_folder(frames_, tmp_path / "frames")
     cmd = [sys.executable, "-m", "retarget.cli", "track", str(folder), "--fps", "500", "--point", "m=640.3,300.7",
            "--scale-bar", "0,0,1000,0,1.0", "--annotate", "-o", str(tmp_path / "out")]
     res = subprocess.run(cmd, capture_output=True, text=True)
@@ -217,10 +213,7 @@ def test_human_fall_from_video_becomes_a_motion_that_retargets(tmp_path, nao):
     assert len(falls) == 1
     seq = retarget(m, nao, *choose_fall(m, falls), check_self_collisions=False)
     assert seq.diagnostics["joint_limit_violations"] == 0 and seq.diagnostics["lowest_point_after_lift_m"] > -0.005
-    folder = tmp_path / "frames"
-    folder.mkdir()
-    for k, _, img in frames_:
-        cv2.imwrite(str(folder / f"f{k:04d}.png"), (np.clip(img, 0, 1) * 255).astype(np.uint8))
+    folder = write_png_folder(frames_, tmp_path / "frames")
     pts = [a for n, p in px.items() for a in ("--point", f"{n}={p[0, 0]:.3f},{p[0, 1]:.3f}")]
     run = [sys.executable, "-m", "retarget.cli"]
     track_cmd = ["track", str(folder), "--fps", "100", *pts, "--template", "10", "--scale-bar",
@@ -288,10 +281,7 @@ def test_cli_track_aruco_and_round_markers(tmp_path):
     import sys
 
     frames_, truth = _aruco_frames(10)
-    folder = tmp_path / "aruco"
-    folder.mkdir()
-    for k, _, img in frames_:
-        cv2.imwrite(str(folder / f"f{k:04d}.png"), (np.clip(img, 0, 1) * 255).astype(np.uint8))
+    folder = write_png_folder(frames_, tmp_path / "aruco")
     run = [sys.executable, "-m", "retarget.cli", "track", str(folder), "--fps", "500"]
     res = subprocess.run(run + ["--aruco-id", "7", "-o", str(tmp_path / "a")], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-2000:]

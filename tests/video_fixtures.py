@@ -10,6 +10,17 @@ M_PER_PX = 0.001  # 1 mm per pixel
 G = 9.81
 
 
+def write_png_folder(frames, folder, *, bits: int = 8):
+    """Write frames (index, time, grey float image) as PNG files (8 or 16 bit) into `folder`; return it."""
+    import cv2
+
+    folder.mkdir(parents=True, exist_ok=True)
+    scale, dtype = (65535, np.uint16) if bits == 16 else (255, np.uint8)
+    for k, _, img in frames:
+        cv2.imwrite(str(folder / f"f{k:04d}.png"), (np.clip(img, 0, 1) * scale).astype(dtype))
+    return folder
+
+
 def trajectory(t: np.ndarray, t_impact: float = 0.2, tau: float = 0.010, e: float = 0.3):
     """Vertical marker motion (m, downward positive): free fall from rest, a half-sine impact of duration tau
     that turns the velocity v to -e v, then free flight. Returns position, velocity, acceleration at t."""
