@@ -486,21 +486,26 @@ def track_compare(track_dir, point, fall, robot_name, scenario_name, link, offse
 
 @cli.command("calibrate-camera")
 @click.argument("images", type=click.Path(file_okay=False))
-@click.option("--board", default="9x6", show_default=True, help="Checkerboard inner corners, COLUMNSxROWS.")
+@click.option("--board", default="9x6", show_default=True,
+              help="Checkerboard inner corners COLUMNSxROWS, or with --marker the ChArUco board's squares.")
 @click.option("--square", type=float, required=True, help="Square size (m).")
+@click.option("--marker", type=float, default=None, help="ChArUco: the marker size (m); the board is ChArUco.")
+@click.option("--aruco-dict", default="4X4_50", show_default=True, help="ChArUco: the markers' dictionary.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default="camera.json", show_default=True)
-def calibrate_camera_cmd(images, board, square, output):
-    """Lens calibration from a folder of checkerboard images (for retarget track --camera)."""
+def calibrate_camera_cmd(images, board, square, marker, aruco_dict, output):
+    """Lens calibration from a folder of checkerboard or ChArUco images (for retarget track --camera)."""
     from retarget.errors import RetargetError
     from retarget.io import write_json_atomic
-    from retarget.tracking import calibrate_camera
+    from retarget.tracking import calibrate_camera, calibrate_charuco
     from retarget.video import frames
 
     try:
         cols, rows = (int(v) for v in board.lower().split("x"))
     except ValueError:
         raise RetargetError(f"--board {board!r}: write COLUMNSxROWS, e.g. 9x6") from None
-    cam = calibrate_camera([img for _, _, img in frames(images, 1.0)], (cols, rows), square)
+    imgs = [img for _, _, img in frames(images, 1.0)]
+    cam = (calibrate_charuco(imgs, (cols, rows), square, marker, aruco_dict) if marker
+           else calibrate_camera(imgs, (cols, rows), square))
     write_json_atomic(output, cam)
     click.echo(f"{cam['views']} views, reprojection error {cam['rms_px']:.3f} px; wrote {output}")
 

@@ -356,6 +356,34 @@ def calibrate_camera(images: list[np.ndarray], board: tuple[int, int], square_m:
             "image_size": list(size), "views": len(imgs)}
 
 
+def calibrate_charuco(images: list[np.ndarray], squares: tuple[int, int], square_m: float, marker_m: float,
+                      dictionary: str = "4X4_50") -> dict:
+    """Lens calibration from ChArUco board images (squares = columns, rows of the board's squares; square and
+    marker sizes in m): works with partial views of the board. Same result format as `calibrate_camera`."""
+    name = f"DICT_{dictionary}" if not dictionary.startswith("DICT_") else dictionary
+    if not hasattr(cv2.aruco, name):
+        raise TrackingError(f"unknown ArUco dictionary {dictionary!r}", fix="e.g. 4X4_50, 5X5_100, 6X6_250")
+    board = cv2.aruco.CharucoBoard(squares, square_m, marker_m, cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco,
+                                                                                                          name)))
+    detector = cv2.aruco.CharucoDetector(board)
+    objs, imgs = [], []
+    size = None
+    for img in images:
+        u8 = _u8(img)
+        size = u8.shape[::-1]
+        corners, ids, _, _ = detector.detectBoard(u8)
+        if ids is not None and len(ids) >= 6:
+            obj, pts = board.matchImagePoints(corners, ids)
+            objs.append(obj)
+            imgs.append(pts)
+    if len(imgs) < 3:
+        raise TrackingError(f"the ChArUco board was found in {len(imgs)} images; at least 3 are needed",
+                            fix="check the board's squares, sizes and dictionary")
+    rms, K, dist, _, _ = cv2.calibrateCamera(objs, imgs, size, None, None)
+    return {"kind": "camera", "K": K.tolist(), "dist": dist.ravel().tolist(), "rms_px": float(rms),
+            "image_size": list(size), "views": len(imgs), "board": "charuco"}
+
+
 def undistort(track: Track, camera: dict) -> Track:
     """The track with its pixel positions corrected for lens distortion (same camera matrix)."""
     K, dist = np.asarray(camera["K"]), np.asarray(camera["dist"])

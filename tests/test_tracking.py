@@ -307,6 +307,41 @@ def _board_image(K, dist, rvec, tvec, board=(9, 6), square=0.03, size=(640, 480)
     return val.reshape(h, w).astype(np.float32)
 
 
+def _lookup_image(K, dist, rvec, tvec, board_img, board_size_m, size=(640, 480)):
+    """A flat printed image (the board) of board_size_m (w, h) seen through a distorting camera."""
+    w, h = size
+    uv = np.stack(np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5), -1).reshape(-1, 1, 2).astype(np.float64)
+    rays = cv2.undistortPoints(uv, K, dist).reshape(-1, 2)
+    d = np.concatenate([rays, np.ones((len(rays), 1))], 1)
+    R, _ = cv2.Rodrigues(rvec)
+    lam = (R[:, 2] @ tvec) / (d @ R[:, 2])
+    local = (lam[:, None] * d - tvec) @ R
+    bh, bw = board_img.shape
+    u = (local[:, 0] / board_size_m[0] * bw).astype(int)
+    v = (local[:, 1] / board_size_m[1] * bh).astype(int)
+    inside = (u >= 0) & (u < bw) & (v >= 0) & (v < bh) & (lam > 0)
+    val = np.full(len(u), 0.9, np.float32)
+    val[inside] = board_img[v[inside], u[inside]] / 255.0
+    return val.reshape(h, w)
+
+
+def test_charuco_calibration():
+    from retarget.tracking import calibrate_charuco
+
+    K = np.array([[700.0, 0, 322.0], [0, 700.0, 238.0], [0, 0, 1]])
+    dist = np.array([-0.25, 0.08, 0.0, 0.0, 0.0])
+    board = cv2.aruco.CharucoBoard((7, 5), 0.04, 0.03, cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50))
+    board_img = board.generateImage((1400, 1000), marginSize=0)
+    rng = np.random.default_rng(4)
+    images = [_lookup_image(K, dist, rng.normal(0, 0.2, 3),
+                            np.array([-0.14 + rng.normal(0, 0.02), -0.1 + rng.normal(0, 0.02), 0.5]),
+                            board_img, (0.28, 0.20)) for _ in range(8)]
+    cam = calibrate_charuco(images, (7, 5), 0.04, 0.03)
+    assert cam["views"] >= 6 and cam["rms_px"] < 0.5
+    np.testing.assert_allclose(np.asarray(cam["K"])[[0, 1], [0, 1]], [700.0, 700.0], rtol=0.02)
+    assert cam["dist"][0] == pytest.approx(-0.25, abs=0.05)
+
+
 def test_lens_calibration_and_undistortion():
     from retarget.tracking import Track, calibrate_camera, undistort
 
