@@ -359,6 +359,8 @@ def _pair(text: str, what: str, n: int) -> list[float]:
 @click.option("--points", "points_file", type=click.Path(dir_okay=False), default=None,
               help='JSON file {"name": [x, y], ...} of points to track.')
 @click.option("--scale-bar", default=None, help="X1,Y1,X2,Y2,LENGTH_M: two pixels a known distance apart.")
+@click.option("--homography", "homography_file", type=click.Path(dir_okay=False), default=None,
+              help='JSON {"image_px": [[x, y], ...], "world_m": [[X, Y], ...]}: 4 or more points of the fall plane.')
 @click.option("--aruco-id", "aruco_ids", type=int, multiple=True, help="Track this ArUco marker (repeat for several).")
 @click.option("--aruco-dict", default="4X4_50", show_default=True, help="ArUco dictionary.")
 @click.option("--detect-round", type=int, default=None, help="Find this many bright round markers in the first frame.")
@@ -373,8 +375,8 @@ def _pair(text: str, what: str, n: int) -> list[float]:
 @click.option("--camera", "camera_file", type=click.Path(dir_okay=False), default=None,
               help="Lens calibration (from retarget calibrate-camera): positions are undistorted first.")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/track", show_default=True)
-def track(video, fps, points, points_file, scale_bar, aruco_ids, aruco_dict, detect_round, tracker, smoother,
-          template, min_quality, annotate, camera_file, output):
+def track(video, fps, points, points_file, scale_bar, homography_file, aruco_ids, aruco_dict, detect_round, tracker,
+          smoother, template, min_quality, annotate, camera_file, output):
     """Track points in a (high-speed) video: positions, and with --scale-bar speed, acceleration and jerk."""
     from tqdm import tqdm
 
@@ -432,9 +434,20 @@ def track(video, fps, points, points_file, scale_bar, aruco_ids, aruco_dict, det
 
         tr = undistort(tr, read_json(camera_file, "camera calibration"))
     kin = None
+    if scale_bar and homography_file:
+        raise RetargetError("give either --scale-bar or --homography")
     if scale_bar:
         x1, y1, x2, y2, length = _pair(scale_bar, "--scale-bar", 5)
         tr.calibration = make_scale_bar((x1, y1), (x2, y2), length)
+    elif homography_file:
+        from retarget.io import read_json
+        from retarget.tracking import homography
+
+        h = read_json(homography_file, "homography points")
+        if not isinstance(h, dict) or "image_px" not in h or "world_m" not in h:
+            raise RetargetError("needs image_px and world_m lists", file=homography_file)
+        tr.calibration = homography(h["image_px"], h["world_m"])
+    if tr.calibration:
         kin = kinematics(to_metres(tr, tr.calibration), tr.times, smoother)
     summary = write_track(tr, kin, output, inputs={"video": video} if Path(video).is_file() else {})
     if annotate:
@@ -476,12 +489,15 @@ def track_compare(track_dir, point, fall, robot_name, scenario_name, link, offse
     c = compare(tracked, simulated_point(sim, robot, link, tuple(_pair(offset, "--offset", 3))))
     c["provenance"] = provenance({"track": path}, fall=fall, robot=robot.name, scenario=scen.as_dict(), link=link)
     write_json_atomic(Path(output) / "compare.json", c)
+    from retarget.track_report import plot_comparison
+
+    plot_comparison(c, Path(output) / "compare.png")
     r = c["ratios_tracked_over_simulated"]
     click.echo(f"aligned at impact (shift {c['time_shift_s'] * 1000:.1f} ms); speed RMS difference "
                f"{c['speed_rms_difference_m_s']:.3f} m/s; tracked / simulated: speed before impact "
                f"{r['speed_before_m_s']:.2f}, peak acceleration {r['peak_acceleration_m_s2']:.2f}, peak jerk "
                f"{r['peak_jerk_m_s3']:.2f}, vertical acceleration impulse {r['vertical_acceleration_impulse_m_s']:.2f}")
-    click.echo(f"wrote {output}/compare.json")
+    click.echo(f"wrote {output}/compare.json, compare.png")
 
 
 @cli.command("calibrate-camera")

@@ -121,6 +121,27 @@ def plot_two_falls(a: dict, b: dict, labels: tuple[str, str], out: str | Path) -
     return write_bytes_atomic(out, buf.getvalue())
 
 
+def plot_comparison(c: dict, out: str | Path) -> Path:
+    """A tracked point's speed beside the simulated one, aligned at impact (from `retarget.validate.compare`)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a = c["aligned"]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(a["time_s"], a["tracked_speed"], label="tracked")
+    ax.plot(a["time_s"], a["simulated_speed"], "--", label="simulated")
+    ax.set_xlabel("time from impact (s)")
+    ax.set_ylabel("speed (m/s)")
+    ax.set_title(f"speed RMS difference {c['speed_rms_difference_m_s']:.3f} m/s")
+    ax.legend()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return write_bytes_atomic(out, buf.getvalue())
+
+
 def write_annotated(frames, track: Track, path: str | Path, fps: float = 30.0) -> Path:
     """The recording with the tracked points drawn (green: valid, red: invalid), as an MJPG AVI."""
     import cv2

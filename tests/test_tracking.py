@@ -165,6 +165,16 @@ def test_cli_track(tmp_path):
                          capture_output=True, text=True)
     assert cmp.returncode == 0, cmp.stderr[-2000:]
     assert "speed_rms_difference_m_s" in json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    assert cv2.imread(str(tmp_path / "cmp" / "compare.png")) is not None
+    hom = tmp_path / "plane.json"  # the same 1 mm per pixel as a homography (y up)
+    hom.write_text(json.dumps({"image_px": [[0, 0], [1000, 0], [1000, 1000], [0, 1000]],
+                               "world_m": [[0, 0], [1, 0], [1, -1], [0, -1]]}))
+    res = subprocess.run(cmd[:9] + ["--homography", str(hom), "-o", str(tmp_path / "hom")], capture_output=True,
+                         text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    a = (tmp_path / "out" / "m.csv").read_text().splitlines()[10].split(",")
+    b = (tmp_path / "hom" / "m.csv").read_text().splitlines()[10].split(",")
+    assert float(a[5]) == pytest.approx(float(b[5]), abs=1e-6)  # x_m the same either way
 
 
 def test_comparison_with_a_known_trajectory_is_aligned_and_close(fall_video):
