@@ -486,7 +486,7 @@ def track_compare(track_dir, point, fall, robot_name, scenario_name, link, offse
     robot = load_robot(robot_name)
     scen = _make_scenario(scenario_name, None, None, None)
     sim = evaluate_named(robot, scen, _load_fall(fall, robot)).result
-    c = compare(tracked, simulated_point(sim, robot, link, tuple(_pair(offset, "--offset", 3))))
+    c = compare(tracked, simulated_point(sim, link, tuple(_pair(offset, "--offset", 3))))
     c["provenance"] = provenance({"track": path}, fall=fall, robot=robot.name, scenario=scen.as_dict(), link=link)
     write_json_atomic(Path(output) / "compare.json", c)
     from retarget.track_report import plot_comparison

@@ -125,7 +125,7 @@ def debounce(on: np.ndarray, gap: int) -> np.ndarray:
         d = np.diff(np.concatenate([[1], col, [1]]))
         starts, ends = np.nonzero(d == -1)[0], np.nonzero(d == 1)[0]  # False runs [start, end)
         for s0, e0 in zip(starts, ends):
-            if 0 < s0 and e0 < T and e0 - s0 <= gap:
+            if s0 > 0 and e0 < T and e0 - s0 <= gap:
                 out[s0:e0, b] = True
     return out
 

@@ -56,7 +56,7 @@ def to_pin_q(robot: Robot, model: pin.Model, base_pos: np.ndarray, base_quat_wxy
     return out
 
 
-def frame_placements(robot: Robot, model: pin.Model, qpin: np.ndarray, links: list[str]) -> np.ndarray:
+def frame_placements(model: pin.Model, qpin: np.ndarray, links: list[str]) -> np.ndarray:
     """(len(links), 4, 4) world poses of the named links for Pinocchio configuration `qpin`."""
     data = model.createData()
     pin.framesForwardKinematics(model, data, qpin)
@@ -68,7 +68,7 @@ def standing_base_height(robot: Robot) -> float:
     with the base upright."""
     model = pinocchio_model(robot)
     qpin = to_pin_q(robot, model, np.zeros(3), np.array([1.0, 0, 0, 0]), robot.standing)
-    feet = frame_placements(robot, model, qpin, [robot.frames["left_foot"], robot.frames["right_foot"]])
+    feet = frame_placements(model, qpin, [robot.frames["left_foot"], robot.frames["right_foot"]])
     return float(-feet[:, 2, 3].min())
 
 
@@ -92,8 +92,8 @@ def robot_height(robot: Robot) -> float:
     model = pinocchio_model(robot)
     qpin = to_pin_q(robot, model, np.zeros(3), np.array([1.0, 0, 0, 0]), np.clip(0.0, robot.lower, robot.upper))
     names = list(robot.links)
-    poses = frame_placements(robot, model, qpin, names)
-    feet = frame_placements(robot, model, qpin, [robot.frames["left_foot"], robot.frames["right_foot"]])
+    poses = frame_placements(model, qpin, names)
+    feet = frame_placements(model, qpin, [robot.frames["left_foot"], robot.frames["right_foot"]])
     top = max(shape_top_z(T, s) for T, name in zip(poses, names) for s in robot.links[name][1])
     return float(top - feet[:, 2, 3].min())
 

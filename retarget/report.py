@@ -195,11 +195,11 @@ def write_report(robot: Robot, falls: list[Fall], out: str | Path, *, provenance
     if len(falls) == 2:
         summary["comparison"] = comparison(falls[0].damage, falls[1].damage)
     write_json_atomic(out / "damage.json", summary)
-    write_text_atomic(out / "report.html", _html(robot, falls, md, png_imp, png_con, summary))
+    write_text_atomic(out / "report.html", _html(robot, falls, png_imp, png_con, summary))
     return summary
 
 
-def _html(robot: Robot, falls: list[Fall], md: str, png_imp: bytes, png_con: bytes, summary: dict) -> str:
+def _html(robot: Robot, falls: list[Fall], png_imp: bytes, png_con: bytes, summary: dict) -> str:
     def img(b: bytes) -> str:
         return f'<img src="data:image/png;base64,{base64.b64encode(b).decode()}" style="max-width:100%">'
 

@@ -61,14 +61,13 @@ class RobotGeometry:
 
     pelvis_height: float
     arm_length: float
-    shoulder_joints: tuple[str, str]
 
 
 def robot_geometry(robot: Robot) -> RobotGeometry:
     model = pinocchio_model(robot)
     q = to_pin_q(robot, model, np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(robot.n))
     f = robot.frames
-    pel, lfoot = frame_placements(robot, model, q, [f["pelvis"], f["left_foot"]])
+    pel, lfoot = frame_placements(model, q, [f["pelvis"], f["left_foot"]])
     parents = {j.child: j for j in robot.joints + robot.fixed_joints}
     torso_links = {f["torso"], f["pelvis"], robot.root_link}
     shoulders = []
@@ -86,7 +85,7 @@ def robot_geometry(robot: Robot) -> RobotGeometry:
     pin.framesForwardKinematics(model, data, q)
     sh = data.oMi[model.getJointId(shoulders[0])].translation
     hand = data.oMf[model.getFrameId(f["left_hand"], pin.FrameType.BODY)].translation
-    return RobotGeometry(float(pel[2, 3] - lfoot[2, 3]), float(np.linalg.norm(hand - sh)), tuple(shoulders))
+    return RobotGeometry(float(pel[2, 3] - lfoot[2, 3]), float(np.linalg.norm(hand - sh)))
 
 
 def standing_pelvis_height(motion: Motion) -> float:
@@ -271,7 +270,7 @@ def retarget(motion: Motion, robot: Robot, first: int = 0, last: int | None = No
     q = np.clip(q, robot.lower, robot.upper)  # remove solver round-off (< 1e-9 rad) at the limits
     model = pinocchio_model(robot)
     qpins = np.array([to_pin_q(robot, model, base[t], quat[t], q[t]) for t in range(T)])
-    diag = quality_report(robot, motion, tg, qpins, q, dt)  # the IK's own tracking, before the floor lift
+    diag = quality_report(robot, tg, qpins, q, dt)  # the IK's own tracking, before the floor lift
     low = lowest_points(robot, qpins)
     lift = np.maximum(0.0, -low)
     base[:, 2] += lift
@@ -291,7 +290,7 @@ def retarget(motion: Motion, robot: Robot, first: int = 0, last: int | None = No
     return FallSequence(seq.robot, seq.joint_names, seq.times, seq.targets, extract_keyframes(seq), prov, diag)
 
 
-def quality_report(robot: Robot, motion: Motion, tg: dict[str, np.ndarray], qpins: np.ndarray, q: np.ndarray,
+def quality_report(robot: Robot, tg: dict[str, np.ndarray], qpins: np.ndarray, q: np.ndarray,
                    dt: float) -> dict:
     """Keypoint errors after scaling, joint-limit margins, peak joint speeds against the limits."""
     model = pinocchio_model(robot)

@@ -143,8 +143,7 @@ def to_metres(track: Track, calibration: dict) -> np.ndarray:
     Hm = np.asarray(calibration["H"])
     flat = track.pos.reshape(-1, 2)
     pts = cv2.perspectiveTransform(flat[None].astype(np.float64), Hm)[0] if np.isfinite(flat).any() else flat
-    out = np.where(np.isfinite(flat), pts, np.nan).reshape(track.pos.shape)
-    return out
+    return np.where(np.isfinite(flat), pts, np.nan).reshape(track.pos.shape)
 
 
 SIDE_POINTS = ("head", "shoulder", "elbow", "wrist", "hip", "knee", "ankle", "toe")

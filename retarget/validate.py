@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from retarget.robot import Robot
 from retarget.simulate import SimResult, kinematics_at
 
 IMPACT_WINDOW_S = 0.02  # s either side of the impact
@@ -26,7 +25,7 @@ def impact_measures(times: np.ndarray, velocity: np.ndarray, acceleration: np.nd
             "speed_before_m_s": float(np.linalg.norm(velocity[before]))}
 
 
-def simulated_point(result: SimResult, robot: Robot, link: str, offset=(0.0, 0.0, 0.0), plane=(0, 2)) -> dict:
+def simulated_point(result: SimResult, link: str, offset=(0.0, 0.0, 0.0), plane=(0, 2)) -> dict:
     """A body point's path in a simulated fall (in the camera plane, axes `plane` of the world: x and z for a
     side view), with velocity, acceleration and jerk by finite differences of the recorded states."""
     rows = np.arange(len(result.times))

@@ -43,5 +43,5 @@ def test_tracked_head_speed_matches_the_simulation(nao):
     # the simulated body point the comparison uses is the rendered marker's path
     from retarget.validate import simulated_point
 
-    sim = simulated_point(res, nao, "Head", (0.0, -0.07, 0.055))
+    sim = simulated_point(res, "Head", (0.0, -0.07, 0.055))
     np.testing.assert_allclose(sim["position"][list(rows)], marker[:, [0, 2]], atol=1e-9)
