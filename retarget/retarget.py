@@ -17,6 +17,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -332,3 +333,14 @@ def sequence_frame_positions(robot: Robot, seq: FallSequence, frames: tuple[str,
         pin.framesForwardKinematics(model, data, to_pin_q(robot, model, base[t], quat[t], q[t]))
         out[t] = [data.oMf[i].translation for i in ids]
     return out
+
+
+def retarget_file(path: str | Path, robot: Robot, fall_index: int | None = None) -> FallSequence:
+    """A human motion file's fall (the first found, or `fall_index`) retargeted onto the robot with the
+    defaults of `retarget seed`."""
+    from retarget.falls import choose_fall, find_falls
+    from retarget.motion import load_motion
+
+    motion = load_motion(path)
+    first, last = choose_fall(motion, find_falls(motion), index=fall_index)
+    return retarget(motion, robot, first, last)

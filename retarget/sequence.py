@@ -64,30 +64,37 @@ class FallSequence:
         return self.targets[:, idx]
 
 
-def save_sequence(seq: FallSequence, path: str | Path) -> Path:
-    """Write the sequence as JSON (atomically)."""
-    return write_json_atomic(path, {
-        "format": SEQUENCE_FORMAT, "robot": seq.robot, "joint_names": list(seq.joint_names),
-        "times": np.round(seq.times, 9).tolist(), "targets": np.round(seq.targets, 9).tolist(),
-        "keyframes": list(seq.keyframes), "provenance": dict(seq.provenance), "diagnostics": dict(seq.diagnostics)})
+def sequence_to_dict(seq: FallSequence) -> dict[str, Any]:
+    """The sequence as its file's JSON object (times and targets rounded to 1e-9)."""
+    return {"format": SEQUENCE_FORMAT, "robot": seq.robot, "joint_names": list(seq.joint_names),
+            "times": np.round(seq.times, 9).tolist(), "targets": np.round(seq.targets, 9).tolist(),
+            "keyframes": list(seq.keyframes), "provenance": dict(seq.provenance), "diagnostics": dict(seq.diagnostics)}
 
 
-def load_sequence(path: str | Path) -> FallSequence:
-    """Read a sequence file; a file that is not one gets a `RetargetError` naming the field."""
-    path = Path(path)
-    d = read_json(path, "sequence file")
+def sequence_from_dict(d: Any, file: str | Path | None = None) -> FallSequence:
+    """The sequence of a file's JSON object; one that is not a sequence gets a `RetargetError` naming the field."""
     if not isinstance(d, dict) or d.get("format") != SEQUENCE_FORMAT:
-        raise RetargetError("not a fall sequence file", file=path, where="format",
+        raise RetargetError("not a fall sequence file", file=file, where="format",
                             fix=f'a sequence file has "format": "{SEQUENCE_FORMAT}" (made by retarget seed)')
     for key in ("robot", "joint_names", "times", "targets"):
         if key not in d:
-            raise RetargetError(f"missing field {key!r}", file=path, where=key)
+            raise RetargetError(f"missing field {key!r}", file=file, where=key)
     try:
         return FallSequence(d["robot"], tuple(d["joint_names"]), np.array(d["times"], dtype=float),
                             np.array(d["targets"], dtype=float), tuple(d.get("keyframes", ())),
                             d.get("provenance", {}), d.get("diagnostics", {}))
     except (ValueError, TypeError) as exc:
-        raise RetargetError(str(exc), file=path, where="times/targets") from None
+        raise RetargetError(str(exc), file=file, where="times/targets") from None
+
+
+def save_sequence(seq: FallSequence, path: str | Path) -> Path:
+    """Write the sequence as JSON (atomically)."""
+    return write_json_atomic(path, sequence_to_dict(seq))
+
+
+def load_sequence(path: str | Path) -> FallSequence:
+    """Read a sequence file; a file that is not one gets a `RetargetError` naming the field."""
+    return sequence_from_dict(read_json(path, "sequence file"), Path(path))
 
 
 def extract_keyframes(seq: FallSequence, *, count: int | None = None, max_error: float = 0.05) -> tuple[int, ...]:

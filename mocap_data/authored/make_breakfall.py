@@ -117,8 +117,8 @@ def hierarchy() -> list[str]:
         for c in children.get(name, []):
             emit(c, depth + 1)
         if name in END_SITES:
-            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET {' '.join(f'{v:.2f}' for v in END_SITES[name])}",
-                          f"{pad}  }}"])
+            offset = " ".join(f"{v:.2f}" for v in END_SITES[name])
+            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET {offset}", f"{pad}  }}"])
         lines.append(pad + "}")
 
     emit("Hips", 0)

@@ -1,0 +1,148 @@
+"""The fall designer's page in a real headless Chromium (Debian's chromium and chromium-driver, driven by
+Selenium): load the page, move a joint slider, run the fall, see the damage panel update, save the sequence.
+The page's numbers must be those of `retarget score` on the saved file. A screenshot of the page is kept in
+test-artifacts/designer.png."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+from designer_fixtures import call, nao_session, running
+from test_designer import _score_cli
+
+from retarget.sequence import load_sequence
+
+CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
+ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
+webdriver = pytest.importorskip("selenium.webdriver")
+if os.environ.get("CI") and not (CHROMIUM and DRIVER):
+    raise RuntimeError("CI must run the browser tests: .ci/run installs chromium and chromium-driver")
+pytestmark = pytest.mark.skipif(not (CHROMIUM and DRIVER),
+                                reason="needs Debian's chromium and chromium-driver (apt-get install chromium "
+                                       "chromium-driver; .ci/run installs them)")
+
+
+@pytest.fixture
+def browser(tmp_path):
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 "--disable-dev-shm-usage", f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1600,1000"):
+        opts.add_argument(flag)
+    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
+    driver.set_page_load_timeout(60)
+    yield driver
+    driver.quit()
+
+
+def _wait(driver, cond, timeout=120):
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    return WebDriverWait(driver, timeout).until(cond)
+
+
+def _value(driver, element_id) -> float:
+    from selenium.webdriver.common.by import By
+
+    return float(driver.find_element(By.ID, element_id).get_attribute("data-value"))
+
+
+def test_page_edit_run_compare_and_save(browser, tmp_path):
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+
+    s = nao_session(tmp_path / "design")
+    with running(s) as base:
+        browser.get(base + "/")
+        _wait(browser, lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "1")
+        assert "Fall designer" in browser.title + browser.find_element(By.TAG_NAME, "h1").text
+        # first run: the damage panel fills in
+        browser.find_element(By.ID, "run").click()
+        _wait(browser, lambda d: d.find_elements(By.CSS_SELECTOR, "#objective[data-value]"))
+        f1 = _value(browser, "objective")
+        assert f1 > 0 and browser.find_element(By.ID, "previous-objective").text == "—"
+        assert browser.find_elements(By.CSS_SELECTOR, "#impact-marks span"), "impacts are marked on the scrubber"
+        # select the third keyframe, drag the left knee's slider
+        browser.find_element(By.ID, "key-2").click()
+        _wait(browser, lambda d: "keyframe 3" in d.find_element(By.ID, "key-label").text)
+        slider = browser.find_element(By.ID, "slider-LKneePitch")
+        before = float(slider.get_attribute("value"))
+        ActionChains(browser).drag_and_drop_by_offset(slider, 60, 0).perform()
+        _wait(browser, lambda d: abs(float(call(base, "GET", "/api/design")[1]["targets"][2][
+            s.robot.index("LKneePitch")]) - before) > 0.05)
+        moved = float(slider.get_attribute("value"))
+        assert moved > before + 0.05
+        # second run: new numbers, and the first run's beside them
+        browser.find_element(By.ID, "run").click()
+        _wait(browser, lambda d: d.find_elements(By.CSS_SELECTOR, "#previous-objective[data-value]"))
+        assert _value(browser, "previous-objective") == f1
+        f2 = _value(browser, "objective")
+        assert f2 != f1
+        rows = browser.find_elements(By.CSS_SELECTOR, "#impulses tbody tr")
+        assert len(rows) == s.robot.n and len(browser.find_elements(By.CSS_SELECTOR, "#impulses tr.worst")) == 3
+        page_impulses = {r.get_attribute("id")[4:]: [float(c.get_attribute("data-value")) for c in
+                                                     r.find_elements(By.CSS_SELECTOR, "td[data-value]:not(.prev)")]
+                         for r in rows}
+        page_speed = _value(browser, "impact-speed")
+        page_first = browser.find_element(By.ID, "first-contact").text
+        page_base = _value(browser, "baseline-objective")
+        # play it back frame by frame
+        browser.find_element(By.ID, "step-fwd").click()
+        assert browser.find_element(By.ID, "time").text.startswith("t = ")
+        # a value out of range: a message on the page, the design unchanged, the server still running
+        box = browser.find_element(By.ID, "value-HeadPitch")
+        box.send_keys(Keys.CONTROL, "a")
+        box.send_keys("500", Keys.ENTER)
+        _wait(browser, lambda d: "outside its range" in d.find_element(By.ID, "message").text)
+        assert "HeadPitch" in browser.find_element(By.ID, "message").text
+        # save the sequence
+        name = browser.find_element(By.ID, "save-name")
+        name.clear()
+        name.send_keys("from_page.json")
+        browser.find_element(By.ID, "save").click()
+        _wait(browser, lambda d: "written:" in d.find_element(By.ID, "message").text)
+        ARTIFACTS.mkdir(exist_ok=True)
+        browser.save_screenshot(str(ARTIFACTS / "designer.png"))
+    saved = tmp_path / "design" / "from_page.json"
+    seq = load_sequence(saved)
+    assert abs(seq.targets[2, s.robot.index("LKneePitch")] - moved) < 1e-9
+    cli = _score_cli(saved, tmp_path)
+    d = cli["sequence"]
+    assert _close(f2, d["objective"]) and _close(page_speed, d["impact_speed"]) and page_first == d["first_contact"]
+    assert _close(page_base, cli["no reaction"]["objective"])
+    for joint, values in page_impulses.items():
+        assert all(_close(v, d["impulses"][joint][k]) for v, k in zip(values, d["impulses"][joint])), joint
+
+
+def _close(page: float, cli: float) -> bool:
+    """The page writes each number with JavaScript's shortest round-trip form: it reads back as the same float."""
+    return page == cli
+
+
+def test_page_reports_a_diverging_simulation(browser, tmp_path):
+    import numpy as np
+    from conftest import tiny_meta, write_robot
+    from selenium.webdriver.common.by import By
+
+    from retarget import designer
+    from retarget.robot import load_robot
+    from retarget.scenario import scenario
+
+    meta = tiny_meta()
+    meta["servo"]["default"].update(kp=1e12, kv=0.0, armature=0.0, damping=0.0)
+    robot = load_robot(write_robot(tmp_path / "stiff", meta))
+    seq = designer.FallSequence(robot.name, robot.joint_names, np.array([0.0, 0.5]), np.zeros((2, robot.n)))
+    with running(designer.new_session(robot, seq, scenario("intentional"), tmp_path / "d")) as base:
+        browser.get(base + "/")
+        _wait(browser, lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "1")
+        browser.find_element(By.ID, "run").click()
+        _wait(browser, lambda d: "diverged" in d.find_element(By.ID, "message").text)
+        assert browser.find_element(By.ID, "objective").text == "—"
+        assert call(base, "GET", "/api/design")[0] == 200
