@@ -188,3 +188,30 @@ def test_cli_says_when_the_port_is_taken(tmp_path):
         port = sock.getsockname()[1]
         res = CliRunner().invoke(cli, ["design", str(path), "--port", str(port), "-o", str(tmp_path / "d")])
     assert res.exit_code == 2 and f"cannot listen on 127.0.0.1:{port}" in res.output and "Traceback" not in res.output
+
+
+def test_cli_serves_the_page_and_prints_its_address(tmp_path):
+    import re
+    import subprocess
+    import sys
+    import urllib.request
+
+    from retarget.sequence import save_sequence
+
+    path = save_sequence(cmu_nao_sequence(), tmp_path / "fall.json")
+    proc = subprocess.Popen([sys.executable, "-m", "retarget.cli", "design", str(path), "--port", "0", "-o",
+                             str(tmp_path / "d")], stdout=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        url = re.search(r"http://127\.0\.0\.1:\d+/", line).group(0)
+        texts = {}
+        for asset in ("", "app.js", "view3d.js", "app.css"):
+            with urllib.request.urlopen(url + asset, timeout=30) as res:
+                assert res.status == 200
+                texts[asset] = res.read().decode()
+        assert "Fall designer" in texts[""]
+        for asset, text in texts.items():  # works offline: nothing is fetched from elsewhere
+            assert not re.search(r"https?://|(src|href)=\"//|@import", text), asset
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)

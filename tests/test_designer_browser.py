@@ -146,3 +146,41 @@ def test_page_reports_a_diverging_simulation(browser, tmp_path):
         _wait(browser, lambda d: "diverged" in d.find_element(By.ID, "message").text)
         assert browser.find_element(By.ID, "objective").text == "—"
         assert call(base, "GET", "/api/design")[0] == 200
+
+
+def test_page_adds_moves_and_removes_keyframes_and_starts_from_a_file(browser, tmp_path):
+    import numpy as np
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    from retarget import designer
+    from retarget.robot import load_robot
+    from retarget.scenario import scenario
+    from retarget.sequence import save_sequence
+
+    nao = load_robot("nao")
+    seq = designer.FallSequence("nao", nao.joint_names, np.array([0.0, 0.3, 0.8]), np.tile(nao.standing, (3, 1)),
+                                (0, 1, 2))
+    keys = lambda d: d.find_elements(By.CSS_SELECTOR, "#timeline .key")  # noqa: E731
+    with running(designer.new_session(nao, seq, scenario("push-back"), tmp_path / "d")) as base:
+        browser.get(base + "/")
+        _wait(browser, lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "1")
+        assert len(keys(browser)) == 3
+        browser.find_element(By.ID, "key-1").click()
+        browser.find_element(By.ID, "add-key").click()  # halfway to the next keyframe
+        _wait(browser, lambda d: len(keys(d)) == 4)
+        assert call(base, "GET", "/api/design")[1]["times"] == [0.0, 0.3, 0.55, 0.8]
+        ActionChains(browser).drag_and_drop_by_offset(browser.find_element(By.ID, "key-2"), 40, 0).perform()
+        _wait(browser, lambda d: call(base, "GET", "/api/design")[1]["times"][2] > 0.56)
+        t = call(base, "GET", "/api/design")[1]["times"]
+        assert 0.55 < t[2] < t[3] == 0.8
+        browser.find_element(By.ID, "remove-key").click()
+        _wait(browser, lambda d: len(keys(d)) == 3)
+        assert call(base, "GET", "/api/design")[1]["times"] == [0.0, 0.3, 0.8]
+        # start from a sequence file chosen in the page
+        other = designer.FallSequence("nao", nao.joint_names, np.array([0.0, 0.2, 0.4, 0.6, 1.0]),
+                                      np.tile(nao.standing, (5, 1)), (0, 1, 2, 3, 4))
+        path = save_sequence(other, tmp_path / "other.json")
+        browser.find_element(By.ID, "load-file").send_keys(str(path))
+        _wait(browser, lambda d: len(keys(d)) == 5)
+        assert "started from other.json" in browser.find_element(By.ID, "message").text
