@@ -32,6 +32,19 @@ def timed(fn, n: int) -> float:
     return statistics.median(out)
 
 
+def interleaved(fns: dict, n: int) -> dict:
+    """Fastest wall time (s) of each function over n rounds that call them in turn: on a machine whose speed
+    drifts (a shared virtual machine), the ratio of two such minima is steadier than that of two medians
+    taken one after the other."""
+    best = dict.fromkeys(fns, float("inf"))
+    for _ in range(n):
+        for k, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - t)
+    return best
+
+
 def bare_model(robot) -> mujoco.MjModel:
     """The same model without any sensor and without energy computation."""
     spec = build_spec(robot)
@@ -50,8 +63,10 @@ def main() -> None:
     res = simulate(nao, scen, seq)
     sim_s = res.times[-1]
     t = timed(lambda: score(simulate(nao, scen, seq), nao), 15)
+    t_min = interleaved({"fall": lambda: score(simulate(nao, scen, seq), nao)}, 15)["fall"]
     print(f"one NAO fall ({sim_s:.2f} s simulated, {len(res.times)} steps of {res.meta['timestep_s'] * 1000:.0f} ms) "
-          f"simulated and scored in {t * 1000:.1f} ms: {sim_s / t:.1f} x real time (target 40 x)")
+          f"simulated and scored in {t * 1000:.1f} ms median, {t_min * 1000:.1f} ms fastest: {sim_s / t:.1f} x "
+          f"real time (fastest {sim_s / t_min:.1f} x; target 40 x)")
 
     pre = run_to_trigger(nao, scen)
     after = sim_s - pre.start_time
@@ -76,10 +91,9 @@ def main() -> None:
     def roll(model):
         return mujoco.rollout.rollout(model, [mujoco.MjData(model)], state0, controls, nstep=n, initial_warmstart=warm)
 
-    t_bare = timed(lambda: roll(bare), 15)
-    t_full = timed(lambda: roll(full), 15)
     one = simulate_batch(nao, scen, [seq], nthread=1, pre=pre)[0]
-    t_sc = timed(lambda: score(one, nao), 15)
+    best = interleaved({"bare": lambda: roll(bare), "full": lambda: roll(full), "score": lambda: score(one, nao)}, 30)
+    t_bare, t_full, t_sc = best["bare"], best["full"], best["score"]
     print(f"bare rollout {t_bare * 1000:.1f} ms; with damage sensors {t_full * 1000:.1f} ms "
           f"(+{(t_full / t_bare - 1) * 100:.1f} %); scoring {t_sc * 1000:.1f} ms; sensors + scoring "
           f"+{((t_full + t_sc) / t_bare - 1) * 100:.1f} % over the bare rollout (target <= 15 %)")

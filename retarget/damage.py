@@ -11,13 +11,16 @@ windows [t_impact, t_impact + window] (window from robot.json, default 50 ms).
 
 from __future__ import annotations
 
+import threading
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 
+import mujoco
 import numpy as np
 
 from retarget.mjmodel import shaped_links
 from retarget.robot import LOADS, Robot
-from retarget.simulate import SimResult, body_series, energies, kinematics_at, sensor_index
+from retarget.simulate import SimResult, contact_at, contact_found, energies, kinematics_at, sensor_index
 
 DEBOUNCE_S = 0.01
 IMPACT_MIN_SPEED = 0.2  # m/s: slower new contacts (settling on the floor) are not impacts
@@ -85,32 +88,40 @@ class DamageReport:
         return d
 
 
-def load_magnitudes(result: SimResult, robot: Robot) -> np.ndarray:
-    """(T, n, 4) axial, radial force (N), rotational, radial torque (N m) per joint over time."""
-    F = result.sensordata[:, sensor_index(result, [f"force:{j}" for j in robot.joint_names])]
-    Tq = result.sensordata[:, sensor_index(result, [f"torque:{j}" for j in robot.joint_names])]
+def load_magnitudes(result: SimResult, robot: Robot, rows: np.ndarray | None = None) -> np.ndarray:
+    """(T, n, 4) axial, radial force (N), rotational, radial torque (N m) per joint over time (or at `rows`
+    only: (len(rows), n, 4))."""
+    S = result.sensordata if rows is None else result.sensordata[rows]
+    F = S[:, sensor_index(result, [f"force:{j}" for j in robot.joint_names])]
+    Tq = S[:, sensor_index(result, [f"torque:{j}" for j in robot.joint_names])]
     return np.stack([np.abs(F[..., 2]), np.linalg.norm(F[..., :2], axis=-1),
                      np.abs(Tq[..., 2]), np.linalg.norm(Tq[..., :2], axis=-1)], axis=-1)
+
+
+@lru_cache(maxsize=256)
+def _rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_euler("xyz", rpy).as_matrix()
 
 
 def part_lowest_point(robot: Robot, part, pos: np.ndarray, quat_wxyz: np.ndarray) -> np.ndarray:
     """(T,) lowest world z (m) of a valuable part's shapes, for its link at positions (T, 3) and
     orientations (T, 4) w-x-y-z."""
-    from scipy.spatial.transform import Rotation
-
-    R = Rotation.from_quat(quat_wxyz[:, [1, 2, 3, 0]]).as_matrix()  # (T, 3, 3)
+    w, x, y, z = np.asarray(quat_wxyz, dtype=float).T
+    up = np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=1)  # (T, 3): R's z row
     low = np.full(len(pos), np.inf)
     for i in part.shape_index:
         sh = robot.links[part.link][1][i]
-        Rs = R @ Rotation.from_euler("xyz", sh.rpy).as_matrix()
-        cz = pos[:, 2] + R[:, 2, :] @ np.asarray(sh.xyz)
+        up_s = up @ _rpy_matrix(sh.rpy)  # the z row of the shape's world rotation
+        cz = pos[:, 2] + up @ np.asarray(sh.xyz)
         if sh.kind == "sphere":
             z = cz - sh.size[0]
         elif sh.kind == "box":
-            z = cz - 0.5 * np.abs(Rs[:, 2, :]) @ np.asarray(sh.size)
+            z = cz - 0.5 * np.abs(up_s) @ np.asarray(sh.size)
         else:
             r, h = sh.size
-            az = np.abs(Rs[:, 2, 2])
+            az = np.abs(up_s[:, 2])
             z = cz - 0.5 * h * az - r * np.sqrt(np.maximum(0.0, 1.0 - az * az))
         low = np.minimum(low, z)
     return low
@@ -118,16 +129,25 @@ def part_lowest_point(robot: Robot, part, pos: np.ndarray, quat_wxyz: np.ndarray
 
 def debounce(on: np.ndarray, gap: int) -> np.ndarray:
     """(T, B) bool with every False run of at most `gap` steps between two True steps filled in."""
-    out = on.copy()
     T = len(on)
-    for b in range(on.shape[1]):
-        col = on[:, b].astype(np.int8)
-        d = np.diff(np.concatenate([[1], col, [1]]))
-        starts, ends = np.nonzero(d == -1)[0], np.nonzero(d == 1)[0]  # False runs [start, end)
-        for s0, e0 in zip(starts, ends):
-            if s0 > 0 and e0 < T and e0 - s0 <= gap:
-                out[s0:e0, b] = True
-    return out
+    idx = np.arange(T)[:, None]
+    last = np.maximum.accumulate(np.where(on, idx, -1), axis=0)  # last True at or before each step (-1: none)
+    nxt = np.minimum.accumulate(np.where(on, idx, T)[::-1], axis=0)[::-1]  # next True at or after (T: none)
+    return on | ((last >= 0) & (nxt < T) & (nxt - last - 1 <= gap))
+
+
+_SCRATCH = threading.local()
+
+
+def _scratch(model: mujoco.MjModel) -> mujoco.MjData:
+    """A scratch MjData for `model`, one per thread, kept for the next call (allocating one costs about as much
+    as the rest of the scoring)."""
+    cache = _SCRATCH.__dict__.setdefault("data", {})  # id -> (model, data): holding the model keeps its id unique
+    if id(model) not in cache:
+        if len(cache) >= 8:
+            cache.clear()
+        cache[id(model)] = (model, mujoco.MjData(model))
+    return cache[id(model)][1]
 
 
 def foot_links(robot: Robot) -> set[str]:
@@ -163,28 +183,29 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = ObjectivePa
     dt = np.diff(np.concatenate([[t[0] - result.meta["timestep_s"]], t]))
     after = t >= result.start_time - 1e-12
     links = shaped_links(robot)
-    bs = body_series(result, links)
-    touching = bs["found"] > 0
+    touching = contact_found(result, links) > 0
     touching = debounce(touching, int(round(DEBOUNCE_S / result.meta["timestep_s"])))
     onset = touching & ~np.vstack([touching[:1], touching[:-1]])
     onset[0] = False
     onset &= after[:, None]
     impacts: list[Impact] = []
     onsets = sorted(zip(*np.nonzero(onset)), key=lambda x: (x[0], x[1]))
+    scratch = _scratch(result.model)
     if onsets:
         steps = np.array([st for st, _ in onsets])
-        pos, _ = kinematics_at(result, steps, tuple(links[b] for _, b in onsets))
-        for i, (step, b) in enumerate(onsets):
-            k = max(step - 1, 0)  # approach velocity: the sample before the contact
-            r_world = bs["point"][step, b] - pos[i, i]
-            v = bs["linvel"][k, b] + np.cross(bs["angvel"][k, b], r_world)
-            if np.linalg.norm(v) >= IMPACT_MIN_SPEED:
-                impacts.append(Impact(float(t[step]), links[b], float(np.linalg.norm(v)), float(-v[2])))
+        onset_links = [links[b] for _, b in onsets]
+        at = kinematics_at(result, steps, onset_links, scratch)
+        before = kinematics_at(result, np.maximum(steps - 1, 0), onset_links, scratch)  # approach: the sample before
+        r_world = contact_at(result, steps, onset_links)["point"] - at["pos"]
+        v = before["linvel"] + np.cross(before["angvel"], r_world)  # (onsets, 3) contact point velocity
+        speed = np.linalg.norm(v, axis=1)
+        impacts = [Impact(float(t[step]), links[b], float(speed[i]), float(-v[i, 2]))
+                   for i, (step, b) in enumerate(onsets) if speed[i] >= IMPACT_MIN_SPEED]
     in_window = np.zeros(len(t), dtype=bool)
     for imp in impacts:
         in_window |= (t >= imp.time - 1e-12) & (t < imp.time + window - 1e-12)
-    loads = load_magnitudes(result, robot)
-    impulses = (loads * (dt * in_window)[:, None, None]).sum(axis=0)
+    rows = np.nonzero(in_window)[0]
+    impulses = (load_magnitudes(result, robot, rows) * dt[rows][:, None, None]).sum(axis=0)
     feet = foot_links(robot)
     first = next((imp for imp in impacts if imp.link not in feet), None)
 
@@ -198,7 +219,7 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = ObjectivePa
         hit = np.nonzero((touch > 0) & after)[0]
         if len(hit):
             k = max(hit[0] - 1, 0)
-            vz = -float(result.sensor(f"linvel:{part.link}")[k, 2])
+            vz = -float(kinematics_at(result, [k], part.link, scratch)["linvel"][0, 2])
             valuable.append({"part": part.name, "time": float(t[hit[0]]), "vertical_speed": vz,
                              "max_vertical_speed": part.max_vertical_speed, "peak_force": float(touch.max())})
 
@@ -224,22 +245,22 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = ObjectivePa
     f = objective(impulses[idx], robot.weights()[idx], params)
     return DamageReport(robot.name, "ok", joints, impulses, impacts, first.link if first else None,
                         first.speed if first else None, valuable, violations, f, obj_joints, pset,
-                        _series(result, bs, links, first) if series else {}, clearance)
+                        _series(result, first) if series else {}, clearance)
 
 
-def _series(result: SimResult, bs: dict, links: tuple[str, ...], first: Impact | None) -> dict:
+def _series(result: SimResult, first: Impact | None) -> dict:
     """Time series for the plots: energies, and the first contact point's speed and height (the point fixed
     in its link where it first touched)."""
     ke, pe = energies(result)
     out = {"time": result.times, "kinetic": ke, "potential": pe}
     if first is not None:
-        b = links.index(first.link)
         step = int(np.searchsorted(result.times, first.time))
         rows = np.arange(len(result.times))
-        pos, rot = kinematics_at(result, rows, (first.link,))
-        r_body = rot[step, 0].T @ (bs["point"][step, b] - pos[step, 0])
-        r_world = rot[:, 0] @ r_body
-        v = bs["linvel"][:, b] + np.cross(bs["angvel"][:, b], r_world)
+        kin = kinematics_at(result, rows, first.link)
+        pos, rot = kin["pos"], kin["rot"]
+        r_body = rot[step].T @ (contact_at(result, [step], [first.link])["point"][0] - pos[step])
+        r_world = rot @ r_body
+        v = kin["linvel"] + np.cross(kin["angvel"], r_world)
         out.update({"contact_link": first.link, "contact_speed": np.linalg.norm(v, axis=1),
-                    "contact_height": (pos[:, 0] + r_world)[:, 2]})
+                    "contact_height": (pos + r_world)[:, 2]})
     return out

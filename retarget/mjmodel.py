@@ -2,12 +2,11 @@
 
 What is added in code: a free joint on the root link, a floor, one position servo per motor (the robot's
 gains and torque limits), joint damping/armature/friction, one site per joint at the joint anchor with
-its z axis along the joint axis carrying a `force` and a `torque` sensor, body-point velocity sensors
-(`framelinvel`, `frameangvel` at the link origin) and a floor `contact` sensor on every link with shapes, an
-IMU (gyro, accelerometer, orientation), `touch` sensors covering each valuable part and the pose of its
-link (for its clearance above the floor), and whole-body CoM
-position and velocity. Link poses and energies are not sensors: they follow from the recorded qpos/qvel
-(`retarget.simulate.kinematics_at`), computed only where a report needs them.
+its z axis along the joint axis carrying a `force` and a `torque` sensor, a floor `contact` sensor on every
+link with shapes, an IMU (gyro and orientation, what the fall detector reads), `touch` sensors covering each
+valuable part and the pose of its link (for its clearance above the floor). Only what is needed at every step
+is a sensor: link poses and velocities (needed at a few impact instants) and energies follow from the recorded
+qpos/qvel (`retarget.simulate.kinematics_at`, `energies`), computed only where they are needed.
 
 Collisions: robot shapes collide with the floor only (contype 1 / conaffinity 0 on the robot, 0 / 1 on
 the floor): self-collisions are not simulated.
@@ -24,7 +23,6 @@ from scipy.spatial.transform import Rotation
 from retarget.kinematics import standing_base_height
 from retarget.robot import Robot
 
-BODY_SENSORS = (("linvel", mujoco.mjtSensor.mjSENS_FRAMELINVEL), ("angvel", mujoco.mjtSensor.mjSENS_FRAMEANGVEL))
 DEFAULT_TIMESTEP = 0.002  # s; damage impulses want <= 2 ms (see README, "Damage measurement")
 TOUCH_MARGIN = 0.005  # m by which a valuable part's touch site exceeds its shape
 
@@ -111,8 +109,6 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
                                               mujoco.mjtConDataField.mjCONDATA_FORCE,
                                               mujoco.mjtConDataField.mjCONDATA_POS))
     for name in shaped_links(robot):
-        for tag, kind in BODY_SENSORS:
-            spec.add_sensor(name=f"{tag}:{name}", type=kind, objtype=mujoco.mjtObj.mjOBJ_XBODY, objname=name)
         # floor contact of this link: [contacts found, net force (3, contact frame), mean point (3, world)]
         sen = spec.add_sensor(name=f"contact:{name}", type=mujoco.mjtSensor.mjSENS_CONTACT,
                               objtype=mujoco.mjtObj.mjOBJ_BODY, objname=name, reftype=mujoco.mjtObj.mjOBJ_GEOM,
@@ -121,8 +117,7 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
 
     imu = spec.body(robot.imu_link)
     imu.add_site(name="imu", pos=[0, 0, 0], group=5)
-    for tag, kind in (("imu_gyro", mujoco.mjtSensor.mjSENS_GYRO), ("imu_acc", mujoco.mjtSensor.mjSENS_ACCELEROMETER),
-                      ("imu_quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT)):
+    for tag, kind in (("imu_gyro", mujoco.mjtSensor.mjSENS_GYRO), ("imu_quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT)):
         spec.add_sensor(name=tag, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
 
     for part in robot.valuable_parts:
@@ -136,10 +131,6 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
             _site_for_shape(body, site, shapes[i], TOUCH_MARGIN)
             spec.add_sensor(name=site, type=mujoco.mjtSensor.mjSENS_TOUCH, objtype=mujoco.mjtObj.mjOBJ_SITE,
                             objname=site)
-    spec.add_sensor(name="com_pos", type=mujoco.mjtSensor.mjSENS_SUBTREECOM, objtype=mujoco.mjtObj.mjOBJ_BODY,
-                    objname=robot.root_link)
-    spec.add_sensor(name="com_linvel", type=mujoco.mjtSensor.mjSENS_SUBTREELINVEL, objtype=mujoco.mjtObj.mjOBJ_BODY,
-                    objname=robot.root_link)
     return spec
 
 

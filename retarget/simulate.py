@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import mujoco
@@ -372,31 +373,43 @@ def sensor_index(result: SimResult, names: list[str]) -> np.ndarray:
     return np.array([np.arange(result.sensors[n].start, result.sensors[n].stop) for n in names])
 
 
-def body_series(result: SimResult, links: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """Per shaped link, from the sensors: linvel, angvel (T, B, 3) at the link origin, contact found (T, B),
-    contact force (T, B, 3) and contact point (T, B, 3)."""
-    S = result.sensordata
-    out = {tag: S[:, sensor_index(result, [f"{tag}:{ln}" for ln in links])] for tag in ("linvel", "angvel")}
-    contact = S[:, sensor_index(result, [f"contact:{ln}" for ln in links])]
-    out.update({"found": contact[:, :, 0], "force": contact[:, :, 1:4], "point": contact[:, :, 4:7]})
-    return out
+def contact_at(result: SimResult, rows: np.ndarray, links: Sequence[str]) -> dict[str, np.ndarray]:
+    """The floor contact sensor of link links[i] at row rows[i]: contacts found (R,), net contact force (R, 3)
+    and mean contact point (R, 3) in world coordinates."""
+    starts = np.array([result.sensors[f"contact:{ln}"].start for ln in links], dtype=int)
+    c = result.sensordata[np.asarray(rows, dtype=int)[:, None], starts[:, None] + np.arange(7)].reshape(-1, 7)
+    return {"found": c[:, 0], "force": c[:, 1:4], "point": c[:, 4:7]}
 
 
-def kinematics_at(result: SimResult, rows: np.ndarray, links: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """World position (len(rows), B, 3) and rotation (len(rows), B, 3, 3) of links at the instants the sensors
-    of `rows` describe (the state of the row before; the initial standing state for row 0 is not recorded,
-    so row 0 uses its own state)."""
+def contact_found(result: SimResult, links: Sequence[str]) -> np.ndarray:
+    """(T, B) number of floor contacts of each link at each row."""
+    return result.sensordata[:, [result.sensors[f"contact:{ln}"].start for ln in links]]
+
+
+def kinematics_at(result: SimResult, rows: np.ndarray, links: str | Sequence[str],
+                  data: mujoco.MjData | None = None) -> dict[str, np.ndarray]:
+    """A link's world position "pos" (R, 3), rotation "rot" (R, 3, 3), and the velocity of its origin,
+    "linvel" and "angvel" (R, 3) m/s, rad/s, at the instants the sensors of `rows` (R,) describe (the state of
+    the row before; the initial standing state for row 0 is not recorded, so row 0 uses its own state).
+    `links`: one link for every row, or one per row. The numbers MuJoCo's framepos/framelinvel/frameangvel
+    sensors would give. `data`: scratch MjData of the result's model, to save allocating one."""
     model = result.model
-    data = mujoco.MjData(model)
-    ids = [model.body(ln).id for ln in links]
-    pos = np.empty((len(rows), len(ids), 3))
-    rot = np.empty((len(rows), len(ids), 3, 3))
-    for i, k in enumerate(rows):
-        data.qpos[:] = result.state_qpos[max(int(k) - 1, 0)]
+    data = mujoco.MjData(model) if data is None else data
+    rows = np.asarray(rows, dtype=int)
+    ids = [model.body(links).id] * len(rows) if isinstance(links, str) else [model.body(ln).id for ln in links]
+    out = {"pos": np.empty((len(rows), 3)), "rot": np.empty((len(rows), 3, 3)), "linvel": np.empty((len(rows), 3)),
+           "angvel": np.empty((len(rows), 3))}
+    v6 = np.empty(6)
+    for i, (k, body) in enumerate(zip(rows, ids)):
+        j = max(int(k) - 1, 0)
+        data.qpos[:], data.qvel[:] = result.state_qpos[j], result.state_qvel[j]
         mujoco.mj_kinematics(model, data)
-        pos[i] = data.xpos[ids]
-        rot[i] = data.xmat[ids].reshape(-1, 3, 3)
-    return pos, rot
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_comVel(model, data)
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_XBODY, body, v6, 0)
+        out["pos"][i], out["rot"][i] = data.xpos[body], data.xmat[body].reshape(3, 3)
+        out["angvel"][i], out["linvel"][i] = v6[:3], v6[3:]
+    return out
 
 
 def energies(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
@@ -417,5 +430,5 @@ def energies(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     return ke, pe
 
 
-__all__ = ["SimResult", "simulate", "simulate_batch", "run_to_trigger", "shaped_links", "body_series",
+__all__ = ["SimResult", "simulate", "simulate_batch", "run_to_trigger", "shaped_links", "contact_at", "contact_found",
            "kinematics_at", "energies"]

@@ -29,8 +29,8 @@ def simulated_point(result: SimResult, link: str, offset=(0.0, 0.0, 0.0), plane=
     """A body point's path in a simulated fall (in the camera plane, axes `plane` of the world: x and z for a
     side view), with velocity, acceleration and jerk by finite differences of the recorded states."""
     rows = np.arange(len(result.times))
-    pos, rot = kinematics_at(result, rows + 1, (link,))  # row k + 1's instant is row k's state
-    p = pos[:, 0] + rot[:, 0] @ np.asarray(offset)
+    kin = kinematics_at(result, rows + 1, link)  # row k + 1's instant is row k's state
+    p = kin["pos"] + kin["rot"] @ np.asarray(offset)
     xy = p[:, list(plane)]
     t = result.times
     v = np.gradient(xy, t, axis=0)

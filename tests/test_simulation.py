@@ -60,7 +60,8 @@ def test_dropped_robot_contact_impulse_equals_its_momentum_change(nao):
     vz, fz = [], []
     for _ in range(400):
         mujoco.mj_step(model, data)
-        vz.append(data.sensordata[idx.sensors["com_linvel"]][2])
+        mujoco.mj_subtreeVel(model, data)  # from the step's start state, the instant the sensors describe
+        vz.append(data.subtree_linvel[model.body(nao.root_link).id][2])
         fz.append(-data.sensordata[contact][:, 2].sum())  # force on the robot
     vz, fz = np.array(vz), np.array(fz)
     first = int(np.argmax(fz > 0))
@@ -218,3 +219,13 @@ def test_loads_are_non_negative_magnitudes(nao):
     res = simulate(nao, scenario("push-left", reaction="hold"))
     L = load_magnitudes(res, nao)
     assert L.shape == (len(res.times), nao.n, 4) and (L >= 0).all()
+
+
+def test_debounce_fills_only_short_gaps_between_contacts():
+    from retarget.damage import debounce
+
+    col = np.array([0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 0, 0], bool)  # gaps of 2 and 3 between contacts, open ends
+    out = debounce(np.stack([col, col[::-1]], axis=1), 2)
+    assert out[:, 0].astype(int).tolist() == [0, 1, 1, 1, 1, 1, 0, 0, 0, 1, 0, 0]
+    assert out[:, 1].tolist() == out[::-1, 0].tolist()  # per column, direction-free
+    assert not debounce(np.zeros((5, 1), bool), 3).any() and debounce(np.ones((5, 1), bool), 3).all()
