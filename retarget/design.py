@@ -138,7 +138,6 @@ class Evaluator:
     penalties: Penalties = field(default_factory=Penalties)
     aggregate: str = "mean"
     nthread: int | None = None
-    stop_at_rest: bool = True  # end each candidate's simulation once it is at rest (see simulate_batch)
 
     def __post_init__(self) -> None:
         if self.aggregate not in ("mean", "max"):
@@ -157,8 +156,7 @@ class Evaluator:
     def __call__(self, seqs: list[FallSequence]) -> list[tuple[float, list[dict]]]:
         per = []
         for scen, pre in zip(self.scenarios, self.pre):
-            results = simulate_batch(self.robot, scen, seqs, nthread=self.nthread, pre=pre,
-                                     stop_at_rest=self.stop_at_rest)
+            results = simulate_batch(self.robot, scen, seqs, nthread=self.nthread, pre=pre)
             f_ref = self.f_ref[len(per)]
             per.append([penalised_cost(score(r, self.robot), self.robot, self.penalties, f_ref) for r in results])
         out = []
@@ -184,7 +182,7 @@ def optimize(robot: Robot, seed_seq: FallSequence, scenarios: list[Scenario], ou
              budget: int = 3000, seed: int = 1, n_keyframes: int = 6, step: float = 0.15, sigma0: float = 0.5,
              popsize: int | None = None, aggregate: str = "mean", penalties: Penalties = Penalties(),
              resume: bool = True, progress: Callable[[int, float], None] | None = None,
-             nthread: int | None = None, stop_at_rest: bool = True) -> OptimizeResult:
+             nthread: int | None = None) -> OptimizeResult:
     """CMA-ES over the keyframes of `seed_seq`, `budget` evaluations (one evaluation = one candidate in every
     scenario). Writes out/history.jsonl, out/checkpoint.pkl, out/best.json, out/optimize.json."""
     import cma
@@ -192,11 +190,10 @@ def optimize(robot: Robot, seed_seq: FallSequence, scenarios: list[Scenario], ou
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     design = design_from_sequence(robot, seed_seq, n_keyframes=n_keyframes, step=step)
-    evaluate = Evaluator(robot, scenarios, penalties, aggregate, nthread, stop_at_rest)
+    evaluate = Evaluator(robot, scenarios, penalties, aggregate, nthread)
     params = {"budget": budget, "seed": seed, "n_keyframes": n_keyframes, "step": step, "sigma0": sigma0,
               "popsize": popsize, "aggregate": aggregate, "penalties": asdict(penalties),
-              "scenarios": [s.as_dict() for s in scenarios], "robot": robot.name, "dim": design.dim,
-              "stop_at_rest": stop_at_rest}
+              "scenarios": [s.as_dict() for s in scenarios], "robot": robot.name, "dim": design.dim}
     ckpt_path, hist_path = out / "checkpoint.pkl", out / "history.jsonl"
     history: list[dict] = []
     state = None

@@ -298,25 +298,15 @@ def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, e
                    np.asarray(rec.sens), _warnings(data))
 
 
-REST_CHUNK_S = 0.5  # s of simulation per rollout call when stopping at rest
-REST_SPEED = 0.02  # m/s or rad/s: every generalized speed below this ...
-REST_WINDOW_S = 0.1  # ... for this long, with a constant servo command: at rest (no impact can start: an impact
-# needs an approach speed of IMPACT_MIN_SPEED, 0.2 m/s, ten times more)
+BATCH_BYTES = 64e6  # rollout output per call: on this machine, calls with output arrays of ~100 MB or more ran
+# about 1.5 times slower than the same work in smaller groups of candidates
 
 
 def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None], *, nthread: int | None = None,
-                   pre: TriggerState | None = None, stop_at_rest: bool = False) -> list[SimResult]:
+                   pre: TriggerState | None = None) -> list[SimResult]:
     """The batch path: simulate to the trigger once (or reuse `pre`), then roll out every sequence from
-    that state with `mujoco.rollout` (multithreaded, no Python in the loop). With reaction "hold" the
-    sequences are ignored (pass [None]).
-
-    stop_at_rest: roll out in chunks of REST_CHUNK_S and stop a candidate once it is at rest (every speed below
-    REST_SPEED for REST_WINDOW_S, and a servo command that no longer changes):
-    nothing more can happen to it, so its damage is final, and its record ends there. A continued chunk starts
-    its constraint solver without the previous step's warm start, so these numbers differ from the unchunked
-    path within the solver's tolerance (costs within 1e-7, measured); the optimizer uses it, the single path and
-    reports do not. Chunking also keeps the rollout's output arrays small, which alone makes a batch about 1.5
-    times faster on this machine."""
+    that state with `mujoco.rollout` (multithreaded, no Python in the loop), in groups of candidates whose
+    output fits BATCH_BYTES. With reaction "hold" the sequences are ignored (pass [None])."""
     if scen.reaction == "limp":
         raise SimulationError("the limp baseline changes the model at detection; use simulate(engine='python')")
     pre = pre or run_to_trigger(robot, scen)
@@ -328,43 +318,17 @@ def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None]
     B = len(seqs)
     nthread = max(1, min(nthread or os.cpu_count() or 1, B))
     datas = [mujoco.MjData(model) for _ in range(nthread)]
-    state0 = np.repeat(pre.state[None], B, axis=0)
-    warm = np.repeat(pre.warmstart[None], B, axis=0)
     nq, nv = model.nq, model.nv
-    if not stop_at_rest:
-        state, sens = mujoco.rollout.rollout(model, datas, state0, controls, nstep=n_steps, initial_warmstart=warm)
-        return [_finish(robot, scen, pre, state[b, :, 0], state[b, :, 1:1 + nq], state[b, :, 1 + nq:1 + nq + nv],
-                        sens[b], []) for b in range(B)]
-    chunk = int(round(REST_CHUNK_S / model.opt.timestep))
-    window = int(round(REST_WINDOW_S / model.opt.timestep))
-    # the step after which each candidate's servo command stays constant
-    changing = np.any(np.abs(np.diff(controls, axis=1)) > 0, axis=2)  # (B, N-1)
-    settled_cmd = np.array([int(np.nonzero(c)[0][-1]) + 2 if c.any() else 0 for c in changing])
-    parts: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in range(B)]
-    active = list(range(B))
-    cur, k0 = state0, 0
-    while active and k0 < n_steps:
-        n = min(chunk, n_steps - k0)
-        st, se = mujoco.rollout.rollout(model, datas[:max(1, min(nthread, len(active)))], cur[active],
-                                        controls[active, k0:k0 + n], nstep=n,
-                                        initial_warmstart=warm[active] if k0 == 0 else None)
-        still = []
-        for i, b in enumerate(active):
-            parts[b].append((st[i], se[i]))
-            vel = st[i, -window:, 1 + nq:1 + nq + nv]
-            at_rest = k0 + n >= settled_cmd[b] + window and np.abs(vel).max() < REST_SPEED
-            if not at_rest:
-                still.append((i, b))
-        cur = np.zeros_like(state0)
-        for i, b in still:
-            cur[b] = st[i, -1]
-        active = [b for _, b in still]
-        k0 += n
+    nstate = len(pre.state)
+    group = max(nthread, int(BATCH_BYTES // (n_steps * (nstate + model.nsensordata) * 8)))
     out = []
-    for b in range(B):
-        st = np.concatenate([p[0] for p in parts[b]])
-        se = np.concatenate([p[1] for p in parts[b]])
-        out.append(_finish(robot, scen, pre, st[:, 0], st[:, 1:1 + nq], st[:, 1 + nq:1 + nq + nv], se, []))
+    for g0 in range(0, B, group):
+        n = min(group, B - g0)
+        state, sens = mujoco.rollout.rollout(model, datas[:min(nthread, n)], np.repeat(pre.state[None], n, axis=0),
+                                             controls[g0:g0 + n], nstep=n_steps,
+                                             initial_warmstart=np.repeat(pre.warmstart[None], n, axis=0))
+        out += [_finish(robot, scen, pre, state[b, :, 0], state[b, :, 1:1 + nq], state[b, :, 1 + nq:1 + nq + nv],
+                        sens[b], []) for b in range(n)]
     return out
 
 
