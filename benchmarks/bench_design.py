@@ -7,6 +7,7 @@ import tempfile
 import time
 
 import numpy as np
+from bench_sim import interleaved  # benchmarks/ is on the path when run as a script
 
 from retarget.data import shipped_clip
 from retarget.design import Evaluator, decode, design_from_sequence, evaluations_to_fraction, optimize
@@ -25,13 +26,12 @@ def main(budget: int = 600) -> None:
     design = design_from_sequence(nao, seq)
     rng = np.random.default_rng(0)
     cands = [decode(design, nao, rng.normal(0, 0.5, design.dim)) for _ in range(18)]  # one CMA-ES generation
-    for nthread in (1, 2):
-        ev = Evaluator(nao, [scen], nthread=nthread)
-        ev(cands[:2])
-        t = time.perf_counter()
-        ev(cands)
-        el = time.perf_counter() - t
-        print(f"{nthread} thread(s): {len(cands) / el:.1f} candidate falls of 3 s simulated and scored per second")
+    evs = {nthread: Evaluator(nao, [scen], nthread=nthread) for nthread in (1, 2)}
+    best = interleaved({n: (lambda ev=ev: ev(cands)) for n, ev in evs.items()}, 5)
+    for nthread, el in best.items():
+        print(f"{nthread} thread(s): {len(cands) / el:.1f} candidate falls of 3 s simulated and scored per second "
+              f"(fastest of 5 generations of {len(cands)})")
+    print(f"2 threads / 1 thread: {best[1] / best[2]:.2f} x")
     with tempfile.TemporaryDirectory() as out:
         t = time.perf_counter()
         res = optimize(nao, seq, [scen], out, budget=budget, seed=1, resume=False)

@@ -229,3 +229,25 @@ def test_debounce_fills_only_short_gaps_between_contacts():
     assert out[:, 0].astype(int).tolist() == [0, 1, 1, 1, 1, 1, 0, 0, 0, 1, 0, 0]
     assert out[:, 1].tolist() == out[::-1, 0].tolist()  # per column, direction-free
     assert not debounce(np.zeros((5, 1), bool), 3).any() and debounce(np.ones((5, 1), bool), 3).all()
+
+
+def test_link_velocities_from_the_record_equal_mujocos_sensors(nao):
+    """kinematics_at recomputes what framepos/framelinvel/frameangvel sensors would have read at each row."""
+    from retarget.mjmodel import build_spec
+    from retarget.simulate import kinematics_at
+
+    res = simulate(nao, scenario("push-back", reaction="hold"))
+    spec = build_spec(nao, timestep=res.meta["timestep_s"])
+    for tag, kind in (("p", mujoco.mjtSensor.mjSENS_FRAMEPOS), ("v", mujoco.mjtSensor.mjSENS_FRAMELINVEL),
+                      ("w", mujoco.mjtSensor.mjSENS_FRAMEANGVEL)):
+        spec.add_sensor(name=f"check_{tag}", type=kind, objtype=mujoco.mjtObj.mjOBJ_XBODY, objname="LForeArm")
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    rows = np.arange(1, len(res.times), 97)
+    kin = kinematics_at(res, rows, "LForeArm")
+    for i, k in enumerate(rows):
+        data.qpos[:], data.qvel[:] = res.state_qpos[k - 1], res.state_qvel[k - 1]
+        mujoco.mj_forward(model, data)
+        for tag, key in (("p", "pos"), ("v", "linvel"), ("w", "angvel")):
+            np.testing.assert_allclose(kin[key][i], data.sensor(f"check_{tag}").data, atol=1e-12)
+    assert np.abs(kin["linvel"]).max() > 1.0  # the forearm really moves in this fall
