@@ -67,6 +67,9 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
     spec.modelname = robot.name
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    # sparse constraint Jacobians: the same equations, objectives equal to ~1e-13 (measured on both robots),
+    # and rollouts about 25 % faster than MuJoCo's automatic choice (dense below 60 dofs) on the NAO
+    spec.option.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
     # friction cone per robot (robot.json "simulation"). The shipped robots use elliptic cones with impratio 10:
     # the more faithful friction model, and without it a standing H1's feet creep apart. Pyramidal (MuJoCo's
     # default) runs about 20 % faster but changes fall objectives by up to 25 % (measured on the NAO).

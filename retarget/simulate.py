@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import math
 import os
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -250,6 +251,7 @@ def _finish(robot: Robot, scen: Scenario, pre: TriggerState, times: np.ndarray, 
     if pre.start_time is None and not problems:
         problems.append(f"the detector never fired within {scen.max_wait} s after the push: the robot did not fall")
     meta = {"timestep_s": model.opt.timestep, "integrator": "implicitfast",
+            "jacobian": "sparse" if model.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE else "dense",
             "cone": "elliptic" if model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC else "pyramidal",
             "impratio": float(model.opt.impratio), "floor_friction": scen.friction,
             "floor_solref": [float(x) for x in model.geom_solref[model.geom("floor").id]], "versions": versions()}
@@ -302,6 +304,19 @@ BATCH_BYTES = 64e6  # rollout output per call: on this machine, calls with outpu
 # about 1.5 times slower than the same work in smaller groups of candidates
 
 
+_BUFFERS = threading.local()
+
+
+def _output_buffers(n: int, n_steps: int, nstate: int, nsens: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rollout output arrays (n, n_steps, nstate) and (n, n_steps, nsens), kept per thread and reused: fresh
+    arrays of this size cost about a third of the rollout itself here (the memory is faulted in page by page).
+    The results copy out of them (`_finish`), so reuse is safe."""
+    key = (n, n_steps, nstate, nsens)
+    if getattr(_BUFFERS, "key", None) != key:
+        _BUFFERS.key, _BUFFERS.arrays = key, (np.empty((n, n_steps, nstate)), np.empty((n, n_steps, nsens)))
+    return _BUFFERS.arrays
+
+
 def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None], *, nthread: int | None = None,
                    pre: TriggerState | None = None) -> list[SimResult]:
     """The batch path: simulate to the trigger once (or reuse `pre`), then roll out every sequence from
@@ -320,13 +335,15 @@ def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None]
     datas = [mujoco.MjData(model) for _ in range(nthread)]
     nq, nv = model.nq, model.nv
     nstate = len(pre.state)
-    group = max(nthread, int(BATCH_BYTES // (n_steps * (nstate + model.nsensordata) * 8)))
+    group = min(B, max(nthread, int(BATCH_BYTES // (n_steps * (nstate + model.nsensordata) * 8))))
+    buf_state, buf_sens = _output_buffers(group, n_steps, nstate, model.nsensordata)
     out = []
     for g0 in range(0, B, group):
         n = min(group, B - g0)
         state, sens = mujoco.rollout.rollout(model, datas[:min(nthread, n)], np.repeat(pre.state[None], n, axis=0),
                                              controls[g0:g0 + n], nstep=n_steps,
-                                             initial_warmstart=np.repeat(pre.warmstart[None], n, axis=0))
+                                             initial_warmstart=np.repeat(pre.warmstart[None], n, axis=0),
+                                             state=buf_state[:n], sensordata=buf_sens[:n])
         out += [_finish(robot, scen, pre, state[b, :, 0], state[b, :, 1:1 + nq], state[b, :, 1 + nq:1 + nq + nv],
                         sens[b], []) for b in range(n)]
     return out
