@@ -138,7 +138,7 @@ export function createView(canvas, geoms) {
   return {
     setPoses(p, hi = []) { poses = p; highlight = new Set(hi); draw(); },
     // frame the robot: target its middle, distance from its size (m)
-    frame(height) { cam.target = [0, 0, height * 0.45]; cam.dist = Math.max(0.8, height * 2.6); draw(); },
+    frame(height) { cam.target = [0, 0, height * 0.4]; cam.dist = Math.max(0.8, height * 3.2); draw(); },
     follow(p) { // keep the target over the robot's root shape during playback
       if (p && p.length) { cam.target = [p[0][0], p[0][1], cam.target[2]]; }
     },
