@@ -11,16 +11,14 @@ windows [t_impact, t_impact + window] (window from robot.json, default 50 ms).
 
 from __future__ import annotations
 
-import threading
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 
-import mujoco
 import numpy as np
 
 from retarget.mjmodel import shaped_links
 from retarget.robot import LOADS, Robot
-from retarget.simulate import SimResult, contact_at, contact_found, energies, kinematics_at, sensor_index
+from retarget.simulate import SimResult, contact_found, contact_point, energies, kinematics_at, sensor_index
 
 DEBOUNCE_S = 0.01
 IMPACT_MIN_SPEED = 0.2  # m/s: slower new contacts (settling on the floor) are not impacts
@@ -136,20 +134,6 @@ def debounce(on: np.ndarray, gap: int) -> np.ndarray:
     return on | ((last >= 0) & (nxt < T) & (nxt - last - 1 <= gap))
 
 
-_SCRATCH = threading.local()
-
-
-def _scratch(model: mujoco.MjModel) -> mujoco.MjData:
-    """A scratch MjData for `model`, one per thread, kept for the next call (allocating one costs about as much
-    as the rest of the scoring)."""
-    cache = _SCRATCH.__dict__.setdefault("data", {})  # id -> (model, data): holding the model keeps its id unique
-    if id(model) not in cache:
-        if len(cache) >= 8:
-            cache.clear()
-        cache[id(model)] = (model, mujoco.MjData(model))
-    return cache[id(model)][1]
-
-
 def foot_links(robot: Robot) -> set[str]:
     """The shaped links carrying the feet (the nearest shaped ancestor-or-self of each foot frame)."""
     parent = {j.child: j.parent for j in robot.joints + robot.fixed_joints}
@@ -190,13 +174,12 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = ObjectivePa
     onset &= after[:, None]
     impacts: list[Impact] = []
     onsets = sorted(zip(*np.nonzero(onset)), key=lambda x: (x[0], x[1]))
-    scratch = _scratch(result.model)
     if onsets:
         steps = np.array([st for st, _ in onsets])
         onset_links = [links[b] for _, b in onsets]
-        at = kinematics_at(result, steps, onset_links, scratch)
-        before = kinematics_at(result, np.maximum(steps - 1, 0), onset_links, scratch)  # approach: the sample before
-        r_world = contact_at(result, steps, onset_links)["point"] - at["pos"]
+        at = kinematics_at(result, steps, onset_links)
+        before = kinematics_at(result, np.maximum(steps - 1, 0), onset_links)  # approach: the sample before
+        r_world = contact_point(result, steps, onset_links) - at["pos"]
         v = before["linvel"] + np.cross(before["angvel"], r_world)  # (onsets, 3) contact point velocity
         speed = np.linalg.norm(v, axis=1)
         impacts = [Impact(float(t[step]), links[b], float(speed[i]), float(-v[i, 2]))
@@ -219,7 +202,7 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = ObjectivePa
         hit = np.nonzero((touch > 0) & after)[0]
         if len(hit):
             k = max(hit[0] - 1, 0)
-            vz = -float(kinematics_at(result, [k], part.link, scratch)["linvel"][0, 2])
+            vz = -float(kinematics_at(result, [k], part.link)["linvel"][0, 2])
             valuable.append({"part": part.name, "time": float(t[hit[0]]), "vertical_speed": vz,
                              "max_vertical_speed": part.max_vertical_speed, "peak_force": float(touch.max())})
 
@@ -258,7 +241,7 @@ def _series(result: SimResult, first: Impact | None) -> dict:
         rows = np.arange(len(result.times))
         kin = kinematics_at(result, rows, first.link)
         pos, rot = kin["pos"], kin["rot"]
-        r_body = rot[step].T @ (contact_at(result, [step], [first.link])["point"][0] - pos[step])
+        r_body = rot[step].T @ (contact_point(result, [step], [first.link])[0] - pos[step])
         r_world = rot @ r_body
         v = kin["linvel"] + np.cross(kin["angvel"], r_world)
         out.update({"contact_link": first.link, "contact_speed": np.linalg.norm(v, axis=1),

@@ -73,7 +73,7 @@ def current_sequence(s: Session) -> FallSequence:
     """The session's keyframes as a sequence, exactly as its saved file will read back."""
     seq = FallSequence(s.robot.name, s.robot.joint_names, s.times, s.targets, tuple(range(len(s.times))),
                        {**s.provenance, "edited_with": "retarget design"}, {})
-    return sequence_from_dict(json.loads(json.dumps(sequence_to_dict(seq))))
+    return sequence_from_dict(sequence_to_dict(seq))
 
 
 def robot_description(s: Session) -> dict[str, Any]:

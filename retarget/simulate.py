@@ -354,12 +354,10 @@ def sensor_index(result: SimResult, names: list[str]) -> np.ndarray:
     return np.array([np.arange(result.sensors[n].start, result.sensors[n].stop) for n in names])
 
 
-def contact_at(result: SimResult, rows: np.ndarray, links: Sequence[str]) -> dict[str, np.ndarray]:
-    """The floor contact sensor of link links[i] at row rows[i]: contacts found (R,), net contact force (R, 3)
-    and mean contact point (R, 3) in world coordinates."""
+def contact_point(result: SimResult, rows: np.ndarray, links: Sequence[str]) -> np.ndarray:
+    """(R, 3) world mean floor-contact point of link links[i] at row rows[i] (from its contact sensor)."""
     starts = np.array([result.sensors[f"contact:{ln}"].start for ln in links], dtype=int)
-    c = result.sensordata[np.asarray(rows, dtype=int)[:, None], starts[:, None] + np.arange(7)].reshape(-1, 7)
-    return {"found": c[:, 0], "force": c[:, 1:4], "point": c[:, 4:7]}
+    return result.sensordata[np.asarray(rows, dtype=int)[:, None], starts[:, None] + np.arange(4, 7)].reshape(-1, 3)
 
 
 def contact_found(result: SimResult, links: Sequence[str]) -> np.ndarray:
@@ -367,15 +365,28 @@ def contact_found(result: SimResult, links: Sequence[str]) -> np.ndarray:
     return result.sensordata[:, [result.sensors[f"contact:{ln}"].start for ln in links]]
 
 
-def kinematics_at(result: SimResult, rows: np.ndarray, links: str | Sequence[str],
-                  data: mujoco.MjData | None = None) -> dict[str, np.ndarray]:
+_SCRATCH = threading.local()
+
+
+def _scratch(model: mujoco.MjModel) -> mujoco.MjData:
+    """A scratch MjData for `model`, one per thread, kept for the next call (allocating one costs about as much
+    as the rest of a fall's scoring)."""
+    cache = _SCRATCH.__dict__.setdefault("data", {})  # id -> (model, data): holding the model keeps its id unique
+    if id(model) not in cache:
+        if len(cache) >= 8:
+            cache.clear()
+        cache[id(model)] = (model, mujoco.MjData(model))
+    return cache[id(model)][1]
+
+
+def kinematics_at(result: SimResult, rows: np.ndarray, links: str | Sequence[str]) -> dict[str, np.ndarray]:
     """A link's world position "pos" (R, 3), rotation "rot" (R, 3, 3), and the velocity of its origin,
     "linvel" and "angvel" (R, 3) m/s, rad/s, at the instants the sensors of `rows` (R,) describe (the state of
     the row before; the initial standing state for row 0 is not recorded, so row 0 uses its own state).
     `links`: one link for every row, or one per row. The numbers MuJoCo's framepos/framelinvel/frameangvel
-    sensors would give. `data`: scratch MjData of the result's model, to save allocating one."""
+    sensors would give."""
     model = result.model
-    data = mujoco.MjData(model) if data is None else data
+    data = _scratch(model)
     rows = np.asarray(rows, dtype=int)
     ids = [model.body(links).id] * len(rows) if isinstance(links, str) else [model.body(ln).id for ln in links]
     out = {"pos": np.empty((len(rows), 3)), "rot": np.empty((len(rows), 3, 3)), "linvel": np.empty((len(rows), 3)),
@@ -411,5 +422,5 @@ def energies(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     return ke, pe
 
 
-__all__ = ["SimResult", "simulate", "simulate_batch", "run_to_trigger", "shaped_links", "contact_at", "contact_found",
-           "kinematics_at", "energies"]
+__all__ = ["SimResult", "simulate", "simulate_batch", "run_to_trigger", "shaped_links", "contact_point",
+           "contact_found", "kinematics_at", "energies"]
