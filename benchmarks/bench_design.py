@@ -9,13 +9,13 @@ import time
 import numpy as np
 from bench_sim import interleaved  # benchmarks/ is on the path when run as a script
 
-from retarget.data import shipped_clip
-from retarget.design import Evaluator, decode, design_from_sequence, evaluations_to_fraction, optimize
-from retarget.falls import choose_fall, find_falls
-from retarget.motion import load_motion
-from retarget.retarget import retarget
-from retarget.robot import load_robot
-from retarget.scenario import scenario
+from retarget.design.optimizer import Evaluator, decode, design_from_sequence, evaluations_to_fraction, optimize
+from retarget.mocap.falls import choose_fall, find_falls
+from retarget.mocap.motion import load_motion
+from retarget.mocap.shipped import shipped_clip
+from retarget.retargeting.pipeline import retarget
+from retarget.robots.model import load_robot
+from retarget.sim.scenarios import scenario
 
 
 def main(budget: int = 600) -> None:

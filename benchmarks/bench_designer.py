@@ -15,9 +15,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from bench_sim import timed  # noqa: E402  (benchmarks/ is on the path when run as a script)
 from designer_fixtures import nao_session  # noqa: E402
 
-from retarget import designer  # noqa: E402
-from retarget.evaluate import evaluate_named  # noqa: E402
-from retarget.webapp import make_server  # noqa: E402
+from retarget.damage.evaluate import evaluate_named  # noqa: E402
+from retarget.design import session as designer  # noqa: E402
+from retarget.design.webapp import make_server  # noqa: E402
 
 
 def main() -> None:

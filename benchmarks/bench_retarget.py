@@ -10,12 +10,12 @@ import time
 import tracemalloc
 from pathlib import Path
 
-from retarget.bvh import forward_kinematics, read_bvh
-from retarget.data import shipped_clip
-from retarget.falls import choose_fall, find_falls
-from retarget.motion import load_motion
-from retarget.retarget import retarget
-from retarget.robot import load_robot
+from retarget.mocap.bvh import forward_kinematics, read_bvh
+from retarget.mocap.falls import choose_fall, find_falls
+from retarget.mocap.motion import load_motion
+from retarget.mocap.shipped import shipped_clip
+from retarget.retargeting.pipeline import retarget
+from retarget.robots.model import load_robot
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh"
 

@@ -11,15 +11,15 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from retarget.damage import score
-from retarget.data import shipped_clip
-from retarget.falls import choose_fall, find_falls
-from retarget.mjmodel import build_spec
-from retarget.motion import load_motion
-from retarget.retarget import retarget
-from retarget.robot import load_robot
-from retarget.scenario import scenario
-from retarget.simulate import reaction_controls, run_to_trigger, simulate, simulate_batch
+from retarget.damage.score import score
+from retarget.mocap.falls import choose_fall, find_falls
+from retarget.mocap.motion import load_motion
+from retarget.mocap.shipped import shipped_clip
+from retarget.retargeting.pipeline import retarget
+from retarget.robots.model import load_robot
+from retarget.robots.mujoco_model import build_spec
+from retarget.sim.rollout import reaction_controls, run_to_trigger, simulate, simulate_batch
+from retarget.sim.scenarios import scenario
 
 
 def timed(fn, n: int) -> float:

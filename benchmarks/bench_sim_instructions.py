@@ -22,11 +22,11 @@ def child(variant: str, jacobian: str, seq_path: str) -> None:
     import mujoco
     import mujoco.rollout
 
-    from retarget.mjmodel import build_spec
-    from retarget.robot import load_robot
-    from retarget.scenario import scenario
-    from retarget.sequence import load_sequence
-    from retarget.simulate import reaction_controls, run_to_trigger
+    from retarget.retargeting.sequence import load_sequence
+    from retarget.robots.model import load_robot
+    from retarget.robots.mujoco_model import build_spec
+    from retarget.sim.rollout import reaction_controls, run_to_trigger
+    from retarget.sim.scenarios import scenario
 
     nao = load_robot("nao")
     scen = scenario("push-front", after=2.7)
@@ -47,10 +47,10 @@ def child(variant: str, jacobian: str, seq_path: str) -> None:
 def main() -> None:
     if not shutil.which("valgrind"):
         sys.exit("needs valgrind (apt-get install valgrind)")
-    from retarget.data import shipped_clip
-    from retarget.retarget import retarget_file
-    from retarget.robot import load_robot
-    from retarget.sequence import save_sequence
+    from retarget.mocap.shipped import shipped_clip
+    from retarget.retargeting.pipeline import retarget_file
+    from retarget.retargeting.sequence import save_sequence
+    from retarget.robots.model import load_robot
 
     with tempfile.TemporaryDirectory() as tmp:
         seq_path = str(save_sequence(retarget_file(shipped_clip(), load_robot("nao")), Path(tmp) / "fall.json"))

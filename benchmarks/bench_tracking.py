@@ -15,8 +15,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from video_fixtures import render  # noqa: E402
 
-from retarget.tracking import track_points  # noqa: E402
-from retarget.video import frames  # noqa: E402
+from retarget.tracking.readers import frames  # noqa: E402
+from retarget.tracking.trackers import track_points  # noqa: E402
 
 cv2.setNumThreads(1)
 

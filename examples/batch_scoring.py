@@ -2,14 +2,14 @@
 
 from dataclasses import replace
 
-from retarget.damage import score
-from retarget.data import shipped_clip
-from retarget.falls import choose_fall, find_falls
-from retarget.motion import load_motion
-from retarget.retarget import retarget
-from retarget.robot import load_robot
-from retarget.scenario import scenario
-from retarget.simulate import run_to_trigger, simulate_batch
+from retarget.damage.score import score
+from retarget.mocap.falls import choose_fall, find_falls
+from retarget.mocap.motion import load_motion
+from retarget.mocap.shipped import shipped_clip
+from retarget.retargeting.pipeline import retarget
+from retarget.robots.model import load_robot
+from retarget.sim.rollout import run_to_trigger, simulate_batch
+from retarget.sim.scenarios import scenario
 
 nao = load_robot("nao")
 motion = load_motion(shipped_clip())

@@ -20,16 +20,16 @@ from pathlib import Path
 
 import numpy as np
 
-from retarget.data import MOCAP_DIR, shipped_clip
-from retarget.design import Penalties, optimize
-from retarget.evaluate import evaluate_named
-from retarget.falls import choose_fall, find_falls
+from retarget.damage.evaluate import evaluate_named
+from retarget.design.optimizer import Penalties, optimize
 from retarget.io import provenance, write_json_atomic, write_text_atomic
-from retarget.motion import load_motion
-from retarget.report import table_markdown, write_report
-from retarget.retarget import retarget
-from retarget.robot import load_robot
-from retarget.scenario import scenario
+from retarget.mocap.falls import choose_fall, find_falls
+from retarget.mocap.motion import load_motion
+from retarget.mocap.shipped import MOCAP_DIR, shipped_clip
+from retarget.reports.damage_report import table_markdown, write_report
+from retarget.retargeting.pipeline import retarget
+from retarget.robots.model import load_robot
+from retarget.sim.scenarios import scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 LAFAN_BACK = ROOT.parent / "shared" / "data" / "bvh" / "lafan1_pushAndFall1_subject1.bvh"

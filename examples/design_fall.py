@@ -7,13 +7,13 @@ import sys
 import threading
 import urllib.request
 
-from retarget import designer
-from retarget.data import shipped_clip
-from retarget.retarget import retarget_file
-from retarget.robot import load_robot
-from retarget.scenario import scenario
-from retarget.sequence import save_sequence
-from retarget.webapp import make_server
+from retarget.design import session as designer
+from retarget.design.webapp import make_server
+from retarget.mocap.shipped import shipped_clip
+from retarget.retargeting.pipeline import retarget_file
+from retarget.retargeting.sequence import save_sequence
+from retarget.robots.model import load_robot
+from retarget.sim.scenarios import scenario
 
 nao = load_robot("nao")
 seq = retarget_file(shipped_clip(), nao)  # the shipped CMU fall, retargeted onto the NAO

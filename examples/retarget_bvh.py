@@ -2,12 +2,12 @@
 
 import sys
 
-from retarget.data import shipped_clip
-from retarget.falls import choose_fall, find_falls
-from retarget.motion import load_motion
-from retarget.retarget import retarget
-from retarget.robot import load_robot
-from retarget.sequence import export_sequence, save_sequence
+from retarget.mocap.falls import choose_fall, find_falls
+from retarget.mocap.motion import load_motion
+from retarget.mocap.shipped import shipped_clip
+from retarget.retargeting.pipeline import retarget
+from retarget.retargeting.sequence import export_sequence, save_sequence
+from retarget.robots.model import load_robot
 
 path = sys.argv[1] if len(sys.argv) > 1 else shipped_clip()
 motion = load_motion(path)  # units and up axis detected, floor at z = 0

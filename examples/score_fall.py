@@ -1,13 +1,13 @@
 """Simulate a retargeted fall after a push, score it against no reaction, and write the report."""
 
-from retarget.data import shipped_clip
-from retarget.evaluate import evaluate_named
-from retarget.falls import choose_fall, find_falls
-from retarget.motion import load_motion
-from retarget.report import comparison, write_report
-from retarget.retarget import retarget
-from retarget.robot import load_robot
-from retarget.scenario import scenario
+from retarget.damage.evaluate import evaluate_named
+from retarget.mocap.falls import choose_fall, find_falls
+from retarget.mocap.motion import load_motion
+from retarget.mocap.shipped import shipped_clip
+from retarget.reports.damage_report import comparison, write_report
+from retarget.retargeting.pipeline import retarget
+from retarget.robots.model import load_robot
+from retarget.sim.scenarios import scenario
 
 nao = load_robot("nao")
 motion = load_motion(shipped_clip())

@@ -3,4 +3,6 @@
 Pipeline: BVH → human Motion → whole-body IK → FallSequence → MuJoCo simulation → damage score.
 """
 
+
+
 __version__ = "0.1.0"

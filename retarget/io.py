@@ -69,6 +69,17 @@ def read_json(path: str | Path, what: str = "file", error=None):
         raise error(f"invalid JSON: {exc.msg}", file=path, where=f"line {exc.lineno} column {exc.colno}") from None
 
 
+def shipped_dir(name: str) -> Path:
+    """The folder of shipped data `name` ("robots" or "mocap"): inside the installed package (a wheel puts the
+    repository's robots/ and mocap_data/ at retarget/data/), or at the top of a source checkout."""
+    from importlib import resources
+
+    installed = Path(str(resources.files("retarget"))) / "data" / name
+    if installed.is_dir():
+        return installed
+    return Path(__file__).resolve().parent.parent / {"robots": "robots", "mocap": "mocap_data"}[name]
+
+
 def file_sha256(path: str | Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:

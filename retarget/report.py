@@ -14,10 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from retarget.damage import DamageReport, load_magnitudes
+from retarget.damage.report import DamageReport
+from retarget.damage.score import load_magnitudes
 from retarget.io import write_bytes_atomic, write_json_atomic, write_text_atomic
-from retarget.robot import LOADS, Robot
-from retarget.simulate import SimResult
+from retarget.robots.model import LOADS, Robot
+from retarget.sim.result import SimResult
 
 LOAD_LABELS = {"axial": "axial force (N s)", "radial": "radial force (N s)",
                "rotational": "rotational torque (N m s)", "radial_torque": "radial torque (N m s)"}

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from retarget.simulate import SimResult, kinematics_at
+from retarget.sim.result import SimResult, kinematics_at
 
 IMPACT_WINDOW_S = 0.02  # s either side of the impact
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from retarget.robot import load_robot
+from retarget.robots.model import load_robot
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 if not SHARED.is_dir():  # a checkout whose shared/ sits inside the repo

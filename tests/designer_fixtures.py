@@ -9,12 +9,12 @@ import urllib.request
 from contextlib import contextmanager
 from functools import cache
 
-from retarget import designer
-from retarget.data import shipped_clip
-from retarget.retarget import retarget_file
-from retarget.robot import load_robot
-from retarget.scenario import scenario
-from retarget.webapp import make_server
+from retarget.design import session as designer
+from retarget.design.webapp import make_server
+from retarget.mocap.shipped import shipped_clip
+from retarget.retargeting.pipeline import retarget_file
+from retarget.robots.model import load_robot
+from retarget.sim.scenarios import scenario
 
 
 @cache

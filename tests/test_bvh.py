@@ -12,11 +12,11 @@ import pytest
 from bvh_fixtures import ORDERS, chain_bvh
 from conftest import BVH_DIR, shared_or_skip
 
-from retarget.bvh import BvhError, forward_kinematics, read_bvh
 from retarget.errors import RetargetError
-from retarget.falls import find_falls
-from retarget.motion import load_motion, up_rotation
-from retarget.skeleton import map_skeleton
+from retarget.mocap.bvh import BvhError, forward_kinematics, read_bvh
+from retarget.mocap.falls import find_falls
+from retarget.mocap.motion import load_motion, up_rotation
+from retarget.mocap.skeleton import map_skeleton
 
 
 @pytest.mark.parametrize("order", ORDERS)
@@ -226,7 +226,7 @@ def test_cli_reports_a_broken_file_without_traceback(tmp_path):
 
 
 def test_motion_file_round_trip_and_errors(tmp_path):
-    from retarget.motion import save_motion
+    from retarget.mocap.motion import save_motion
 
     m = load_motion(_real("cmu_90_16_fall_on_face_crop_120fps.bvh"))
     save_motion(m, tmp_path / "m.motion.json")

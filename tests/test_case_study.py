@@ -9,14 +9,14 @@ from functools import cache
 import numpy as np
 import pytest
 
-from retarget.data import shipped_clip
-from retarget.design import Penalties, optimize
-from retarget.evaluate import evaluate_named
-from retarget.falls import choose_fall, find_falls
-from retarget.motion import load_motion
-from retarget.retarget import retarget
-from retarget.robot import load_robot
-from retarget.scenario import scenario
+from retarget.damage.evaluate import evaluate_named
+from retarget.design.optimizer import Penalties, optimize
+from retarget.mocap.falls import choose_fall, find_falls
+from retarget.mocap.motion import load_motion
+from retarget.mocap.shipped import shipped_clip
+from retarget.retargeting.pipeline import retarget
+from retarget.robots.model import load_robot
+from retarget.sim.scenarios import scenario
 
 BUDGET = 900
 HEAD_JOINTS = ("HeadYaw", "HeadPitch")
@@ -46,6 +46,7 @@ def tmp_dir(tmp_path_factory):
     return str(tmp_path_factory.mktemp("case"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("direction", ["front", "back"])
 def test_designed_low_fall_halves_the_head_fall(nao, direction, tmp_dir):
     seq, res = designed(direction, tmp_dir)
@@ -65,6 +66,7 @@ def test_designed_low_fall_halves_the_head_fall(nao, direction, tmp_dir):
     assert low.impact_speed < head.impact_speed
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("direction", ["front", "back"])
 def test_designs_still_beat_no_reaction_under_other_pushes(nao, direction, tmp_dir):
     _, res = designed(direction, tmp_dir)

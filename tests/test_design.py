@@ -10,15 +10,15 @@ from functools import cache
 import numpy as np
 import pytest
 
-from retarget import design as design_mod
-from retarget.data import shipped_clip
-from retarget.design import decode, design_from_sequence, optimize
-from retarget.falls import choose_fall, find_falls
-from retarget.motion import load_motion
-from retarget.retarget import retarget
-from retarget.robot import load_robot
-from retarget.scenario import scenario
-from retarget.sequence import save_sequence
+from retarget.design import optimizer as design_mod
+from retarget.design.optimizer import decode, design_from_sequence, optimize
+from retarget.mocap.falls import choose_fall, find_falls
+from retarget.mocap.motion import load_motion
+from retarget.mocap.shipped import shipped_clip
+from retarget.retargeting.pipeline import retarget
+from retarget.retargeting.sequence import save_sequence
+from retarget.robots.model import load_robot
+from retarget.sim.scenarios import scenario
 
 
 @cache

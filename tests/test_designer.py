@@ -10,11 +10,11 @@ from click.testing import CliRunner
 from conftest import tiny_meta, write_robot
 from designer_fixtures import call, cmu_nao_sequence, nao_session, running
 
-from retarget import designer
 from retarget.cli import cli
-from retarget.robot import load_robot
-from retarget.scenario import scenario
-from retarget.sequence import load_sequence, sequence_from_dict, sequence_to_dict
+from retarget.design import session as designer
+from retarget.retargeting.sequence import load_sequence, sequence_from_dict, sequence_to_dict
+from retarget.robots.model import load_robot
+from retarget.sim.scenarios import scenario
 
 
 def _score_cli(path, tmp_path, name="push-back") -> dict:
@@ -115,7 +115,7 @@ def test_a_diverging_simulation_is_reported_on_the_page_not_scored(tmp_path):
 
 
 def test_start_from_an_uploaded_bvh_or_sequence_and_export(tmp_path):
-    from retarget.data import shipped_clip
+    from retarget.mocap.shipped import shipped_clip
 
     s = nao_session(tmp_path / "design")
     with running(s) as base:
@@ -179,7 +179,7 @@ def test_design_handed_to_the_optimizer_comes_back_improved(tmp_path):
 def test_cli_says_when_the_port_is_taken(tmp_path):
     import socket
 
-    from retarget.sequence import save_sequence
+    from retarget.retargeting.sequence import save_sequence
 
     path = save_sequence(cmu_nao_sequence(), tmp_path / "fall.json")
     with socket.socket() as sock:
@@ -196,7 +196,7 @@ def test_cli_serves_the_page_and_prints_its_address(tmp_path):
     import sys
     import urllib.request
 
-    from retarget.sequence import save_sequence
+    from retarget.retargeting.sequence import save_sequence
 
     path = save_sequence(cmu_nao_sequence(), tmp_path / "fall.json")
     proc = subprocess.Popen([sys.executable, "-m", "retarget.cli", "design", str(path), "--port", "0", "-o",

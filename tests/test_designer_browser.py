@@ -13,7 +13,7 @@ import pytest
 from designer_fixtures import call, nao_session, running
 from test_designer import _score_cli
 
-from retarget.sequence import load_sequence
+from retarget.retargeting.sequence import load_sequence
 
 CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
@@ -131,9 +131,9 @@ def test_page_reports_a_diverging_simulation(browser, tmp_path):
     from conftest import tiny_meta, write_robot
     from selenium.webdriver.common.by import By
 
-    from retarget import designer
-    from retarget.robot import load_robot
-    from retarget.scenario import scenario
+    from retarget.design import session as designer
+    from retarget.robots.model import load_robot
+    from retarget.sim.scenarios import scenario
 
     meta = tiny_meta()
     meta["servo"]["default"].update(kp=1e12, kv=0.0, armature=0.0, damping=0.0)
@@ -153,10 +153,10 @@ def test_page_adds_moves_and_removes_keyframes_and_starts_from_a_file(browser, t
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
 
-    from retarget import designer
-    from retarget.robot import load_robot
-    from retarget.scenario import scenario
-    from retarget.sequence import save_sequence
+    from retarget.design import session as designer
+    from retarget.retargeting.sequence import save_sequence
+    from retarget.robots.model import load_robot
+    from retarget.sim.scenarios import scenario
 
     nao = load_robot("nao")
     seq = designer.FallSequence("nao", nao.joint_names, np.array([0.0, 0.3, 0.8]), np.tile(nao.standing, (3, 1)),

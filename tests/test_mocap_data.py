@@ -1,9 +1,11 @@
 """The shipped recordings match their manifest."""
 
-from retarget.data import MOCAP_DIR, manifest
-from retarget.falls import find_falls
+from pathlib import Path
+
 from retarget.io import file_sha256
-from retarget.motion import load_motion
+from retarget.mocap.falls import find_falls
+from retarget.mocap.motion import load_motion
+from retarget.mocap.shipped import MOCAP_DIR, manifest
 
 
 def test_manifest_describes_every_shipped_clip():
@@ -25,7 +27,8 @@ def test_authored_breakfall_is_its_generator_output(tmp_path):
     import importlib.util
     import sys
 
-    spec = importlib.util.spec_from_file_location("make_breakfall", MOCAP_DIR / "authored" / "make_breakfall.py")
+    spec = importlib.util.spec_from_file_location(
+        "make_breakfall", Path(__file__).resolve().parents[1] / "mocap_data" / "authored" / "make_breakfall.py")
     mod = importlib.util.module_from_spec(spec)
     sys.modules["make_breakfall"] = mod
     spec.loader.exec_module(mod)

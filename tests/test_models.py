@@ -12,9 +12,9 @@ from conftest import tiny_meta, write_robot
 from scipy.spatial.transform import Rotation
 
 from retarget.errors import RobotFileError
-from retarget.kinematics import pinocchio_model, placo_robot, to_pin_q
-from retarget.mjmodel import MjIndex, mujoco_model, standing_state
-from retarget.robot import load_robot
+from retarget.robots.model import load_robot
+from retarget.robots.mujoco_model import MjIndex, mujoco_model, standing_state
+from retarget.robots.pinocchio_model import pinocchio_model, placo_robot, to_pin_q
 
 
 def _random_config(robot, rng):

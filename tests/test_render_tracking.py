@@ -12,12 +12,13 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 def test_tracked_head_speed_matches_the_simulation(nao):
-    from retarget.damage import score
-    from retarget.render import SideCamera, render_fall
-    from retarget.scenario import scenario
-    from retarget.simulate import simulate
-    from retarget.smoothing import kinematics
-    from retarget.tracking import scale_bar, to_metres, track_points
+    from retarget.damage.score import score
+    from retarget.sim.render import SideCamera, render_fall
+    from retarget.sim.rollout import simulate
+    from retarget.sim.scenarios import scenario
+    from retarget.tracking.calibration import scale_bar, to_metres
+    from retarget.tracking.smoothing import kinematics
+    from retarget.tracking.trackers import track_points
 
     res = simulate(nao, scenario("push-back", reaction="hold", after=0.6))
     impact = score(res, nao).impacts[0].time
@@ -41,7 +42,7 @@ def test_tracked_head_speed_matches_the_simulation(nao):
     assert rel.mean() < 0.05
     assert abs(kin["speed"][fast, 0].max() - v_true[fast].max()) < 0.05 * v_true[fast].max()
     # the simulated body point the comparison uses is the rendered marker's path
-    from retarget.validate import simulated_point
+    from retarget.sim.result import simulated_point
 
     sim = simulated_point(res, "Head", (0.0, -0.07, 0.055))
     np.testing.assert_allclose(sim["position"][list(rows)], marker[:, [0, 2]], atol=1e-9)

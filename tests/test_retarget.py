@@ -10,18 +10,19 @@ import numpy as np
 import pytest
 from conftest import BVH_DIR, shared_or_skip
 
-from retarget.falls import choose_fall, find_falls
-from retarget.kinematics import robot_height
-from retarget.motion import load_motion
-from retarget.retarget import retarget, sequence_frame_positions, standing_pelvis_height
-from retarget.robot import load_robot
-from retarget.sequence import (
+from retarget.mocap.falls import choose_fall, find_falls
+from retarget.mocap.motion import load_motion
+from retarget.retargeting.pipeline import retarget, sequence_frame_positions
+from retarget.retargeting.sequence import (
     export_sequence,
     extract_keyframes,
     keyframe_sequence,
     load_sequence,
     save_sequence,
 )
+from retarget.retargeting.targets import standing_pelvis_height
+from retarget.robots.model import load_robot
+from retarget.robots.pinocchio_model import robot_height
 
 FILES = sorted(p.name for p in BVH_DIR.glob("*.bvh")) or ["missing.bvh"]
 

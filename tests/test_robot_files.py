@@ -6,17 +6,19 @@ import importlib.util
 import math
 import re
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import SHARED, shared_or_skip
 
-from retarget.kinematics import robot_height
-from retarget.robot import ROBOTS_DIR
+from retarget.robots.pinocchio_model import robot_height
+
+REPO_ROBOTS = Path(__file__).resolve().parents[1] / "robots"  # the checkout's folder, with its generator
 
 
 def _generator():
-    spec = importlib.util.spec_from_file_location("generate", ROBOTS_DIR / "generate.py")
+    spec = importlib.util.spec_from_file_location("generate", REPO_ROBOTS / "generate.py")
     mod = importlib.util.module_from_spec(spec)
     sys.modules["generate"] = mod  # dataclasses look their module up by name
     spec.loader.exec_module(mod)
@@ -25,7 +27,7 @@ def _generator():
 
 @pytest.mark.parametrize("name", ["nao", "h1"])
 def test_committed_urdf_is_generator_output(name):
-    assert (ROBOTS_DIR / name / f"{name}.urdf").read_text() == _generator().render(name), (
+    assert (REPO_ROBOTS / name / f"{name}.urdf").read_text() == _generator().render(name), (
         "robots/generate.py and the committed URDF disagree: run python robots/generate.py")
 
 
@@ -80,7 +82,7 @@ def test_mass_and_height(nao, h1):
 def test_inertias_are_physical(robot):
     import pinocchio as pin
 
-    from retarget.kinematics import pinocchio_model
+    from retarget.robots.pinocchio_model import pinocchio_model
 
     model = pinocchio_model(robot)
     for name, inertia in zip(model.names, model.inertias):

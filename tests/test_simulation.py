@@ -10,16 +10,18 @@ import numpy as np
 import pytest
 from conftest import tiny_meta, write_robot
 
-from retarget.damage import load_magnitudes, objective, score
-from retarget.data import shipped_clip
-from retarget.evaluate import evaluate_named
-from retarget.falls import choose_fall, find_falls
-from retarget.mjmodel import MjIndex, mujoco_model, shaped_links, standing_state
-from retarget.motion import load_motion
-from retarget.retarget import retarget
-from retarget.robot import load_robot
-from retarget.scenario import scenario
-from retarget.simulate import energies, simulate, simulate_batch
+from retarget.damage.evaluate import evaluate_named
+from retarget.damage.objective import objective
+from retarget.damage.score import load_magnitudes, score
+from retarget.mocap.falls import choose_fall, find_falls
+from retarget.mocap.motion import load_motion
+from retarget.mocap.shipped import shipped_clip
+from retarget.retargeting.pipeline import retarget
+from retarget.robots.model import load_robot
+from retarget.robots.mujoco_model import MjIndex, mujoco_model, shaped_links, standing_state
+from retarget.sim.result import energies
+from retarget.sim.rollout import simulate, simulate_batch
+from retarget.sim.scenarios import scenario
 
 G = 9.81
 
@@ -222,7 +224,7 @@ def test_loads_are_non_negative_magnitudes(nao):
 
 
 def test_debounce_fills_only_short_gaps_between_contacts():
-    from retarget.damage import debounce
+    from retarget.damage.impacts import debounce
 
     col = np.array([0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 0, 0], bool)  # gaps of 2 and 3 between contacts, open ends
     out = debounce(np.stack([col, col[::-1]], axis=1), 2)
@@ -233,8 +235,8 @@ def test_debounce_fills_only_short_gaps_between_contacts():
 
 def test_link_velocities_from_the_record_equal_mujocos_sensors(nao):
     """kinematics_at recomputes what framepos/framelinvel/frameangvel sensors would have read at each row."""
-    from retarget.mjmodel import build_spec
-    from retarget.simulate import kinematics_at
+    from retarget.robots.mujoco_model import build_spec
+    from retarget.sim.result import kinematics_at
 
     res = simulate(nao, scenario("push-back", reaction="hold"))
     spec = build_spec(nao, timestep=res.meta["timestep_s"])

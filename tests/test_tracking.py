@@ -10,9 +10,11 @@ import pytest
 from video_fixtures import FPS, H, W, render, trajectory, write_png_folder
 
 from retarget.errors import RetargetError
-from retarget.smoothing import kinematics
-from retarget.tracking import TrackingError, homography, scale_bar, to_metres, track_points
-from retarget.video import VideoError, frames, probe
+from retarget.tracking.calibration import homography, scale_bar, to_metres
+from retarget.tracking.readers import VideoError, frames, probe
+from retarget.tracking.smoothing import kinematics
+from retarget.tracking.track import TrackingError
+from retarget.tracking.trackers import track_points
 
 OCCLUDED = (60, 70)
 
@@ -129,7 +131,7 @@ def test_homography_calibration_recovers_plane_positions():
     Hm = np.array([[400, 30, 200], [-20, 380, 150], [0.05, 0.02, 1.0]])
     img = np.array([(Hm @ [x, y, 1])[:2] / (Hm @ [x, y, 1])[2] for x, y in world])
     cal = homography(img, world)
-    from retarget.tracking import Track
+    from retarget.tracking.track import Track
 
     tr = Track(("a",), np.zeros(5), img[:, None, :], np.ones((5, 1)), np.ones((5, 1), bool))
     np.testing.assert_allclose(to_metres(tr, cal)[:, 0], world, atol=1e-6)  # 1 micrometre
@@ -178,7 +180,7 @@ def test_cli_track(tmp_path):
 
 
 def test_comparison_with_a_known_trajectory_is_aligned_and_close(fall_video):
-    from retarget.validate import compare
+    from retarget.tracking.impact import compare
 
     track, _ = fall_video
     pos = to_metres(track, scale_bar((0.0, 0.0), (1000.0, 0.0), 1.0))
@@ -206,9 +208,9 @@ def test_human_fall_from_video_becomes_a_motion_that_retargets(tmp_path, nao):
 
     from video_fixtures import render_human
 
-    from retarget.falls import choose_fall, find_falls
-    from retarget.retarget import retarget
-    from retarget.tracking import motion_from_track
+    from retarget.mocap.falls import choose_fall, find_falls
+    from retarget.retargeting.pipeline import retarget
+    from retarget.tracking.human import motion_from_track
 
     frames_, truth, px = render_human()
     tr = track_points(frames_, {n: tuple(p[0]) for n, p in px.items()}, template_half=10, search_half=20)
@@ -250,7 +252,7 @@ def _aruco_frames(n: int = 30):
 
 
 def test_aruco_markers_by_id_are_found_and_tracked():
-    from retarget.tracking import find_aruco, track_aruco
+    from retarget.tracking.trackers import find_aruco, track_aruco
 
     frames_, truth = _aruco_frames()
     assert list(find_aruco(frames_[0][2], [7])) == ["aruco7"]
@@ -262,7 +264,7 @@ def test_aruco_markers_by_id_are_found_and_tracked():
 
 
 def test_lucas_kanade_from_the_key_frame(fall_video):
-    from retarget.tracking import track_lk
+    from retarget.tracking.trackers import track_lk
 
     frames_, truth = render(60)
     tr = track_lk(frames_, {"marker": (640.3, 300.7)})
@@ -274,7 +276,7 @@ def test_lucas_kanade_from_the_key_frame(fall_video):
 def test_round_markers_are_found_automatically():
     from video_fixtures import render_human
 
-    from retarget.tracking import find_round_markers
+    from retarget.tracking.trackers import find_round_markers
 
     frames_, truth = render(1, noise=0.0)
     (name, xy), = find_round_markers(frames_[0][2], 1).items()
@@ -336,7 +338,7 @@ def _lookup_image(K, dist, rvec, tvec, board_img, board_size_m, size=(640, 480))
 
 
 def test_charuco_calibration():
-    from retarget.tracking import calibrate_charuco
+    from retarget.tracking.calibration import calibrate_charuco
 
     K = np.array([[700.0, 0, 322.0], [0, 700.0, 238.0], [0, 0, 1]])
     dist = np.array([-0.25, 0.08, 0.0, 0.0, 0.0])
@@ -353,7 +355,8 @@ def test_charuco_calibration():
 
 
 def test_lens_calibration_and_undistortion():
-    from retarget.tracking import Track, calibrate_camera, undistort
+    from retarget.tracking.calibration import calibrate_camera, undistort
+    from retarget.tracking.track import Track
 
     K = np.array([[700.0, 0, 322.0], [0, 700.0, 238.0], [0, 0, 1]])
     dist = np.array([-0.28, 0.09, 0.0, 0.0, 0.0])

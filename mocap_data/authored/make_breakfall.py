@@ -145,7 +145,7 @@ def _text(rows: list[list[float]]) -> str:
 def root_heights(n: int, tmp: Path) -> np.ndarray:
     """Root height per frame (cm): feet planted (lowest foot joint 2 cm above the floor) until the sit-down,
     pelvis 9 cm above the floor once lying, nothing lower than 2 cm; blended in between."""
-    from retarget.bvh import forward_kinematics, read_bvh
+    from retarget.mocap.bvh import forward_kinematics, read_bvh
 
     tmp.write_text(_text(_rows(np.zeros(n))))
     data = read_bvh(tmp)

@@ -1,0 +1,13 @@
+"""The `retarget` command line: one thin module per stage, each calling library functions only."""
+
+from __future__ import annotations
+
+from retarget.cli import design, optimize, robots, score, seed, track  # noqa: F401  (they register their commands)
+from retarget.cli.group import cli
+
+__all__ = ["cli", "main"]
+
+
+def main() -> None:
+    """Console entry point."""
+    cli()

@@ -1,0 +1,5 @@
+"""`python -m retarget.cli`."""
+
+from retarget.cli import main
+
+main()

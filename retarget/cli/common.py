@@ -1,0 +1,108 @@
+"""What several commands share: scenario options, loading a fall or a baseline, printing falls, quality and reports."""
+
+from __future__ import annotations
+
+import click
+
+from retarget.cli.common import *  # noqa: F403
+from retarget.errors import RetargetError
+
+
+def print_falls(falls) -> None:
+    click.echo(f"{len(falls)} fall(s) found:")
+    for f in falls:
+        click.echo(f"  [{f.index}] {f.onset_s:7.2f} s → impact {f.impact_s:7.2f} s ({f.first_contact}), rest "
+                   f"{f.end_s:7.2f} s; pelvis drop {f.drop_m:.2f} m, peak descent {f.peak_descent_speed:.2f} m/s")
+
+
+def quality_summary(seq) -> str:
+    """The retargeting quality report in a few lines."""
+    d = seq.diagnostics
+    err = d["keypoint_error_m"]
+    speed = d["peak_speed_over_limit"]
+    fast = max(speed, key=speed.get)
+    lines = [
+        f"{len(seq.times)} frames, {seq.duration:.3f} s on the robot "
+        f"(time scale {seq.provenance['parameters']['time_scale']:.3f}), {len(seq.keyframes)} keyframes",
+        f"keypoint error after scaling: mean {err['mean'] * 1000:.1f} mm, worst {err['worst'] * 1000:.1f} mm "
+        f"({max(err['worst_by_frame'], key=err['worst_by_frame'].get)})",
+        f"joint-limit violations: {d['joint_limit_violations']}; smallest margin "
+        f"{min(d['joint_limit_margin_min_rad'].values()):.4f} rad",
+        f"peak joint speed: {speed[fast]:.2f} × limit ({fast}); speed-limit violations: {d['speed_limit_violations']}",
+        f"floor: robot lifted by up to {d['floor_lift_max_m'] * 1000:.1f} mm in {d['floor_lift_frames']} frames; "
+        f"lowest point {d['lowest_point_after_lift_m'] * 1000:.1f} mm",
+    ]
+    sc = d.get("self_collisions", [])
+    lines.append("self-collisions: none" if not sc else "self-collisions: " + ", ".join(
+        f"{a}–{b} ({n} frames)" for (a, b), n in ((c["bodies"], c["frames"]) for c in sc)))
+    return "\n".join(lines)
+
+
+SCENARIO_HELP = ("push-back (pushed from the front, falls backwards), push-front, push-left, push-right, "
+                 "or intentional (the sequence starts at t = 0)")
+
+
+def scenario_options(f):
+    f = click.option("--scenario", "scenario_name", default="push-back", show_default=True, help=SCENARIO_HELP)(f)
+    f = click.option("--push-speed", type=float, default=None,
+                     help="Push strength as the whole-body speed it would give (m/s); default 1.0.")(f)
+    f = click.option("--timestep", type=float, default=None, help="Simulation timestep (s), at most 0.002.")(f)
+    return click.option("--friction", type=float, default=None, help="Floor friction coefficient; default 1.0.")(f)
+
+
+def make_scenario(name: str, push_speed, timestep, friction):
+    from retarget.sim.scenarios import scenario
+
+    kw = {k: v for k, v in (("speed", push_speed), ("timestep", timestep), ("friction", friction)) if v is not None}
+    return scenario(name, **kw)
+
+
+def load_fall(arg: str, robot):
+    """A sequence file, or a baseline name (hold, limp)."""
+    from retarget.damage.evaluate import BASELINES
+    from retarget.retargeting.sequence import load_sequence
+
+    if arg in BASELINES:
+        return arg
+    seq = load_sequence(arg)
+    if seq.robot != robot.name:
+        from retarget.errors import RetargetError
+
+        raise RetargetError(f"the sequence is for robot {seq.robot!r}, not {robot.name!r}", file=arg,
+                            fix=f"pass --robot {seq.robot} or retarget the fall onto {robot.name}")
+    return seq
+
+
+def report(robot, falls, out, prov) -> None:
+    from retarget.reports.damage_report import write_report
+
+    summary = write_report(robot, falls, out, provenance=prov)
+    for f in falls:
+        d = f.damage
+        if d.status == "ok":
+            touched = ", ".join(c["part"] for c in d.valuable_contacts) or "none"
+            click.echo(f"{f.label:>14}: f = {d.objective:9.3f}; first contact {d.first_contact} at "
+                       f"{d.impact_speed:.2f} m/s; valuable parts on the ground: {touched}; "
+                       f"{len(d.violations)} threshold/constraint flags")
+        else:
+            click.echo(f"{f.label:>14}: {d.status}: {'; '.join(d.violations)}")
+    if "comparison" in summary and summary["comparison"]["objective"]["ratio_a_over_b"] is not None:
+        click.echo(f"ratio f({falls[0].label}) / f({falls[1].label}) = "
+                   f"{summary['comparison']['objective']['ratio_a_over_b']:.3f}")
+    click.echo(f"report written to {out}/report.html (tables, plots, damage.json)")
+    bad = [f for f in falls if f.damage.status == "diverged"]
+    if bad:
+        raise RetargetError(f"the simulation of {bad[0].label!r} diverged and was not scored: "
+                            + "; ".join(bad[0].damage.violations),
+                            fix="check the sequence (joint speeds, targets) or use a smaller --timestep")
+
+
+def pair(text: str, what: str, n: int) -> list[float]:
+
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) != n:
+        raise RetargetError(f"{what}: expected {n} comma-separated numbers, got {text!r}")
+    return vals

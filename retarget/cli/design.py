@@ -1,0 +1,53 @@
+"""`retarget design`: the interactive fall designer (a local web app)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from retarget.cli.common import make_scenario, scenario_options
+from retarget.cli.group import cli
+
+
+@cli.command()
+@click.argument("fall", type=click.Path(dir_okay=False))
+@click.option("--robot", "robot_name", default=None,
+              help="Robot name or folder (default: the sequence's robot; nao for a BVH file).")
+@scenario_options
+@click.option("--port", type=int, default=8765, show_default=True, help="Local port (0: any free port).")
+@click.option("-o", "--output", type=click.Path(file_okay=False), default="out/design", show_default=True,
+              help="Folder for saved sequences, exports and optimizer runs.")
+def design(fall, robot_name, scenario_name, push_speed, timestep, friction, port, output):
+    """The interactive fall designer: a local web app (127.0.0.1 only, works offline) to edit the keyframes of
+    FALL (a sequence file, or a BVH file whose first fall is retargeted), run the fall and see its damage."""
+    from retarget.design import session as designer
+    from retarget.design.webapp import make_server
+    from retarget.retargeting.sequence import load_sequence
+    from retarget.robots.model import load_robot
+
+    if Path(fall).suffix.lower() == ".bvh":
+        from retarget.retargeting.pipeline import retarget_file
+
+        robot = load_robot(robot_name or "nao")
+        click.echo(f"retargeting the first fall of {fall} onto {robot.name} ...")
+        seq = retarget_file(fall, robot)
+    else:
+        seq = load_sequence(fall)
+        robot = load_robot(robot_name or seq.robot)
+    session = designer.new_session(robot, seq, make_scenario(scenario_name, push_speed, timestep, friction), output)
+    try:
+        server = make_server(session, port)
+    except OSError as exc:
+        from retarget.errors import RetargetError
+
+        raise RetargetError(f"cannot listen on 127.0.0.1:{port}: {exc.strerror}",
+                            fix="pass another --port (or --port 0 for any free one)") from None
+    click.echo(f"fall designer for {robot.name}: open http://127.0.0.1:{server.server_address[1]}/ "
+               f"(Ctrl-C stops it); files go to {Path(output).resolve()}")
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        click.echo("stopped")
+    finally:
+        server.server_close()

@@ -1,0 +1,94 @@
+"""`retarget score`, `compare` and `demo`: simulate falls, score their damage, write the report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from retarget.cli.common import (
+    SCENARIO_HELP,
+    load_fall,
+    make_scenario,
+    print_falls,
+    quality_summary,
+    report,
+    scenario_options,
+)
+from retarget.cli.group import cli
+
+
+@cli.command()
+@click.argument("fall", type=click.Path(dir_okay=False))
+@click.option("--robot", "robot_name", default=None, help="Robot name or folder (default: the sequence's robot).")
+@scenario_options
+@click.option("--baseline", type=click.Choice(["hold", "limp", "none"]), default="hold", show_default=True,
+              help="Compare with no reaction (hold), servos off (limp), or nothing.")
+@click.option("-o", "--output", type=click.Path(file_okay=False), default="out/score", show_default=True)
+def score(fall, robot_name, scenario_name, push_speed, timestep, friction, baseline, output):
+    """Simulate a fall sequence in a scenario and score its damage (report with tables and plots)."""
+    from retarget.damage.evaluate import evaluate_named
+    from retarget.io import provenance
+    from retarget.retargeting.sequence import load_sequence
+    from retarget.robots.model import load_robot
+
+    robot = load_robot(robot_name or load_sequence(fall).robot)
+    scen = make_scenario(scenario_name, push_speed, timestep, friction)
+    falls = [evaluate_named(robot, scen, load_fall(fall, robot), "sequence")]
+    if baseline != "none":
+        falls.insert(0, evaluate_named(robot, scen, baseline))
+    report(robot, falls, output, provenance({"fall": fall}, scenario=scen.as_dict(), baseline=baseline))
+
+
+@cli.command()
+@click.argument("a")
+@click.argument("b")
+@click.option("--robot", "robot_name", default="nao", show_default=True)
+@scenario_options
+@click.option("-o", "--output", type=click.Path(file_okay=False), default="out/compare", show_default=True)
+def compare(a, b, robot_name, scenario_name, push_speed, timestep, friction, output):
+    """Compare two falls (sequence files, or the baselines hold / limp) side by side, with ratios."""
+
+    from retarget.damage.evaluate import evaluate_named
+    from retarget.io import provenance
+    from retarget.robots.model import load_robot
+
+    robot = load_robot(robot_name)
+    scen = make_scenario(scenario_name, push_speed, timestep, friction)
+    falls = [evaluate_named(robot, scen, load_fall(x, robot), Path(x).stem) for x in (a, b)]
+    inputs = {k: v for k, v in (("a", a), ("b", b)) if Path(v).is_file()}
+    report(robot, falls, output, provenance(inputs, scenario=scen.as_dict()))
+
+
+@cli.command()
+@click.option("--robot", "robot_name", default="nao", show_default=True)
+@click.option("--clip", default=None, help="A shipped clip (mocap_data/) or a BVH file; default: the CMU fall.")
+@click.option("--scenario", "scenario_name", default="push-front", show_default=True, help=SCENARIO_HELP)
+@click.option("-o", "--output", type=click.Path(file_okay=False), default="out/demo", show_default=True)
+def demo(robot_name, clip, scenario_name, output):
+    """The main job: a shipped human fall retargeted onto the robot, simulated after a push, scored against
+    no reaction, report written."""
+
+    from retarget.damage.evaluate import evaluate_named
+    from retarget.io import provenance
+    from retarget.mocap.falls import choose_fall, find_falls
+    from retarget.mocap.motion import load_motion
+    from retarget.mocap.shipped import DEFAULT_CLIP, shipped_clip
+    from retarget.retargeting.pipeline import retarget
+    from retarget.retargeting.sequence import save_sequence
+    from retarget.robots.model import load_robot
+    from retarget.sim.scenarios import scenario
+
+    path = Path(clip) if clip and Path(clip).is_file() else shipped_clip(clip or DEFAULT_CLIP)
+    robot = load_robot(robot_name)
+    motion = load_motion(path)
+    falls = find_falls(motion)
+    print_falls(falls)
+    first, last = choose_fall(motion, falls)
+    seq = retarget(motion, robot, first, last)
+    click.echo(quality_summary(seq))
+    save_sequence(seq, Path(output) / "fall.json")
+    scen = scenario(scenario_name)
+    click.echo(f"simulating {scenario_name} on {robot.name}: no reaction, then the retargeted fall")
+    result = [evaluate_named(robot, scen, "hold"), evaluate_named(robot, scen, seq, "retargeted")]
+    report(robot, result, output, provenance({"clip": path}, scenario=scen.as_dict()))

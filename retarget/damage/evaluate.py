@@ -1,0 +1,38 @@
+"""Simulate and score one fall: the glue the CLI, the examples and the optimizer share."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from retarget.damage.report import DamageReport
+from retarget.damage.score import score
+from retarget.retargeting.sequence import FallSequence
+from retarget.robots.model import Robot
+from retarget.sim.result import SimResult
+from retarget.sim.rollout import simulate
+from retarget.sim.scenarios import Scenario
+
+BASELINES = ("hold", "limp")
+BASELINE_LABELS = {"hold": "no reaction", "limp": "limp"}
+
+
+def evaluate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, label: str | None = None) -> Fall:
+    """Simulate `seq` under `scen` (or the scenario's own reaction for the baselines) and score it."""
+    result = simulate(robot, scen, seq)
+    return Fall(label or (scen.reaction if seq is None else "sequence"), result, score(result, robot, series=True))
+
+
+def evaluate_named(robot: Robot, scen: Scenario, what: str | FallSequence, label: str | None = None) -> Fall:
+    """Evaluate a sequence, or a baseline by name ("hold": no reaction, "limp": servos off)."""
+    if isinstance(what, str):
+        return evaluate(robot, replace(scen, reaction=what), None, label or BASELINE_LABELS[what])
+    return evaluate(robot, replace(scen, reaction="sequence"), what, label)
+
+
+@dataclass
+class Fall:
+    """A scored fall for reporting: its label, simulation and damage."""
+
+    label: str
+    result: SimResult
+    damage: DamageReport

@@ -1,0 +1,321 @@
+"""The interactive fall designer's state and actions (the web app in `retarget.webapp` serves them).
+
+A design is a list of keyframes: times (K,) s from the reaction's start, strictly increasing from 0, and joint
+targets (K, n) rad in the robot's joint order; the robot moves linearly between keyframes, rate-limited by its
+servos as in every simulation. A run simulates the keyframe sequence exactly as `retarget score` simulates
+the saved file (the sequence goes through the file format first), so the page's numbers are the CLI's.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from retarget.damage.evaluate import evaluate_named
+from retarget.damage.report import DamageReport
+from retarget.errors import RetargetError
+from retarget.retargeting.sequence import (
+    FallSequence,
+    export_sequence,
+    extract_keyframes,
+    keyframe_sequence,
+    save_sequence,
+    sequence_from_dict,
+    sequence_to_dict,
+)
+from retarget.robots.model import LOADS, Robot
+from retarget.robots.mujoco_model import MjIndex, standing_state
+from retarget.sim.result import SimResult
+from retarget.sim.rollout import scenario_model
+from retarget.sim.scenarios import SCENARIOS, Scenario, scenario
+
+PLAYBACK_FPS = 60.0  # frames/s of the poses sent for playback
+RANGE_TOL = 1e-9  # rad: a value this far outside a joint's range still counts as inside (float round-off)
+# the shapes a robot file may have (robot.py admits no others)
+GEOM_TYPES = {int(mujoco.mjtGeom.mjGEOM_BOX): "box", int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
+              int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder"}
+
+
+@dataclass
+class Session:
+    """One designer session: the robot, the current keyframes, the scenario, the output folder, the last two
+    runs' damage summaries, and a lock (the web server is threaded)."""
+
+    robot: Robot
+    times: np.ndarray  # (K,) s
+    targets: np.ndarray  # (K, n) rad
+    scen: Scenario
+    out: Path
+    provenance: dict = field(default_factory=dict)
+    runs: list[dict] = field(default_factory=list)  # damage summaries, newest last (at most 2 kept)
+    baselines: dict = field(default_factory=dict)  # scenario key -> no-reaction summary
+    optimizer: dict = field(default_factory=lambda: {"state": "idle"})
+    lock: threading.RLock = field(default_factory=threading.RLock)
+
+
+def new_session(robot: Robot, seq: FallSequence, scen: Scenario, out: str | Path) -> Session:
+    """A session editing the keyframes of `seq` (its own keyframes, or ones found within 0.05 rad)."""
+    if seq.robot != robot.name:
+        raise RetargetError(f"the sequence is for robot {seq.robot!r}, not {robot.name!r}",
+                            fix=f"start the designer with --robot {seq.robot}, or retarget the fall onto {robot.name}")
+    keys = seq.keyframes if len(seq.keyframes) >= 2 else extract_keyframes(seq)
+    ks = keyframe_sequence(seq, keys)
+    q = ks.for_robot(robot.joint_names)
+    return Session(robot, ks.times - ks.times[0], q, scen, Path(out), dict(seq.provenance))
+
+
+def current_sequence(s: Session) -> FallSequence:
+    """The session's keyframes as a sequence, exactly as its saved file will read back."""
+    seq = FallSequence(s.robot.name, s.robot.joint_names, s.times, s.targets, tuple(range(len(s.times))),
+                       {**s.provenance, "edited_with": "retarget design"}, {})
+    return sequence_from_dict(sequence_to_dict(seq))
+
+
+def robot_description(s: Session) -> dict[str, Any]:
+    """What the page needs to draw and edit the robot: joints (ranges, speed limits, couplings), shapes (type,
+    size m, body), valuable-part shapes, scenarios."""
+    r = s.robot
+    model = scenario_model(r, s.scen)
+    followers = dict(r.couplings)
+    joints = [{"name": j.name, "lower": j.lower, "upper": j.upper, "velocity": sv.speed_limit,
+               "follows": followers.get(j.name)} for j, sv in zip(r.joints, r.servos)]
+    valuable = {p.link for p in r.valuable_parts}
+    geoms = []
+    for g in _robot_geoms(model):
+        body = model.body(model.geom_bodyid[g]).name
+        geoms.append({"type": GEOM_TYPES[int(model.geom_type[g])], "size": model.geom_size[g].tolist(),
+                      "body": body, "valuable": body in valuable})
+    return {"robot": r.name, "description": r.description, "joints": joints, "geoms": geoms,
+            "valuable_parts": [{"name": p.name, "link": p.link, "what": p.what} for p in r.valuable_parts],
+            "scenarios": list(SCENARIOS), "loads": list(LOADS)}
+
+
+def _robot_geoms(model: mujoco.MjModel) -> list[int]:
+    """Ids of the robot's shapes (every geom but the floor)."""
+    floor = model.geom("floor").id
+    return [g for g in range(model.ngeom) if g != floor]
+
+
+def _poses(model: mujoco.MjModel, data: mujoco.MjData, geoms: list[int]) -> list[list[float]]:
+    """Per robot geom its world position (3) and rotation matrix (9, row-major): 12 numbers, rounded to 0.1 mm."""
+    return np.concatenate([data.geom_xpos[geoms], data.geom_xmat[geoms]], axis=1).round(5).tolist()
+
+
+def posture(s: Session, q: np.ndarray) -> list[list[float]]:
+    """Shape poses of the robot in posture q (n,) rad, its base upright as when standing and lowered or raised
+    so that its lowest shape touches the floor."""
+    from retarget.robots.geometry import lowest_points
+    from retarget.robots.pinocchio_model import pinocchio_model, to_pin_q
+
+    r = s.robot
+    model = scenario_model(r, s.scen)
+    data = standing_state(model, r)
+    data.qpos[MjIndex.of(model, r).qpos] = q
+    base = data.qpos[:3].copy()
+    base[2] -= lowest_points(r, to_pin_q(r, pinocchio_model(r), base, data.qpos[3:7], np.asarray(q))[None])[0]
+    data.qpos[:3] = base
+    mujoco.mj_kinematics(model, data)
+    return _poses(model, data, _robot_geoms(model))
+
+
+def playback(result: SimResult, fps: float = PLAYBACK_FPS) -> dict[str, Any]:
+    """Times (F,) s and shape poses (F, ngeom, 12) of a simulated fall, sampled at `fps`."""
+    model = result.model
+    data = mujoco.MjData(model)
+    geoms = _robot_geoms(model)
+    if not len(result.times):
+        return {"times": [], "poses": []}
+    step = max(1, int(round(1.0 / (fps * result.meta["timestep_s"]))))
+    rows = np.arange(0, len(result.times), step)
+    frames = []
+    for k in rows:
+        data.qpos[:] = result.state_qpos[k]
+        mujoco.mj_kinematics(model, data)
+        frames.append(_poses(model, data, geoms))
+    return {"times": result.times[rows].round(6).tolist(), "poses": frames}
+
+
+def set_keyframes(s: Session, times: list[float], targets: list[list[float]]) -> None:
+    """Replace the keyframes after checking them: times (K,) s strictly increasing from 0, K >= 2; targets
+    (K, n) rad finite and inside each joint's range; coupled joints follow their leader."""
+    r = s.robot
+    try:
+        t = np.asarray(times, dtype=float)
+        q = np.asarray(targets, dtype=float)
+    except (TypeError, ValueError):
+        raise RetargetError("keyframe times and joint values must be numbers") from None
+    if t.ndim != 1 or len(t) < 2:
+        raise RetargetError("a fall needs at least 2 keyframes", fix="add a keyframe before removing this one")
+    if q.shape != (len(t), r.n):
+        raise RetargetError(f"expected {len(t)} keyframes of {r.n} joint values, got shape {list(q.shape)}")
+    if not (np.isfinite(t).all() and np.isfinite(q).all()):
+        raise RetargetError("keyframe times and joint values must be finite numbers")
+    if abs(t[0]) > 1e-9:
+        raise RetargetError(f"the first keyframe must be at 0 s (the reaction's start), not {t[0]:.3f} s",
+                            where="keyframe 1")
+    bad = np.nonzero(np.diff(t) <= 0)[0]
+    if len(bad):
+        k = int(bad[0]) + 1
+        raise RetargetError(f"keyframe {k + 1} at {t[k]:.3f} s is not after keyframe {k} at {t[k - 1]:.3f} s",
+                            where=f"keyframe {k + 1}", fix="keyframe times must increase")
+    for k, row in enumerate(q):
+        for j, (v, lo, hi) in enumerate(zip(row, r.lower, r.upper)):
+            if v < lo - RANGE_TOL or v > hi + RANGE_TOL:
+                raise RetargetError(
+                    f"{r.joint_names[j]} = {np.degrees(v):.2f}° is outside its range "
+                    f"[{np.degrees(lo):.2f}°, {np.degrees(hi):.2f}°]", where=f"keyframe {k + 1}",
+                    fix="move the slider back inside the joint's range")
+    q = np.clip(q, r.lower, r.upper)
+    for follower, leader in r.couplings:
+        q[:, r.index(follower)] = q[:, r.index(leader)]
+    with s.lock:
+        s.times, s.targets = t, q
+
+
+def set_scenario(s: Session, name: str, push_speed: float | None = None, friction: float | None = None) -> None:
+    """Switch to a named scenario (push strength m/s, floor friction optional)."""
+    kw = {k: float(v) for k, v in (("speed", push_speed), ("friction", friction)) if v is not None}
+    if "speed" in kw and not 0 < kw["speed"] <= 5:
+        raise RetargetError(f"push speed {kw['speed']} m/s is out of range", fix="use a speed in (0, 5] m/s")
+    if "friction" in kw and not 0 < kw["friction"] <= 3:
+        raise RetargetError(f"floor friction {kw['friction']} is out of range", fix="use a friction in (0, 3]")
+    new = scenario(name, **kw)
+    with s.lock:
+        s.scen = new
+
+
+def summary(d: DamageReport, robot: Robot) -> dict[str, Any]:
+    """The damage panel's numbers: status, objective, first contact and its speed, impacts, valuable-part
+    contacts, flags, and per joint the four impulses with thresholds and the worst joints."""
+    out: dict[str, Any] = {"status": d.status, "objective": d.objective, "first_contact": d.first_contact,
+                           "impact_speed": d.impact_speed, "violations": list(d.violations),
+                           "impacts": [{"time": i.time, "link": i.link, "speed": i.speed,
+                                        "vertical_speed": i.vertical_speed} for i in d.impacts],
+                           "valuable_contacts": list(d.valuable_contacts), "clearance": dict(d.clearance)}
+    if d.status != "ok":
+        return out
+    thr = robot.thresholds()
+    alpha = np.asarray(d.params["alpha"])
+    weighted = d.impulses * alpha  # the objective's per-load weighting
+    out["joints"] = [{"name": j, "impulses": dict(zip(LOADS, map(float, row))),
+                      "over": [k for k, load in enumerate(LOADS) if row[k] > thr[i, k]],
+                      "weighted_max": float(weighted[i].max())}
+                     for i, (j, row) in enumerate(zip(d.joints, d.impulses))]
+    out["worst_joint"] = d.worst_joint
+    out["worst_joints"] = [d.joints[i] for i in np.argsort(-weighted.max(axis=1))[:3]]
+    return out
+
+
+def _scenario_key(scen: Scenario) -> str:
+    return json.dumps(scen.as_dict(), sort_keys=True)
+
+
+def baseline(s: Session) -> dict[str, Any]:
+    """The no-reaction fall's summary in the session's scenario (computed once per scenario)."""
+    key = _scenario_key(s.scen)
+    if key not in s.baselines:
+        fall = evaluate_named(s.robot, s.scen, "hold")
+        s.baselines[key] = summary(fall.damage, s.robot)
+    return s.baselines[key]
+
+
+def run(s: Session) -> dict[str, Any]:
+    """Simulate and score the current keyframes in the session's scenario: the damage summary, the previous
+    run's summary, the no-reaction baseline's, and the playback (times, poses)."""
+    with s.lock:
+        seq = current_sequence(s)
+        fall = evaluate_named(s.robot, s.scen, seq, "sequence")
+        now = summary(fall.damage, s.robot)
+        now["scenario"] = s.scen.as_dict()
+        now["start_time"] = fall.result.start_time
+        previous = s.runs[-1] if s.runs else None
+        s.runs = [*s.runs[-1:], now]
+        base = baseline(s)
+    if now["status"] == "diverged":
+        msg = "the simulation diverged and was not scored: " + "; ".join(now["violations"])
+    elif now["status"] == "no_fall":
+        msg = "the robot did not fall in this scenario: " + "; ".join(now["violations"])
+    else:
+        msg = None
+    return {"damage": now, "previous": previous, "baseline": base, "message": msg, "playback": playback(fall.result)}
+
+
+def _out_file(s: Session, name: str, suffixes: tuple[str, ...]) -> Path:
+    """A file name from the page, inside the session's output folder (no folders, one of `suffixes`)."""
+    name = (name or "").strip()
+    if not name or "/" in name or "\\" in name or name.startswith("."):
+        raise RetargetError(f"file name {name!r} is not a plain file name",
+                            fix="give a name like fall_designed.json; files go to the designer's output folder")
+    if not name.endswith(suffixes):
+        raise RetargetError(f"file name {name!r} must end with {' or '.join(suffixes)}")
+    return s.out / name
+
+
+def save(s: Session, name: str) -> Path:
+    """Save the keyframes in the project's sequence format (retarget-fall/1) in the output folder."""
+    with s.lock:
+        return save_sequence(current_sequence(s), _out_file(s, name, (".json",)))
+
+
+def export(s: Session, name: str) -> Path:
+    """Export as CSV (.csv) or a NAOqi timeline (.naoqi.json) in the output folder."""
+    with s.lock:
+        return export_sequence(current_sequence(s), _out_file(s, name, (".csv", ".naoqi.json")))
+
+
+def load(s: Session, seq: FallSequence) -> None:
+    """Replace the design with another sequence's keyframes."""
+    new = new_session(s.robot, seq, s.scen, s.out)
+    with s.lock:
+        s.times, s.targets, s.provenance = new.times, new.targets, new.provenance
+
+
+def start_optimizer(s: Session, budget: int) -> None:
+    """Hand the current design to the optimizer (CMA-ES, `retarget optimize`) in a background thread, in the
+    session's scenario; progress in `s.optimizer`; results in out/optimize/ (resumable like the CLI's)."""
+    from retarget.design.optimizer import optimize
+
+    if not 10 <= budget <= 100_000:
+        raise RetargetError(f"budget {budget} is out of range", fix="use 10 to 100000 evaluations")
+    with s.lock:
+        if s.optimizer["state"] == "running":
+            raise RetargetError("the optimizer is already running", fix="wait for it to finish")
+        seq, scen = current_sequence(s), s.scen
+        s.optimizer = {"state": "running", "evaluations": 0, "budget": budget, "best_cost": None}
+    out = s.out / "optimize"
+
+    def progress(n: int, best: float) -> None:
+        s.optimizer.update(evaluations=s.optimizer["evaluations"] + n, best_cost=best)
+
+    def work() -> None:
+        try:
+            res = optimize(s.robot, seq, [scen], out, budget=budget, n_keyframes=max(2, min(len(seq.times), 8)),
+                           resume=False, progress=progress)
+            s.optimizer.update(state="done", best_cost=res.best_cost, seed_cost=res.seed_cost,
+                               evaluations=res.evaluations, result=str(res.out / "best.json"))
+            s.optimizer["sequence"] = res.best
+        except RetargetError as exc:
+            s.optimizer.update(state="failed", error=exc.render())
+        except Exception as exc:  # noqa: BLE001 - reported on the page; the server keeps running
+            s.optimizer.update(state="failed", error=f"internal error: {exc!r}")
+
+    threading.Thread(target=work, daemon=True, name="optimizer").start()
+
+
+def optimizer_status(s: Session) -> dict[str, Any]:
+    """The optimizer's state (idle, running, done, failed) with evaluations, best cost and result file."""
+    return {k: v for k, v in s.optimizer.items() if k != "sequence"}
+
+
+def take_optimized(s: Session) -> None:
+    """Load the optimizer's best sequence into the editor."""
+    seq = s.optimizer.get("sequence")
+    if seq is None:
+        raise RetargetError("no optimized fall to load yet", fix="run the optimizer and wait until it is done")
+    load(s, replace(seq, keyframes=tuple(range(len(seq.times)))))

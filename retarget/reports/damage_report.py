@@ -1,0 +1,220 @@
+"""Reports of scored falls: the per-joint table in the layout of the paper's Tables 2-3 (Markdown, CSV), plots
+in the spirit of its Figs. 5-6 (PNG), the comparison of two falls with ratios, and one self-contained HTML page.
+Every file is written atomically; the JSON summary records versions, parameters and inputs.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import io
+from pathlib import Path
+
+import numpy as np
+
+from retarget.damage.evaluate import Fall
+from retarget.damage.report import DamageReport
+from retarget.damage.score import load_magnitudes
+from retarget.io import write_bytes_atomic, write_json_atomic, write_text_atomic
+from retarget.robots.model import LOADS, Robot
+
+LOAD_LABELS = {"axial": "axial force (N s)", "radial": "radial force (N s)",
+               "rotational": "rotational torque (N m s)", "radial_torque": "radial torque (N m s)"}
+
+
+def _joint_ids(robot: Robot, joints: tuple[str, ...]) -> list[str]:
+    ids = {v: k for k, v in robot.damage.get("paper_joint_ids", {}).items()}
+    return [ids.get(j, "") for j in joints]
+
+
+def table_rows(robot: Robot, falls: list[Fall]) -> tuple[list[str], list[list[str]]]:
+    """Header and rows: ID, joint, then the four impulses of each fall (paper joints first, in ID order)."""
+    joints = list(falls[0].damage.objective_joints) + [j for j in robot.joint_names
+                                                       if j not in falls[0].damage.objective_joints]
+    header = ["ID", "joint"] + [f"{f.label} {k}" for f in falls for k in LOADS]
+    rows = []
+    for jid, j in zip(_joint_ids(robot, tuple(joints)), joints):
+        row = [jid, j]
+        for f in falls:
+            i = f.damage.joints.index(j)
+            row += [f"{v:.3f}" for v in f.damage.impulses[i]]
+        rows.append(row)
+    last = ["", "objective f"]
+    for f in falls:
+        last += [f"{f.damage.objective:.3f}" if f.damage.objective is not None else "n/a", "", "", ""]
+    rows.append(last)
+    return header, rows
+
+
+def table_markdown(robot: Robot, falls: list[Fall]) -> str:
+    header, rows = table_rows(robot, falls)
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def table_csv(robot: Robot, falls: list[Fall]) -> str:
+    header, rows = table_rows(robot, falls)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def comparison(a: DamageReport, b: DamageReport) -> dict:
+    """How fall b compares with fall a: ratios a/b (> 1: b is less damaging)."""
+    def ratio(x, y):
+        return float(x / y) if x is not None and y not in (None, 0) else None
+
+    out = {"objective": {"a": a.objective, "b": b.objective, "ratio_a_over_b": ratio(a.objective, b.objective)},
+           "impact_speed": {"a": a.impact_speed, "b": b.impact_speed,
+                            "ratio_a_over_b": ratio(a.impact_speed, b.impact_speed)},
+           "first_contact": {"a": a.first_contact, "b": b.first_contact},
+           "valuable_parts_touched": {"a": [c["part"] for c in a.valuable_contacts],
+                                      "b": [c["part"] for c in b.valuable_contacts]},
+           "worst_joint": {"a": a.worst_joint, "b": b.worst_joint}, "max_impulse": {}}
+    for k, load in enumerate(LOADS):
+        out["max_impulse"][load] = {"a": float(a.impulses[:, k].max()), "b": float(b.impulses[:, k].max()),
+                                    "ratio_a_over_b": ratio(a.impulses[:, k].max(), b.impulses[:, k].max())}
+    return out
+
+
+def nearest_joint(robot: Robot, link: str) -> str:
+    """The revolute joint closest above `link` in the tree (the joint that carries its loads)."""
+    parent = {j.child: j for j in robot.joints + robot.fixed_joints}
+    while link in parent:
+        j = parent[link]
+        if j.kind == "revolute":
+            return j.name
+        link = j.parent
+    return robot.joint_names[0]
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def plot_impulses(robot: Robot, falls: list[Fall]) -> bytes:
+    """Fig. 5 style: per-joint impulses of each load type, the falls side by side."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    joints = falls[0].damage.objective_joints
+    fig, axes = plt.subplots(4, 1, figsize=(11, 10), sharex=True)
+    x = np.arange(len(joints))
+    w = 0.8 / len(falls)
+    for k, (ax, load) in enumerate(zip(axes, LOADS)):
+        for n, f in enumerate(falls):
+            idx = [f.damage.joints.index(j) for j in joints]
+            ax.bar(x + (n - (len(falls) - 1) / 2) * w, f.damage.impulses[idx, k], w, label=f.label)
+        ax.set_ylabel(LOAD_LABELS[load], fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    ids = _joint_ids(robot, joints)
+    axes[-1].set_xticks(x, [f"{i} {j}" if i else j for i, j in zip(ids, joints)], rotation=70, fontsize=7)
+    axes[0].legend()
+    axes[0].set_title(f"{robot.name}: joint impulses after impacts")
+    return _png(fig)
+
+
+def plot_contact(robot: Robot, falls: list[Fall]) -> bytes:
+    """Fig. 6 style, per fall: force and torque at the joint nearest the first contact; speed of the first
+    contact point; whole-body kinetic and potential energy."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, len(falls), figsize=(5.5 * len(falls), 8), squeeze=False, sharex="col")
+    for c, f in enumerate(falls):
+        s, d = f.damage.series, f.damage
+        t = f.result.times
+        ax = axes[0, c]
+        if d.first_contact:
+            j = nearest_joint(robot, d.first_contact)
+            L = load_magnitudes(f.result, robot)[:, robot.joint_names.index(j)]
+            ax.plot(t, L[:, 0], label="axial force (N)")
+            ax.plot(t, L[:, 1], label="radial force (N)")
+            ax2 = ax.twinx()
+            ax2.plot(t, L[:, 2], "k--", lw=0.8, label="rotational torque (N m)")
+            ax2.plot(t, L[:, 3], "k:", lw=0.8, label="radial torque (N m)")
+            ax2.legend(fontsize=7, loc="upper right")
+            ax.set_title(f"{f.label}: joint {j} (first contact {d.first_contact})", fontsize=9)
+        ax.legend(fontsize=7, loc="upper left")
+        ax = axes[1, c]
+        if "contact_speed" in s:
+            ax.plot(t, s["contact_speed"], label="first contact point speed (m/s)")
+        for imp in d.impacts:
+            ax.axvline(imp.time, color="r", alpha=0.3, lw=0.8)
+        ax.legend(fontsize=7)
+        ax = axes[2, c]
+        ax.plot(t, s["kinetic"], label="kinetic energy (J)")
+        ax.plot(t, s["potential"] - s["potential"].min(), label="potential energy above its minimum (J)")
+        ax.set_xlabel("time (s)")
+        ax.legend(fontsize=7)
+        for a in axes[:, c]:
+            if f.result.start_time is not None:
+                a.axvline(f.result.start_time, color="g", alpha=0.5, lw=0.8)
+    return _png(fig)
+
+
+def write_report(robot: Robot, falls: list[Fall], out: str | Path, *, provenance: dict | None = None) -> dict:
+    """Write table.md, table.csv, impulses.png, contact.png, damage.json, report.html into `out`.
+    With two falls, the comparison (ratios of the first over the second) is included."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    md = table_markdown(robot, falls)
+    write_text_atomic(out / "table.md", md)
+    write_text_atomic(out / "table.csv", table_csv(robot, falls))
+    png_imp = plot_impulses(robot, falls)
+    png_con = plot_contact(robot, falls)
+    write_bytes_atomic(out / "impulses.png", png_imp)
+    write_bytes_atomic(out / "contact.png", png_con)
+    summary = {"format": "retarget-damage/1", "robot": robot.name,
+               "falls": [{"label": f.label, "reaction": f.result.reaction, "scenario": f.result.scenario,
+                          "trigger_time_s": f.result.trigger_time, "start_time_s": f.result.start_time,
+                          "simulation": f.result.meta, "damage": f.damage.as_dict()} for f in falls],
+               "provenance": provenance or {}}
+    if len(falls) == 2:
+        summary["comparison"] = comparison(falls[0].damage, falls[1].damage)
+    write_json_atomic(out / "damage.json", summary)
+    write_text_atomic(out / "report.html", _html(robot, falls, png_imp, png_con, summary))
+    return summary
+
+
+def _html(robot: Robot, falls: list[Fall], png_imp: bytes, png_con: bytes, summary: dict) -> str:
+    def img(b: bytes) -> str:
+        return f'<img src="data:image/png;base64,{base64.b64encode(b).decode()}" style="max-width:100%">'
+
+    header, rows = table_rows(robot, falls)
+    table = "<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>" + "".join(
+        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows) + "</table>"
+    items = []
+    for f in falls:
+        d = f.damage
+        flags = "".join(f"<li>{html.escape(v)}</li>" for v in d.violations) or "<li>none</li>"
+        touched = ", ".join(f"{c['part']} at {c['vertical_speed']:.2f} m/s" for c in d.valuable_contacts) or "none"
+        f_txt = f"{d.objective:.3f}" if d.objective is not None else "n/a"
+        speed = f"{d.impact_speed:.2f} m/s" if d.impact_speed is not None else "n/a"
+        items.append(f"<h3>{html.escape(f.label)}</h3><p>status <b>{d.status}</b>; objective f = <b>{f_txt}</b>; "
+                     f"first contact {html.escape(str(d.first_contact))} at {speed}; valuable parts touching the "
+                     f"ground: {html.escape(touched)}</p><p>thresholds and constraints crossed:</p><ul>{flags}</ul>")
+    comp = ""
+    if "comparison" in summary:
+        c = summary["comparison"]
+        r = c["objective"]["ratio_a_over_b"]
+        comp = (f"<h2>Comparison</h2><p>f({html.escape(falls[0].label)}) / f({html.escape(falls[1].label)}) = "
+                f"<b>{r:.3f}</b></p>" if r is not None else "")
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;font-size:12px}"
+             "td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}")
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>Fall damage: {robot.name}</title>"
+            f"<style>{style}</style></head><body><h1>Fall damage report: {robot.name}</h1>{''.join(items)}{comp}"
+            f"<h2>Joint impulses</h2>{table}{img(png_imp)}<h2>First contact</h2>{img(png_con)}</body></html>\n")

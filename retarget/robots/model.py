@@ -1,0 +1,379 @@
+"""Robot folders: one URDF (kinematics, inertia, limits, primitive shapes) plus robot.json (what a URDF
+cannot hold: servo model, standing posture, semantic frames, valuable parts, damage parameters).
+
+`load_robot("nao")`, `load_robot("h1")` or `load_robot("path/to/my_robot")` return one `Robot`; the
+Pinocchio, PlaCo and MuJoCo models are all built from its URDF (see `retarget.kinematics` and
+`retarget.mjmodel`), so no second hand-kept model can drift from it.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from retarget.errors import RobotFileError
+from retarget.io import read_json, shipped_dir
+
+ROBOTS_DIR = shipped_dir("robots")
+FORMAT = "retarget-robot/1"
+SEMANTIC_FRAMES = ("pelvis", "torso", "head", "left_hand", "right_hand", "left_foot", "right_foot")
+LOADS = ("axial", "radial", "rotational", "radial_torque")
+SERVO_FIELDS = ("kp", "kv", "damping", "armature", "frictionloss")
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """A URDF joint. Positions in m in the parent link frame; limits in rad, N m, rad/s."""
+
+    name: str
+    kind: str  # "revolute" or "fixed"
+    parent: str
+    child: str
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+    axis: tuple[float, float, float]
+    lower: float
+    upper: float
+    effort: float
+    velocity: float
+    mimic: str | None  # the joint this one copies (multiplier 1, offset 0), or None
+
+
+@dataclass(frozen=True)
+class Shape:
+    """A primitive collision shape of a link: kind box|sphere|cylinder, URDF sizes (m), pose in the link."""
+
+    kind: str
+    size: tuple[float, ...]
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class ServoParams:
+    """Position servo of one joint: kp (N m/rad), kv (N m s/rad), joint damping (N m s/rad),
+    armature (kg m^2), frictionloss (N m); torque limit (N m) and speed limit (rad/s) from the URDF."""
+
+    kp: float
+    kv: float
+    damping: float
+    armature: float
+    frictionloss: float
+    torque_limit: float
+    speed_limit: float
+
+
+@dataclass(frozen=True)
+class ValuablePart:
+    """A part that must not hit the ground: its link, which of its shapes, and the allowed vertical
+    contact speed (m/s)."""
+
+    name: str
+    link: str
+    shape_index: tuple[int, ...]
+    what: str
+    max_vertical_speed: float
+
+
+@dataclass(frozen=True)
+class Robot:
+    """One robot loaded from its folder. Joint order everywhere is `joint_names` (URDF order)."""
+
+    name: str
+    folder: Path
+    urdf_path: Path
+    description: str
+    root_link: str
+    joints: tuple[JointSpec, ...]  # revolute joints, URDF order
+    fixed_joints: tuple[JointSpec, ...]
+    links: Mapping[str, tuple[float, tuple[Shape, ...]]]  # link -> (mass kg, shapes)
+    frames: Mapping[str, str]  # semantic name -> link name
+    imu_link: str
+    valuable_parts: tuple[ValuablePart, ...]
+    standing: np.ndarray  # (n,) rad
+    servos: tuple[ServoParams, ...]  # (n,)
+    damage: Mapping[str, Any] = field(default_factory=dict)
+    simulation: Mapping[str, Any] = field(default_factory=dict)  # MuJoCo options: friction cone, impratio
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.joints)
+
+    @property
+    def n(self) -> int:
+        return len(self.joints)
+
+    @cached_property
+    def lower(self) -> np.ndarray:
+        """(n,) lower joint limits, rad."""
+        return np.array([j.lower for j in self.joints])
+
+    @cached_property
+    def upper(self) -> np.ndarray:
+        """(n,) upper joint limits, rad."""
+        return np.array([j.upper for j in self.joints])
+
+    @cached_property
+    def speed_limit(self) -> np.ndarray:
+        """(n,) joint speed limits, rad/s."""
+        return np.array([s.speed_limit for s in self.servos])
+
+    @property
+    def mass(self) -> float:
+        """Total mass, kg."""
+        return float(sum(m for m, _ in self.links.values()))
+
+    @property
+    def couplings(self) -> tuple[tuple[str, str], ...]:
+        """(follower, leader) pairs of joints that are one motor (URDF mimic, multiplier 1)."""
+        return tuple((j.name, j.mimic) for j in self.joints if j.mimic)
+
+    @property
+    def actuated(self) -> tuple[str, ...]:
+        """Joints with their own motor (followers of a coupling are driven through their leader)."""
+        return tuple(j.name for j in self.joints if not j.mimic)
+
+    def index(self, joint: str) -> int:
+        """Position of `joint` in `joint_names`."""
+        try:
+            return self.joint_names.index(joint)
+        except ValueError:
+            raise RobotFileError(f"no joint named {joint!r}", file=self.urdf_path,
+                                 fix=f"use one of: {', '.join(self.joint_names)}") from None
+
+    def thresholds(self) -> np.ndarray:
+        """(n, 4) impulse thresholds per joint: axial, radial (N s), rotational, radial torque (N m s)."""
+        d = self.damage
+        base = [d["default_thresholds"][k] for k in LOADS]
+        return np.array([[d.get("thresholds", {}).get(j, {}).get(k, base[i]) for i, k in enumerate(LOADS)]
+                         for j in self.joint_names], dtype=float)
+
+    def weights(self) -> np.ndarray:
+        """(n,) joint importance weights beta_i (default 1)."""
+        w = self.damage.get("weights", {})
+        return np.array([float(w.get(j, 1.0)) for j in self.joint_names])
+
+
+def _floats(text: str | None, n: int, default: float, file: Path, where: str) -> tuple[float, ...]:
+    if text is None:
+        return (default,) * n
+    try:
+        vals = tuple(float(x) for x in text.split())
+    except ValueError:
+        vals = ()
+    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+        raise RobotFileError(f"expected {n} finite numbers, got {text!r}", file=file, where=where)
+    return vals
+
+
+def _origin(el: ET.Element, file: Path, where: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    o = el.find("origin")
+    if o is None:
+        return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    return (_floats(o.get("xyz"), 3, 0.0, file, where + " origin xyz"),
+            _floats(o.get("rpy"), 3, 0.0, file, where + " origin rpy"))
+
+
+def _parse_urdf(path: Path):
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise RobotFileError(f"cannot read URDF: {exc}", file=path,
+                             fix="check that the file exists and is well-formed XML") from None
+    links: dict[str, tuple[float, tuple[Shape, ...]]] = {}
+    for ln in root.findall("link"):
+        name = ln.get("name")
+        if not name:
+            raise RobotFileError("a <link> has no name", file=path)
+        mass_el = ln.find("inertial/mass")
+        mass = float(mass_el.get("value", "0")) if mass_el is not None else 0.0
+        shapes = []
+        for k, col in enumerate(ln.findall("collision")):
+            where = f"link {name!r} collision {k}"
+            xyz, rpy = _origin(col, path, where)
+            geo = col.find("geometry")
+            el = geo[0] if geo is not None and len(geo) else None
+            if el is None or el.tag not in ("box", "sphere", "cylinder"):
+                raise RobotFileError(f"{where}: only box, sphere and cylinder shapes are supported",
+                                     file=path, fix="replace meshes by primitive collision shapes")
+            if el.tag == "box":
+                size = _floats(el.get("size"), 3, 0.0, path, where + " box size")
+            elif el.tag == "sphere":
+                size = _floats(el.get("radius"), 1, 0.0, path, where + " radius")
+            else:
+                size = (_floats(el.get("radius"), 1, 0.0, path, where + " radius")[0],
+                        _floats(el.get("length"), 1, 0.0, path, where + " length")[0])
+            shapes.append(Shape(el.tag, size, xyz, rpy))  # type: ignore[arg-type]
+        links[name] = (mass, tuple(shapes))
+    joints = []
+    for j in root.findall("joint"):
+        name, kind = j.get("name", ""), j.get("type", "")
+        where = f"joint {name!r}"
+        if kind not in ("revolute", "fixed"):
+            raise RobotFileError(f"{where}: type {kind!r} is not supported", file=path,
+                                 fix="use revolute joints (with limits) or fixed joints")
+        parent, child = j.find("parent"), j.find("child")
+        if parent is None or child is None:
+            raise RobotFileError(f"{where} needs <parent link=...> and <child link=...>", file=path)
+        xyz, rpy = _origin(j, path, where)
+        axis = _floats(j.find("axis").get("xyz") if j.find("axis") is not None else None, 3, 0.0, path,
+                       where + " axis") if kind == "revolute" else (0.0, 0.0, 1.0)
+        lim = j.find("limit")
+        if kind == "revolute":
+            if lim is None or any(lim.get(a) is None for a in ("lower", "upper", "effort", "velocity")):
+                raise RobotFileError(f"{where}: <limit> needs lower, upper, effort and velocity", file=path,
+                                     fix="add the official joint range, torque and speed limits")
+            lower, upper, effort, vel = (float(lim.get(a)) for a in ("lower", "upper", "effort", "velocity"))
+            if not lower < upper or effort <= 0 or vel <= 0:
+                raise RobotFileError(f"{where}: limits must satisfy lower < upper, effort > 0, velocity > 0",
+                                     file=path)
+            if abs(np.linalg.norm(axis) - 1.0) > 1e-6:
+                raise RobotFileError(f"{where}: axis {axis} is not a unit vector", file=path)
+        else:
+            lower = upper = effort = vel = 0.0
+        mim = j.find("mimic")
+        if mim is not None and (float(mim.get("multiplier", "1")) != 1.0 or float(mim.get("offset", "0")) != 0):
+            raise RobotFileError(f"{where}: only mimic with multiplier 1 and offset 0 is supported", file=path)
+        joints.append(JointSpec(name, kind, parent.get("link", ""), child.get("link", ""), xyz, rpy,  # type: ignore[arg-type]
+                                axis, lower, upper, effort, vel, mim.get("joint") if mim is not None else None))  # type: ignore[arg-type]
+    for j in joints:
+        for ln in (j.parent, j.child):
+            if ln not in links:
+                raise RobotFileError(f"joint {j.name!r} names link {ln!r}, which the URDF does not define",
+                                     file=path)
+    return links, joints
+
+
+def _require(meta: dict, key: str, kind: type | tuple[type, ...], file: Path, expected: str) -> Any:
+    if key not in meta:
+        raise RobotFileError(f"missing field {key!r}", file=file, where=key, fix=f"add {key!r}: {expected}")
+    if not isinstance(meta[key], kind):
+        raise RobotFileError(f"field {key!r} has the wrong type", file=file, where=key,
+                             fix=f"expected {expected}")
+    return meta[key]
+
+
+def robot_folder(name_or_path: str | Path) -> Path:
+    """The folder of a shipped robot (by name) or of a user's robot (by path)."""
+    p = Path(name_or_path)
+    if (ROBOTS_DIR / str(name_or_path) / "robot.json").is_file() and not p.is_dir():
+        return ROBOTS_DIR / str(name_or_path)
+    if p.is_dir():
+        return p.resolve()
+    raise RobotFileError(f"unknown robot {str(name_or_path)!r}",
+                         fix=f"use one of {', '.join(available_robots())} or the path of a robot folder "
+                             "holding robot.json and a URDF")
+
+
+def available_robots() -> list[str]:
+    """Names of the shipped robots."""
+    return sorted(p.parent.name for p in ROBOTS_DIR.glob("*/robot.json"))
+
+
+def load_robot(name_or_path: str | Path) -> Robot:
+    """Load and validate a robot folder (robot.json + URDF). Raises `RobotFileError` naming the file,
+    the field and what is expected."""
+    folder = robot_folder(name_or_path)
+    meta_path = folder / "robot.json"
+    if not meta_path.is_file():
+        raise RobotFileError("robot.json is missing", file=meta_path,
+                             fix="a robot folder holds robot.json and the URDF it names")
+    meta = read_json(meta_path, "robot.json", RobotFileError)
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise RobotFileError("unknown format", file=meta_path, where="format", fix=f'set "format": "{FORMAT}"')
+    name = _require(meta, "name", str, meta_path, "the robot's name (text)")
+    urdf_path = folder / _require(meta, "urdf", str, meta_path, "the URDF's file name in this folder")
+    links, all_joints = _parse_urdf(urdf_path)
+    joints = tuple(j for j in all_joints if j.kind == "revolute")
+    names = [j.name for j in joints]
+    root_link = _require(meta, "root_link", str, meta_path, "the URDF's root link (the floating base)")
+    children = {j.child for j in all_joints}
+    roots = [ln for ln in links if ln not in children]
+    orphans = [ln for ln in roots if ln != root_link]
+    if orphans and root_link in roots:
+        raise RobotFileError(f"links {orphans} are attached by no joint", file=urdf_path,
+                             fix="add the joint that connects them to the robot (or remove the links)")
+    if roots != [root_link]:
+        raise RobotFileError(f"root_link is {root_link!r} but the URDF's root link is {roots}",
+                             file=meta_path, where="root_link", fix="name the URDF's one root link")
+    for j in joints:
+        if j.mimic and j.mimic not in names:
+            raise RobotFileError(f"joint {j.name!r} mimics unknown joint {j.mimic!r}", file=urdf_path)
+
+    frames = _require(meta, "frames", dict, meta_path, "an object mapping semantic frames to links")
+    for key in SEMANTIC_FRAMES:
+        if frames.get(key) not in links:
+            raise RobotFileError(f"frame {key!r} is missing or names no URDF link ({frames.get(key)!r})",
+                                 file=meta_path, where=f"frames.{key}",
+                                 fix=f"map {key!r} to one of the URDF's links")
+    imu_link = _require(meta, "imu_link", str, meta_path, "the link that carries the IMU")
+    if imu_link not in links:
+        raise RobotFileError(f"imu_link {imu_link!r} is not a URDF link", file=meta_path, where="imu_link")
+
+    parts = []
+    for k, vp in enumerate(_require(meta, "valuable_parts", list, meta_path, "a list of parts")):
+        where = f"valuable_parts[{k}]"
+        if not isinstance(vp, dict) or vp.get("link") not in links:
+            raise RobotFileError("needs a 'link' that the URDF defines", file=meta_path, where=where)
+        n_shapes = len(links[vp["link"]][1])
+        idx = tuple(vp.get("shape_index", range(n_shapes)))
+        if not idx or any(not isinstance(i, int) or not 0 <= i < n_shapes for i in idx):
+            raise RobotFileError(f"shape_index must pick shapes 0..{n_shapes - 1} of link {vp['link']!r}",
+                                 file=meta_path, where=where)
+        parts.append(ValuablePart(str(vp.get("name", vp["link"])), vp["link"], idx, str(vp.get("what", "")),
+                                  float(vp.get("max_vertical_speed", 0.5))))
+
+    standing_map = _require(meta, "standing", dict, meta_path, "an object of joint angles (rad)")
+    missing = [n for n in names if n not in standing_map]
+    unknown = [n for n in standing_map if n not in names]
+    if missing or unknown:
+        raise RobotFileError(f"standing posture: missing joints {missing}, unknown joints {unknown}",
+                             file=meta_path, where="standing", fix="give one angle (rad) per URDF joint")
+    standing = np.array([float(standing_map[n]) for n in names])
+    for j, q in zip(joints, standing):
+        if not j.lower <= q <= j.upper:
+            raise RobotFileError(f"standing angle of {j.name} ({q} rad) is outside [{j.lower}, {j.upper}]",
+                                 file=meta_path, where=f"standing.{j.name}")
+
+    servo = _require(meta, "servo", dict, meta_path, '{"default": {kp, kv, damping, armature, frictionloss}}')
+    default = servo.get("default", {})
+    servos = []
+    for j in joints:
+        p = {**default, **servo.get("joints", {}).get(j.name, {})}
+        bad = [f for f in SERVO_FIELDS if not isinstance(p.get(f), (int, float)) or p.get(f) < 0]
+        if bad:
+            raise RobotFileError(f"servo of {j.name}: fields {bad} missing or negative", file=meta_path,
+                                 where="servo", fix=f"give {', '.join(SERVO_FIELDS)} as numbers >= 0")
+        servos.append(ServoParams(*(float(p[f]) for f in SERVO_FIELDS),
+                                  float(p.get("torque_limit", j.effort)), float(p.get("speed_limit", j.velocity))))
+
+    damage = _require(meta, "damage", dict, meta_path, "window_s and default_thresholds")
+    thr = damage.get("default_thresholds", {})
+    if not isinstance(thr, dict) or any(not isinstance(thr.get(k), (int, float)) or thr[k] <= 0 for k in LOADS):
+        raise RobotFileError("default_thresholds needs positive numbers for " + ", ".join(LOADS),
+                             file=meta_path, where="damage.default_thresholds")
+    if not isinstance(damage.get("window_s"), (int, float)) or damage["window_s"] <= 0:
+        raise RobotFileError("window_s must be a positive number of seconds", file=meta_path,
+                             where="damage.window_s")
+    for j in list(damage.get("thresholds", {})) + list(damage.get("weights", {})):
+        if j not in names:
+            raise RobotFileError(f"unknown joint {j!r}", file=meta_path, where="damage")
+
+    simulation = meta.get("simulation", {})
+    if not isinstance(simulation, dict) or simulation.get("cone", "elliptic") not in ("pyramidal", "elliptic") \
+            or not isinstance(simulation.get("impratio", 1.0), (int, float)) or simulation.get("impratio", 1.0) < 1:
+        raise RobotFileError("simulation needs cone 'pyramidal' or 'elliptic' and impratio >= 1", file=meta_path,
+                             where="simulation")
+    return Robot(name=name, folder=folder, urdf_path=urdf_path, description=str(meta.get("description", "")),
+                 root_link=root_link, joints=joints, fixed_joints=tuple(j for j in all_joints if j.kind == "fixed"),
+                 links=MappingProxyType(links), frames=MappingProxyType(dict(frames)), imu_link=imu_link,
+                 valuable_parts=tuple(parts), standing=standing, servos=tuple(servos),
+                 damage=MappingProxyType(damage), simulation=MappingProxyType(dict(simulation)))

@@ -1,0 +1,82 @@
+"""Pinocchio and PlaCo models built from a robot's URDF, and conversions between configurations.
+
+A robot configuration here is (base position (3,) m, base quaternion (4,) w-x-y-z, joint angles (n,) rad
+in `Robot.joint_names` order).  Pinocchio stores the quaternion x-y-z-w; MuJoCo w-x-y-z: the converters
+below are the only places that know it.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import pinocchio as pin
+
+from retarget.conventions import quat_wxyz_to_xyzw, shape_top_z
+from retarget.robots.model import Robot
+
+
+@lru_cache(maxsize=8)
+def _pin_model(urdf_path: str) -> pin.Model:
+    return pin.buildModelFromUrdf(urdf_path, pin.JointModelFreeFlyer())
+
+
+def pinocchio_model(robot: Robot) -> pin.Model:
+    """Pinocchio model with a free-flyer root (mimic joints are plain joints here; couplings are
+    enforced by the IK). Cached per URDF path; treat it as read-only."""
+    return _pin_model(str(robot.urdf_path))
+
+
+def pin_joint_q_index(robot: Robot, model: pin.Model) -> np.ndarray:
+    """(n,) index into Pinocchio's q of each joint in robot order."""
+    return np.array([model.joints[model.getJointId(n)].idx_q for n in robot.joint_names])
+
+
+def pin_joint_v_index(robot: Robot, model: pin.Model) -> np.ndarray:
+    """(n,) index into Pinocchio's v of each joint in robot order."""
+    return np.array([model.joints[model.getJointId(n)].idx_v for n in robot.joint_names])
+
+
+def to_pin_q(robot: Robot, model: pin.Model, base_pos: np.ndarray, base_quat_wxyz: np.ndarray,
+             q: np.ndarray) -> np.ndarray:
+    """Pinocchio configuration (nq,) from a robot configuration."""
+    out = pin.neutral(model)
+    out[:3] = base_pos
+    out[3:7] = quat_wxyz_to_xyzw(np.asarray(base_quat_wxyz, dtype=float))
+    out[pin_joint_q_index(robot, model)] = q
+    return out
+
+
+def frame_placements(model: pin.Model, qpin: np.ndarray, links: list[str]) -> np.ndarray:
+    """(len(links), 4, 4) world poses of the named links for Pinocchio configuration `qpin`."""
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, qpin)
+    return np.array([data.oMf[model.getFrameId(ln, pin.FrameType.BODY)].homogeneous for ln in links])
+
+
+def standing_base_height(robot: Robot) -> float:
+    """Base height (m) that puts the lower sole frame on the floor (z = 0) in the standing posture
+    with the base upright."""
+    model = pinocchio_model(robot)
+    qpin = to_pin_q(robot, model, np.zeros(3), np.array([1.0, 0, 0, 0]), robot.standing)
+    feet = frame_placements(model, qpin, [robot.frames["left_foot"], robot.frames["right_foot"]])
+    return float(-feet[:, 2, 3].min())
+
+
+def robot_height(robot: Robot) -> float:
+    """Standing height (m): floor to the highest point of any collision shape, in the zero pose."""
+    model = pinocchio_model(robot)
+    qpin = to_pin_q(robot, model, np.zeros(3), np.array([1.0, 0, 0, 0]), np.clip(0.0, robot.lower, robot.upper))
+    names = list(robot.links)
+    poses = frame_placements(model, qpin, names)
+    feet = frame_placements(model, qpin, [robot.frames["left_foot"], robot.frames["right_foot"]])
+    top = max(shape_top_z(T, s) for T, name in zip(poses, names) for s in robot.links[name][1])
+    return float(top - feet[:, 2, 3].min())
+
+
+def placo_robot(robot: Robot):
+    """A `placo.RobotWrapper` on the robot's URDF (floating base; mimic joints are free here and
+    tied by the IK's coupling constraint)."""
+    import placo
+
+    return placo.RobotWrapper(str(robot.urdf_path), placo.Flags.ignore_collisions)

@@ -1,0 +1,128 @@
+"""A simulated fall and its queries: sensors by name, floor contacts, link motion and energies at recorded rows."""
+
+from __future__ import annotations
+
+import copy
+import threading
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+
+@dataclass
+class SimResult:
+    """One simulated fall. times (T,) s of each recorded step; qpos (T, n) joint angles (robot order);
+    base (T, 7) root position and w-x-y-z quaternion; state_qpos (T, nq) and state_qvel (T, nv) the full
+    MuJoCo state; sensordata (T, nsensordata) raw sensors. As `mujoco.rollout` records them, row k holds the
+    state after step k and the sensors computed at the start of step k, i.e. at the state of row k - 1."""
+
+    robot: str
+    scenario: dict
+    reaction: str
+    times: np.ndarray
+    qpos: np.ndarray
+    base: np.ndarray
+    state_qpos: np.ndarray
+    state_qvel: np.ndarray
+    sensordata: np.ndarray
+    sensors: dict  # name -> slice into sensordata
+    model: mujoco.MjModel
+    trigger_time: float | None
+    start_time: float | None
+    status: str  # "ok", "diverged" or "no_fall"
+    problems: list[str] = field(default_factory=list)
+    meta: dict = field(default_factory=dict)
+
+    def sensor(self, name: str) -> np.ndarray:
+        """(T, dim) time series of one sensor."""
+        return self.sensordata[:, self.sensors[name]]
+
+
+def sensor_index(result: SimResult, names: list[str]) -> np.ndarray:
+    """(len(names), dim) sensordata columns of equally sized sensors, for fancy indexing."""
+    return np.array([np.arange(result.sensors[n].start, result.sensors[n].stop) for n in names])
+
+
+def contact_point(result: SimResult, rows: np.ndarray, links: Sequence[str]) -> np.ndarray:
+    """(R, 3) world mean floor-contact point of link links[i] at row rows[i] (from its contact sensor)."""
+    starts = np.array([result.sensors[f"contact:{ln}"].start for ln in links], dtype=int)
+    return result.sensordata[np.asarray(rows, dtype=int)[:, None], starts[:, None] + np.arange(4, 7)].reshape(-1, 3)
+
+
+def contact_found(result: SimResult, links: Sequence[str]) -> np.ndarray:
+    """(T, B) number of floor contacts of each link at each row."""
+    return result.sensordata[:, [result.sensors[f"contact:{ln}"].start for ln in links]]
+
+
+_SCRATCH = threading.local()
+
+
+def _scratch(model: mujoco.MjModel) -> mujoco.MjData:
+    """A scratch MjData for `model`, one per thread, kept for the next call (allocating one costs about as much
+    as the rest of a fall's scoring)."""
+    cache = _SCRATCH.__dict__.setdefault("data", {})  # id -> (model, data): holding the model keeps its id unique
+    if id(model) not in cache:
+        if len(cache) >= 8:
+            cache.clear()
+        cache[id(model)] = (model, mujoco.MjData(model))
+    return cache[id(model)][1]
+
+
+def kinematics_at(result: SimResult, rows: np.ndarray, links: str | Sequence[str]) -> dict[str, np.ndarray]:
+    """A link's world position "pos" (R, 3), rotation "rot" (R, 3, 3), and the velocity of its origin,
+    "linvel" and "angvel" (R, 3) m/s, rad/s, at the instants the sensors of `rows` (R,) describe (the state of
+    the row before; the initial standing state for row 0 is not recorded, so row 0 uses its own state).
+    `links`: one link for every row, or one per row. The numbers MuJoCo's framepos/framelinvel/frameangvel
+    sensors would give."""
+    model = result.model
+    data = _scratch(model)
+    rows = np.asarray(rows, dtype=int)
+    ids = [model.body(links).id] * len(rows) if isinstance(links, str) else [model.body(ln).id for ln in links]
+    out = {"pos": np.empty((len(rows), 3)), "rot": np.empty((len(rows), 3, 3)), "linvel": np.empty((len(rows), 3)),
+           "angvel": np.empty((len(rows), 3))}
+    v6 = np.empty(6)
+    for i, (k, body) in enumerate(zip(rows, ids)):
+        j = max(int(k) - 1, 0)
+        data.qpos[:], data.qvel[:] = result.state_qpos[j], result.state_qvel[j]
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_comVel(model, data)
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_XBODY, body, v6, 0)
+        out["pos"][i], out["rot"][i] = data.xpos[body], data.xmat[body].reshape(3, 3)
+        out["angvel"][i], out["linvel"][i] = v6[:3], v6[3:]
+    return out
+
+
+def energies(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
+    """Whole-body kinetic and potential energy (T,) J at each row's sensor instant (for reports)."""
+    model = copy.deepcopy(result.model)
+    model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
+    data = mujoco.MjData(model)
+    T = len(result.times)
+    ke, pe = np.empty(T), np.empty(T)
+    for k in range(T):
+        j = max(k - 1, 0)
+        data.qpos[:], data.qvel[:] = result.state_qpos[j], result.state_qvel[j]
+        mujoco.mj_fwdPosition(model, data)
+        mujoco.mj_fwdVelocity(model, data)
+        mujoco.mj_energyPos(model, data)
+        mujoco.mj_energyVel(model, data)
+        pe[k], ke[k] = data.energy
+    return ke, pe
+
+
+def simulated_point(result: SimResult, link: str, offset=(0.0, 0.0, 0.0), plane=(0, 2)) -> dict:
+    """A body point's path in a simulated fall (in the camera plane, axes `plane` of the world: x and z for a
+    side view), with velocity, acceleration and jerk by finite differences of the recorded states."""
+    rows = np.arange(len(result.times))
+    kin = kinematics_at(result, rows + 1, link)  # row k + 1's instant is row k's state
+    p = kin["pos"] + kin["rot"] @ np.asarray(offset)
+    xy = p[:, list(plane)]
+    t = result.times
+    v = np.gradient(xy, t, axis=0)
+    a = np.gradient(v, t, axis=0)
+    j = np.gradient(a, t, axis=0)
+    return {"times": t, "position": xy, "velocity": v, "acceleration": a, "jerk": j}

@@ -1,0 +1,317 @@
+"""Simulate a fall in MuJoCo: the single path (one fall, Python stepping with the detector and the servo
+rate limiter live) and the batch path (simulate to the trigger once, then roll out many candidate sequences
+from that state with `mujoco.rollout`). Both give the same numbers for the same sequence.
+
+Every damage signal is a sensor, so the recorded `sensordata` of either path feeds the same scoring.
+Servo playback: targets are rate-limited to each joint's speed limit (ctrl moves at most v_max · dt per
+step) and clipped to the joint range; torques are limited by the actuators' force range.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import threading
+from dataclasses import dataclass
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from retarget.errors import RetargetError
+from retarget.io import versions
+from retarget.retargeting.sequence import FallSequence
+from retarget.robots.model import Robot
+from retarget.robots.mujoco_model import FloorParams, MjIndex, mujoco_model, standing_state
+from retarget.sim.result import SimResult
+from retarget.sim.scenarios import Scenario
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+RUNAWAY_SPEED = 100.0  # m/s or rad/s: any generalized speed above this is a diverged simulation
+
+
+class SimulationError(RetargetError):
+    """A simulation that cannot be run (bad input) or that diverged."""
+
+
+_MODELS: dict[tuple, mujoco.MjModel] = {}
+
+
+def scenario_model(robot: Robot, scen: Scenario) -> mujoco.MjModel:
+    """The MuJoCo model for a robot under a scenario's timestep and floor (cached per robot folder and
+    parameters; treat it as read-only)."""
+    key = (str(robot.folder), robot.urdf_path.stat().st_mtime_ns, scen.timestep, scen.friction)
+    if key not in _MODELS:
+        _MODELS[key] = mujoco_model(robot, timestep=scen.timestep, floor=FloorParams(friction=scen.friction))
+    return _MODELS[key]
+
+
+def limp_model(model: mujoco.MjModel) -> mujoco.MjModel:
+    """A copy of `model` whose servos produce no stiffness (kp = 0); their damping stays."""
+    m = copy.deepcopy(model)
+    m.actuator_gainprm[:, 0] = 0.0
+    m.actuator_biasprm[:, 1] = 0.0
+    return m
+
+
+def rate_limit_step(ctrl: np.ndarray, target: np.ndarray, max_step: np.ndarray, lo: np.ndarray,
+                    hi: np.ndarray) -> np.ndarray:
+    """Next servo command: move towards `target` by at most `max_step` (rad), inside [lo, hi]."""
+    return np.clip(ctrl + np.clip(target - ctrl, -max_step, max_step), lo, hi)
+
+
+def _tilt_and_rate(sensordata: np.ndarray, quat: slice, gyro: slice) -> tuple[float, float]:
+    """Torso tilt from vertical (deg) and angular rate (rad/s) from the IMU sensors."""
+    _, x, y, _ = sensordata[quat].tolist()
+    gx, gy, gz = sensordata[gyro].tolist()
+    zz = min(1.0, max(-1.0, 1.0 - 2.0 * (x * x + y * y)))  # world z component of the IMU's z axis
+    return math.degrees(math.acos(zz)), math.sqrt(gx * gx + gy * gy + gz * gz)
+
+
+@dataclass
+class _Recorder:
+    """Rows recorded after each mj_step, as `mujoco.rollout` records them: time, full qpos and qvel after
+    the step, and the sensors (computed at the step's start)."""
+
+    times: list
+    qpos: list
+    qvel: list
+    sens: list
+
+    @staticmethod
+    def new() -> _Recorder:
+        return _Recorder([], [], [], [])
+
+    def add(self, data: mujoco.MjData) -> None:
+        self.times.append(data.time)
+        self.qpos.append(data.qpos.copy())
+        self.qvel.append(data.qvel.copy())
+        self.sens.append(data.sensordata.copy())
+
+
+@dataclass
+class TriggerState:
+    """The shared part of a fall: the record up to the start of the reaction, and the full state there."""
+
+    model: mujoco.MjModel
+    idx: MjIndex
+    times: np.ndarray  # (T0,) the record up to the start of the reaction
+    qpos: np.ndarray  # (T0, nq)
+    qvel: np.ndarray  # (T0, nv)
+    sens: np.ndarray  # (T0, nsensordata)
+    state: np.ndarray  # (nstate,) FULLPHYSICS
+    warmstart: np.ndarray  # (nv,)
+    ctrl: np.ndarray  # (nu,) servo command at the start
+    trigger_time: float | None
+    start_time: float | None
+    problems: list[str]
+
+
+def run_to_trigger(robot: Robot, scen: Scenario) -> TriggerState:
+    """Stand, push (if any), wait for the detector, wait its latency: the state where the reaction starts."""
+    model = scenario_model(robot, scen)
+    data = standing_state(model, robot)
+    idx = MjIndex.of(model, robot)
+    rec = _Recorder.new()
+    torso = model.body(robot.frames["torso"]).id
+    force = scen.push.force(robot) if scen.push else np.zeros(3)
+    problems: list[str] = []
+    trigger = 0.0 if scen.intentional else None
+    limit = (scen.push.start + scen.push.duration if scen.push else 0.0) + scen.max_wait
+    while True:
+        if trigger is not None and data.time >= trigger + (0.0 if scen.intentional else scen.detector.latency) - 1e-12:
+            break
+        if data.time > limit:
+            break
+        if scen.push and scen.push.start <= data.time < scen.push.start + scen.push.duration:
+            point = data.xpos[torso] + np.array([0.0, 0.0, scen.push.height])
+            data.xfrc_applied[torso, :3] = force
+            data.xfrc_applied[torso, 3:] = np.cross(point - data.xipos[torso], force)
+        else:
+            data.xfrc_applied[torso] = 0.0
+        mujoco.mj_step(model, data)
+        rec.add(data)
+        if trigger is None:
+            tilt, rate = _tilt_and_rate(data.sensordata, idx.sensors["imu_quat"], idx.sensors["imu_gyro"])
+            if data.time > (scen.push.start if scen.push else 0.0) and scen.detector.fires(tilt, rate):
+                trigger = data.time
+    problems += _warnings(data)
+    state = np.empty(mujoco.mj_stateSize(model, STATE_SPEC))
+    mujoco.mj_getState(model, data, state, STATE_SPEC)
+    start = None if trigger is None else (trigger if scen.intentional else trigger + scen.detector.latency)
+    return TriggerState(model, idx, np.asarray(rec.times), np.asarray(rec.qpos).reshape(-1, model.nq),
+                        np.asarray(rec.qvel).reshape(-1, model.nv),
+                        np.asarray(rec.sens).reshape(-1, model.nsensordata), state, data.qacc_warmstart.copy(),
+                        data.ctrl.copy(), trigger, start, problems)
+
+
+def _warnings(data: mujoco.MjData) -> list[str]:
+    return [f"MuJoCo warning {mujoco.mjtWarning(i).name}: {w.number} time(s)"
+            for i, w in enumerate(data.warning) if w.number > 0]
+
+
+def reaction_controls(robot: Robot, model: mujoco.MjModel, scen: Scenario, seqs: list[FallSequence | None],
+                      ctrl0: np.ndarray) -> np.ndarray:
+    """(B, N, nu) servo commands after the reaction starts, one row per sequence: the sequence rate-limited
+    to the joint speeds (reaction "sequence"), or the standing command held ("hold", "limp"). The rate
+    limiter runs over all sequences at once."""
+    n_steps = int(round(scen.after / model.opt.timestep))
+    B = len(seqs)
+    if scen.reaction != "sequence":
+        return np.broadcast_to(ctrl0, (B, n_steps, model.nu)).copy()
+    idx = MjIndex.of(model, robot)
+    t = np.arange(n_steps) * model.opt.timestep
+    targets = np.empty((B, n_steps, model.nu))
+    for b, seq in enumerate(seqs):
+        if seq is None:
+            raise SimulationError("reaction 'sequence' needs a fall sequence")
+        if seq.robot != robot.name:
+            raise SimulationError(f"the sequence is for robot {seq.robot!r}, not {robot.name!r}",
+                                  fix=f"retarget the fall onto {robot.name}")
+        targets[b] = _reorder(seq, robot, seq.sample(t))[:, idx.actuator_joint]
+    max_step = robot.speed_limit[idx.actuator_joint] * model.opt.timestep
+    lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+    # rate_limit_step over all sequences at once; with targets and start inside [lo, hi] every command stays
+    # inside, so the range clip is done once on the targets
+    np.clip(targets, lo, hi, out=targets)
+    out = np.empty_like(targets)
+    c = np.clip(np.broadcast_to(ctrl0, (B, model.nu)), lo, hi)
+    d = np.empty_like(c)
+    neg = -max_step
+    for k in range(n_steps):
+        np.subtract(targets[:, k], c, out=d)
+        np.minimum(d, max_step, out=d)
+        np.maximum(d, neg, out=d)
+        c += d
+        out[:, k] = c
+    return out
+
+
+def _reorder(seq: FallSequence, robot: Robot, sampled: np.ndarray) -> np.ndarray:
+    missing = [n for n in robot.joint_names if n not in seq.joint_names]
+    if missing:
+        raise SimulationError(f"the sequence has no targets for joints {missing}", fix="retarget onto this robot")
+    return sampled[:, [seq.joint_names.index(n) for n in robot.joint_names]]
+
+
+def _check(times: np.ndarray, qvel_max: float, base: np.ndarray, sens: np.ndarray) -> list[str]:
+    problems = []
+    if not (np.isfinite(sens).all() and np.isfinite(base).all()):
+        problems.append("non-finite values (NaN or inf) in the simulation")
+    if np.any(np.diff(times) <= 0):
+        problems.append("simulation time went backwards: MuJoCo reset the state after an instability")
+    if qvel_max > RUNAWAY_SPEED:
+        problems.append(f"runaway speed: {qvel_max:.1f} (> {RUNAWAY_SPEED}) m/s or rad/s")
+    if np.isfinite(base).all() and np.abs(base[:, :3]).max() > 100.0:
+        problems.append("the robot left the scene (> 100 m)")
+    return problems
+
+
+def _finish(robot: Robot, scen: Scenario, pre: TriggerState, times: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+            sens: np.ndarray, problems: list[str]) -> SimResult:
+    """Join the shared pre-trigger record and one reaction's record (full qpos (T, nq), qvel (T, nv))."""
+    model, idx = pre.model, pre.idx
+    T = np.concatenate([pre.times, times])
+    Q = np.concatenate([pre.qpos, qpos])
+    V = np.concatenate([pre.qvel, qvel])
+    S = np.concatenate([pre.sens, sens])
+    qvel_max = float(np.abs(V).max()) if np.isfinite(V).all() and len(V) else (np.inf if len(V) else 0.0)
+    problems = list(pre.problems) + problems + _check(T, qvel_max, Q[:, :7], S)
+    status = "diverged" if problems else ("no_fall" if pre.start_time is None else "ok")
+    if pre.start_time is None and not problems:
+        problems.append(f"the detector never fired within {scen.max_wait} s after the push: the robot did not fall")
+    meta = {"timestep_s": model.opt.timestep, "integrator": "implicitfast",
+            "jacobian": "sparse" if model.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE else "dense",
+            "cone": "elliptic" if model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC else "pyramidal",
+            "impratio": float(model.opt.impratio), "floor_friction": scen.friction,
+            "floor_solref": [float(x) for x in model.geom_solref[model.geom("floor").id]], "versions": versions()}
+    return SimResult(robot.name, scen.as_dict(), scen.reaction, T, Q[:, idx.qpos], Q[:, :7], Q, V, S, idx.sensors,
+                     model, pre.trigger_time, pre.start_time, status, problems, meta)
+
+
+def _empty(model: mujoco.MjModel) -> tuple[np.ndarray, ...]:
+    return np.zeros((0,)), np.zeros((0, model.nq)), np.zeros((0, model.nv)), np.zeros((0, model.nsensordata))
+
+
+def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, engine: str = "rollout") -> SimResult:
+    """One fall. engine "rollout": simulate to the trigger, then `mujoco.rollout` on one thread (fast);
+    engine "python": step in Python with the rate limiter live (the reference the batch path is tested
+    against). Both give the same numbers."""
+    if engine == "rollout" and scen.reaction != "limp":
+        return simulate_batch(robot, scen, [seq], nthread=1)[0]
+    if engine not in ("rollout", "python"):
+        raise SimulationError(f"unknown engine {engine!r}", fix="use rollout or python")
+    pre = run_to_trigger(robot, scen)
+    model = pre.model
+    if pre.start_time is None:
+        return _finish(robot, scen, pre, *_empty(model), [])
+    run_model = limp_model(model) if scen.reaction == "limp" else model
+    data = mujoco.MjData(run_model)
+    mujoco.mj_setState(run_model, data, pre.state, STATE_SPEC)
+    data.qacc_warmstart[:] = pre.warmstart
+    data.xfrc_applied[:] = 0.0
+    idx = MjIndex.of(model, robot)
+    n_steps = int(round(scen.after / model.opt.timestep))
+    if scen.reaction == "sequence":
+        if seq is None:
+            raise SimulationError("reaction 'sequence' needs a fall sequence")
+        targets = _reorder(seq, robot, seq.sample(np.arange(n_steps) * model.opt.timestep))[:, idx.actuator_joint]
+        max_step = robot.speed_limit[idx.actuator_joint] * model.opt.timestep
+    lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+    rec = _Recorder.new()
+    c = pre.ctrl.copy()
+    for k in range(n_steps):
+        if scen.reaction == "sequence":
+            c = rate_limit_step(c, targets[k], max_step, lo, hi)
+        data.ctrl[:] = c
+        mujoco.mj_step(run_model, data)
+        rec.add(data)
+    return _finish(robot, scen, pre, np.asarray(rec.times), np.asarray(rec.qpos), np.asarray(rec.qvel),
+                   np.asarray(rec.sens), _warnings(data))
+
+
+BATCH_BYTES = 64e6  # rollout output per call: on this machine, calls with output arrays of ~100 MB or more ran
+_BUFFERS = threading.local()
+
+
+def _output_buffers(n: int, n_steps: int, nstate: int, nsens: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rollout output arrays (n, n_steps, nstate) and (n, n_steps, nsens), kept per thread and reused: fresh
+    arrays of this size cost about a third of the rollout itself here (the memory is faulted in page by page).
+    The results copy out of them (`_finish`), so reuse is safe."""
+    key = (n, n_steps, nstate, nsens)
+    if getattr(_BUFFERS, "key", None) != key:
+        _BUFFERS.key, _BUFFERS.arrays = key, (np.empty((n, n_steps, nstate)), np.empty((n, n_steps, nsens)))
+    return _BUFFERS.arrays
+
+
+def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None], *, nthread: int | None = None,
+                   pre: TriggerState | None = None) -> list[SimResult]:
+    """The batch path: simulate to the trigger once (or reuse `pre`), then roll out every sequence from
+    that state with `mujoco.rollout` (multithreaded, no Python in the loop), in groups of candidates whose
+    output fits BATCH_BYTES. With reaction "hold" the sequences are ignored (pass [None])."""
+    if scen.reaction == "limp":
+        raise SimulationError("the limp baseline changes the model at detection; use simulate(engine='python')")
+    pre = pre or run_to_trigger(robot, scen)
+    model = pre.model
+    if pre.start_time is None:
+        return [_finish(robot, scen, pre, *_empty(model), []) for _ in seqs]
+    n_steps = int(round(scen.after / model.opt.timestep))
+    controls = reaction_controls(robot, model, scen, seqs, pre.ctrl)
+    B = len(seqs)
+    nthread = max(1, min(nthread or os.cpu_count() or 1, B))
+    datas = [mujoco.MjData(model) for _ in range(nthread)]
+    nq, nv = model.nq, model.nv
+    nstate = len(pre.state)
+    group = min(B, max(nthread, int(BATCH_BYTES // (n_steps * (nstate + model.nsensordata) * 8))))
+    buf_state, buf_sens = _output_buffers(group, n_steps, nstate, model.nsensordata)
+    out = []
+    for g0 in range(0, B, group):
+        n = min(group, B - g0)
+        state, sens = mujoco.rollout.rollout(model, datas[:min(nthread, n)], np.repeat(pre.state[None], n, axis=0),
+                                             controls[g0:g0 + n], nstep=n_steps,
+                                             initial_warmstart=np.repeat(pre.warmstart[None], n, axis=0),
+                                             state=buf_state[:n], sensordata=buf_sens[:n])
+        out += [_finish(robot, scen, pre, state[b, :, 0], state[b, :, 1:1 + nq], state[b, :, 1 + nq:1 + nq + nv],
+                        sens[b], []) for b in range(n)]
+    return out
