@@ -1,11 +1,23 @@
-"""Conventions of the whole package, in one place: quaternion order, roll-pitch-yaw, the geometry of
-primitive collision shapes, and the one-row offset between recorded sensors and recorded states."""
+"""Conventions of the whole package, in one place.
+
+- Quaternions are w-x-y-z everywhere (MuJoCo's order); scipy and Pinocchio use x-y-z-w: convert only here.
+- Roll-pitch-yaw (URDF `rpy`) is the fixed-axis x-y-z sequence: R = Rz(yaw) Ry(pitch) Rx(roll).
+- Collision shapes are URDF primitives: box (size x, y, z m), sphere (radius m), cylinder (radius, length m, along
+  the shape's z axis); their extent along the world vertical is computed here for every consumer.
+- Recorded simulation rows (`retarget.sim.result.SimResult`): row k holds the state after step k and the sensors
+  computed at the start of step k, i.e. at the state of row k - 1 (as `mujoco.rollout` records them). The state
+  row that a sensor row describes is `state_row(k)`.
+"""
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
+from scipy.spatial.transform import Rotation
+
+SHAPE_KINDS = ("box", "sphere", "cylinder")
 
 
 def quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
@@ -18,23 +30,78 @@ def quat_xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
     return np.concatenate([q[..., 3:], q[..., :3]], axis=-1)
 
 
-def shape_top_z(T_world_link: np.ndarray, shape) -> float:
-    """Highest world z (m) of a primitive shape on a link at pose `T_world_link` (4, 4)."""
-    from scipy.spatial.transform import Rotation
+def quat_wxyz(rot: Rotation) -> np.ndarray:
+    """(4,) or (N, 4) w-x-y-z quaternion of a scipy rotation."""
+    return quat_xyzw_to_wxyz(rot.as_quat())
 
-    R = T_world_link[:3, :3] @ Rotation.from_euler("xyz", shape.rpy).as_matrix()
-    c = T_world_link[:3, :3] @ np.array(shape.xyz) + T_world_link[:3, 3]
-    if shape.kind == "sphere":
-        return float(c[2] + shape.size[0])
-    if shape.kind == "box":
-        return float(c[2] + 0.5 * np.abs(R[2, :]) @ np.array(shape.size))
-    r, h = shape.size
-    az = abs(R[2, 2])
-    return float(c[2] + 0.5 * h * az + r * np.sqrt(max(0.0, 1 - az * az)))
+
+def rotation_from_wxyz(q: np.ndarray) -> Rotation:
+    """The scipy rotation of (4,) or (N, 4) w-x-y-z quaternions."""
+    return Rotation.from_quat(quat_wxyz_to_xyzw(np.asarray(q, dtype=float)))
 
 
 @lru_cache(maxsize=256)
-def _rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
+def rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
+    """(3, 3) rotation of a URDF roll-pitch-yaw (rad). Cached: treat the result as read-only."""
     return Rotation.from_euler("xyz", rpy).as_matrix()
+
+
+def rpy_quat_wxyz(rpy: tuple[float, float, float]) -> np.ndarray:
+    """(4,) w-x-y-z quaternion of a URDF roll-pitch-yaw (rad)."""
+    return quat_wxyz(Rotation.from_euler("xyz", rpy))
+
+
+def z_to_axis_quat_wxyz(axis: np.ndarray) -> np.ndarray:
+    """(4,) w-x-y-z quaternion that turns +z onto `axis` (3,)."""
+    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    rot, _ = Rotation.align_vectors([axis], [[0.0, 0.0, 1.0]])
+    return quat_wxyz(rot)
+
+
+def up_row(quat_wxyz: np.ndarray) -> np.ndarray:
+    """(T, 3) the z row of the rotation matrices of (T, 4) w-x-y-z quaternions: the world-vertical component of
+    each body axis."""
+    w, x, y, z = np.asarray(quat_wxyz, dtype=float).T
+    return np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=1)
+
+
+def tilt_deg(quat_wxyz) -> float:
+    """Angle (deg) between a body's z axis and the world vertical, for one w-x-y-z quaternion (4,)."""
+    _, x, y, _ = (float(v) for v in quat_wxyz)
+    zz = min(1.0, max(-1.0, 1.0 - 2.0 * (x * x + y * y)))
+    return math.degrees(math.acos(zz))
+
+
+def shape_half_height(shape, up_shape: np.ndarray) -> np.ndarray:
+    """(T,) half extent (m) along the world vertical of a primitive shape whose world rotation has z row
+    `up_shape` (T, 3)."""
+    up_shape = np.atleast_2d(up_shape)
+    if shape.kind == "sphere":
+        return np.full(len(up_shape), shape.size[0])
+    if shape.kind == "box":
+        return 0.5 * np.abs(up_shape) @ np.asarray(shape.size)
+    if shape.kind == "cylinder":
+        r, h = shape.size
+        az = np.abs(up_shape[:, 2])
+        return 0.5 * h * az + r * np.sqrt(np.maximum(0.0, 1.0 - az * az))
+    raise ValueError(f"unknown shape kind {shape.kind!r}: expected one of {SHAPE_KINDS}")
+
+
+def shape_top_z(T_world_link: np.ndarray, shape) -> float:
+    """Highest world z (m) of a primitive shape on a link at pose `T_world_link` (4, 4)."""
+    R = T_world_link[:3, :3] @ rpy_matrix(shape.rpy)
+    c = T_world_link[:3, :3] @ np.array(shape.xyz) + T_world_link[:3, 3]
+    return float(c[2] + shape_half_height(shape, R[2])[0])
+
+
+def shape_lowest_z(shape, link_pos: np.ndarray, link_quat_wxyz: np.ndarray) -> np.ndarray:
+    """(T,) lowest world z (m) of a primitive shape on a link at positions (T, 3) and orientations (T, 4)."""
+    up = up_row(link_quat_wxyz)
+    centre_z = np.asarray(link_pos)[:, 2] + up @ np.asarray(shape.xyz)
+    return centre_z - shape_half_height(shape, up @ rpy_matrix(shape.rpy))
+
+
+def state_row(sensor_rows: np.ndarray) -> np.ndarray:
+    """The recorded state rows whose instant the sensor rows describe (row k - 1; the initial state before row 0
+    is not recorded, so row 0 maps to itself)."""
+    return np.maximum(np.asarray(sensor_rows, dtype=int) - 1, 0)
