@@ -105,3 +105,11 @@ def state_row(sensor_rows: np.ndarray) -> np.ndarray:
     """The recorded state rows whose instant the sensor rows describe (row k - 1; the initial state before row 0
     is not recorded, so row 0 maps to itself)."""
     return np.maximum(np.asarray(sensor_rows, dtype=int) - 1, 0)
+
+
+# --- retargeting ---
+
+
+def quat_wxyz_from_matrix(R: np.ndarray) -> np.ndarray:
+    """(4,) or (N, 4) w-x-y-z quaternion of a rotation matrix (3, 3) or (N, 3, 3)."""
+    return quat_wxyz(Rotation.from_matrix(R))
