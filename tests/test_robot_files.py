@@ -96,6 +96,6 @@ def test_inertias_are_physical(robot):
 
 
 def test_nao_paper_ids_cover_the_22_joints(nao):
-    ids = nao.damage["paper_joint_ids"]
+    ids = nao.damage.paper_joint_ids
     assert sorted(int(k) for k in ids) == list(range(1, 23))
     assert set(ids.values()) == set(nao.joint_names) - {"LWristYaw", "RWristYaw"}

@@ -158,7 +158,7 @@ def test_nao_no_reaction_falls_hit_the_head_first(nao, name):
     hold = evaluate_named(nao, scenario(name), "hold").damage
     assert hold.status == "ok"
     assert hold.first_contact == "Head"
-    assert any(c["part"] == "head" for c in hold.valuable_contacts)
+    assert any(c.part == "head" for c in hold.valuable_contacts)
     assert hold.impact_speed > 2.5
     # the largest force impulses sit on the head joints (paper IDs 1, 2)
     assert hold.worst_joint["axial"] in ("HeadYaw", "HeadPitch")
@@ -214,7 +214,7 @@ def test_diverging_simulation_is_reported_not_scored(tmp_path):
     res = simulate(robot, scenario("intentional", reaction="hold"))
     d = score(res, robot)
     assert res.status == "diverged" and d.status == "diverged"
-    assert d.objective is None and d.violations
+    assert d.objective is None and d.problems and not d.violations
 
 
 def test_loads_are_non_negative_magnitudes(nao):
@@ -234,9 +234,9 @@ def test_debounce_fills_only_short_gaps_between_contacts():
 
 
 def test_link_velocities_from_the_record_equal_mujocos_sensors(nao):
-    """kinematics_at recomputes what framepos/framelinvel/frameangvel sensors would have read at each row."""
+    """link_motion_at recomputes what framepos/framelinvel/frameangvel sensors would have read at each row."""
     from retarget.robots.mujoco_model import build_spec
-    from retarget.sim.result import kinematics_at
+    from retarget.sim.result import link_motion_at
 
     res = simulate(nao, scenario("push-back", reaction="hold"))
     spec = build_spec(nao, timestep=res.meta["timestep_s"])
@@ -246,7 +246,7 @@ def test_link_velocities_from_the_record_equal_mujocos_sensors(nao):
     model = spec.compile()
     data = mujoco.MjData(model)
     rows = np.arange(1, len(res.times), 97)
-    kin = kinematics_at(res, rows, "LForeArm")
+    kin = link_motion_at(res, rows, "LForeArm")
     for i, k in enumerate(rows):
         data.qpos[:], data.qvel[:] = res.state_qpos[k - 1], res.state_qvel[k - 1]
         mujoco.mj_forward(model, data)

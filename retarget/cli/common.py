@@ -80,12 +80,12 @@ def report(robot, falls, out, prov) -> None:
     for f in falls:
         d = f.damage
         if d.status == "ok":
-            touched = ", ".join(c["part"] for c in d.valuable_contacts) or "none"
+            touched = ", ".join(c.part for c in d.valuable_contacts) or "none"
             click.echo(f"{f.label:>14}: f = {d.objective:9.3f}; first contact {d.first_contact} at "
                        f"{d.impact_speed:.2f} m/s; valuable parts on the ground: {touched}; "
                        f"{len(d.violations)} threshold/constraint flags")
         else:
-            click.echo(f"{f.label:>14}: {d.status}: {'; '.join(d.violations)}")
+            click.echo(f"{f.label:>14}: {d.status}: {'; '.join(d.messages)}")
     if "comparison" in summary and summary["comparison"]["objective"]["ratio_a_over_b"] is not None:
         click.echo(f"ratio f({falls[0].label}) / f({falls[1].label}) = "
                    f"{summary['comparison']['objective']['ratio_a_over_b']:.3f}")
@@ -93,7 +93,7 @@ def report(robot, falls, out, prov) -> None:
     bad = [f for f in falls if f.damage.status == "diverged"]
     if bad:
         raise RetargetError(f"the simulation of {bad[0].label!r} diverged and was not scored: "
-                            + "; ".join(bad[0].damage.violations),
+                            + "; ".join(bad[0].damage.messages),
                             fix="check the sequence (joint speeds, targets) or use a smaller --timestep")
 
 

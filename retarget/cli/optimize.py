@@ -53,7 +53,7 @@ def optimize(fall, robot_name, scenario_names, push_speeds, frictions, aggregate
              evaluate_named(robot, scens[0], res.best, "designed")]
     for f in falls:
         d = f.damage
-        touched = ", ".join(c["part"] for c in d.valuable_contacts) or "none"
+        touched = ", ".join(c.part for c in d.valuable_contacts) or "none"
         click.echo(f"{f.label:>12} in {scens[0].name}: f = {d.objective:.3f}, first contact {d.first_contact}, "
                    f"valuable parts on the ground: {touched}")
     from retarget.reports.damage_report import write_report

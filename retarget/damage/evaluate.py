@@ -16,23 +16,25 @@ BASELINES = ("hold", "limp")
 BASELINE_LABELS = {"hold": "no reaction", "limp": "limp"}
 
 
-def evaluate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, label: str | None = None) -> Fall:
-    """Simulate `seq` under `scen` (or the scenario's own reaction for the baselines) and score it."""
-    result = simulate(robot, scen, seq)
-    return Fall(label or (scen.reaction if seq is None else "sequence"), result, score(result, robot, series=True))
-
-
-def evaluate_named(robot: Robot, scen: Scenario, what: str | FallSequence, label: str | None = None) -> Fall:
-    """Evaluate a sequence, or a baseline by name ("hold": no reaction, "limp": servos off)."""
-    if isinstance(what, str):
-        return evaluate(robot, replace(scen, reaction=what), None, label or BASELINE_LABELS[what])
-    return evaluate(robot, replace(scen, reaction="sequence"), what, label)
-
-
 @dataclass
-class Fall:
+class ScoredFall:
     """A scored fall for reporting: its label, simulation and damage."""
 
     label: str
     result: SimResult
     damage: DamageReport
+
+
+def evaluate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, label: str | None = None) -> ScoredFall:
+    """Simulate `seq` under `scen` (or the scenario's own reaction for the baselines) and score it."""
+    result = simulate(robot, scen, seq)
+    label = label or (scen.reaction if seq is None else "sequence")
+    return ScoredFall(label, result, score(result, robot, series=True))
+
+
+def evaluate_named(robot: Robot, scen: Scenario, what: str | FallSequence, label: str | None = None) -> ScoredFall:
+    """Evaluate a sequence, or a baseline by name ("hold": no reaction, "limp": servos off)."""
+    if isinstance(what, str):
+        return evaluate(robot, replace(scen, reaction=what), None, label or BASELINE_LABELS[what])
+    return evaluate(robot, replace(scen, reaction="sequence"), what, label)
+

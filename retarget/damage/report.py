@@ -1,4 +1,4 @@
-"""The damage of one fall, as a typed report."""
+"""The damage of one fall, as a typed report (what `retarget.damage.score.score` returns)."""
 
 from __future__ import annotations
 
@@ -9,43 +9,106 @@ import numpy as np
 from retarget.robots.model import LOADS
 
 
-@dataclass
+@dataclass(frozen=True)
 class Impact:
-    time: float  # s
+    """The start of a new floor contact of a link, approaching at `speed` (m/s; `vertical_speed` downward
+    positive) at `time` (s)."""
+
+    time: float
     link: str
-    speed: float  # m/s of the contact point just before contact
-    vertical_speed: float  # m/s, downward positive
+    speed: float
+    vertical_speed: float
+
+
+@dataclass(frozen=True)
+class ValuableContact:
+    """A valuable part's first touch of the ground after the reaction starts: time (s), vertical speed just
+    before (m/s, downward positive), the part's limit (m/s) and the peak touch force (N)."""
+
+    part: str
+    time: float
+    vertical_speed: float
+    max_vertical_speed: float
+    peak_force: float
+
+
+VIOLATION_KINDS = ("impulse", "impact_speed", "valuable_speed", "joint_range")
+
+
+@dataclass(frozen=True)
+class Violation:
+    """A crossed threshold or constraint: `kind` (one of VIOLATION_KINDS), the joint, link or part it concerns,
+    the measured value and its limit (impulses N s / N m s, speeds m/s, range excess rad), and for an impulse
+    its load."""
+
+    kind: str
+    subject: str
+    value: float
+    limit: float
+    load: str | None = None
+
+    @property
+    def message(self) -> str:
+        """One readable line, as the reports print it."""
+        if self.kind == "impulse":
+            return f"{self.subject}: {self.load} impulse {self.value:.3g} > threshold {self.limit:.3g}"
+        if self.kind == "impact_speed":
+            return f"impact speed {self.value:.2f} m/s at {self.subject} > {self.limit:.2f} m/s"
+        if self.kind == "valuable_speed":
+            return (f"valuable part {self.subject} hit the ground at {self.value:.2f} m/s "
+                    f"(> {self.limit:.2f} m/s)")
+        return f"{self.subject}: left its range by {self.value:.3f} rad"
 
 
 @dataclass
 class DamageReport:
-    """The damage of one fall. impulses (n, 4) N s / N m s in `joints` order."""
+    """The damage of one fall. impulses (n, 4) N s / N m s in `joints` order; `measures` the registered damage
+    measures (`retarget.damage.measures`) by name; `problems` why a fall that is not "ok" was not scored."""
 
     robot: str
-    status: str
+    status: str  # "ok", "diverged" or "no_fall"
     joints: tuple[str, ...]
     impulses: np.ndarray
     impacts: list[Impact]
     first_contact: str | None
     impact_speed: float | None
-    valuable_contacts: list[dict]
-    violations: list[str]
+    valuable_contacts: list[ValuableContact]
+    violations: list[Violation]
     objective: float | None
     objective_joints: tuple[str, ...]
     params: dict = field(default_factory=dict)
     series: dict = field(default_factory=dict)  # time series for plots (first contact point, energies)
     # per valuable part: the lowest height its shapes reach over the fall (m); about 0 when it touches
     clearance: dict = field(default_factory=dict)
+    measures: dict = field(default_factory=dict)  # measure name -> value (its unit in the registry)
+    problems: list[str] = field(default_factory=list)
 
     @property
     def worst_joint(self) -> dict[str, str]:
         """Per load: the joint with the largest impulse."""
         return {k: self.joints[int(np.argmax(self.impulses[:, i]))] for i, k in enumerate(LOADS)}
 
+    def violations_of(self, kind: str) -> list[Violation]:
+        """The violations of one kind."""
+        return [v for v in self.violations if v.kind == kind]
+
+    @property
+    def messages(self) -> list[str]:
+        """Every flag as one line: the problems of a fall not scored, else the crossed thresholds."""
+        return list(self.problems) + [v.message for v in self.violations]
+
     def as_dict(self, with_series: bool = False) -> dict:
+        """JSON-ready: impulses per joint and load, `violations` as readable lines (their fields in
+        `violation_details`), the measures with their units."""
+        from retarget.damage.measures import MEASURES
+
         d = asdict(self)
         d["impulses"] = {j: dict(zip(LOADS, map(float, row))) for j, row in zip(self.joints, self.impulses)}
         d["worst_joint"] = self.worst_joint
+        d["violation_details"] = d.pop("violations")
+        d["violations"] = self.messages
+        d["measures"] = {k: {"value": v, "unit": MEASURES[k].unit if k in MEASURES else None}
+                         for k, v in self.measures.items()}
         if not with_series:
             d.pop("series")
         return d

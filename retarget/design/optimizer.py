@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from retarget.damage.measures import penalties as measure_penalties
 from retarget.damage.report import DamageReport
 from retarget.damage.score import score
 from retarget.errors import RetargetError
@@ -119,14 +120,15 @@ def penalised_cost(d: DamageReport, robot: Robot, pen: Penalties, f_ref: float =
     parts["objective"] /= f_ref
     thr = robot.thresholds()
     parts["threshold"] = pen.threshold * float(np.maximum(d.impulses / thr - 1.0, 0.0).sum())
-    v_max = float(robot.damage.get("max_impact_speed", np.inf))
+    v_max = robot.damage.max_impact_speed
     parts["impact_speed"] = pen.impact_speed * max(0.0, (d.impact_speed or 0.0) - v_max)
-    parts["valuable"] = sum(pen.valuable_touch + pen.valuable_speed * max(0.0, c["vertical_speed"])
+    parts["valuable"] = sum(pen.valuable_touch + pen.valuable_speed * max(0.0, c.vertical_speed)
                             for c in d.valuable_contacts)
     parts["clearance"] = pen.clearance * sum(max(0.0, pen.clearance_margin - c) / pen.clearance_margin
                                              for c in d.clearance.values() if c is not None)
     parts["joint_range"] = pen.joint_range * sum(
-        float(v.split("by ")[1].split(" rad")[0]) for v in d.violations if "left its range" in v)
+        round(v.value, 3) for v in d.violations_of("joint_range"))  # to the mrad, as the shipped designs were made
+    parts.update(measure_penalties(d.measures, robot))  # registered measures that declare a penalty
     return float(sum(parts.values())), parts
 
 

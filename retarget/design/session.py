@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from retarget.damage.evaluate import evaluate_named
+from retarget.damage.measures import MEASURES
 from retarget.damage.report import DamageReport
 from retarget.errors import RetargetError
 from retarget.retargeting.sequence import (
@@ -30,16 +31,14 @@ from retarget.retargeting.sequence import (
     sequence_to_dict,
 )
 from retarget.robots.model import LOADS, Robot
-from retarget.robots.mujoco_model import MjIndex, standing_state
+from retarget.robots.mujoco_model import KIND_OF_GEOM, MjIndex, standing_state
 from retarget.sim.result import SimResult
 from retarget.sim.rollout import scenario_model
 from retarget.sim.scenarios import SCENARIOS, Scenario, scenario
 
 PLAYBACK_FPS = 60.0  # frames/s of the poses sent for playback
 RANGE_TOL = 1e-9  # rad: a value this far outside a joint's range still counts as inside (float round-off)
-# the shapes a robot file may have (robot.py admits no others)
-GEOM_TYPES = {int(mujoco.mjtGeom.mjGEOM_BOX): "box", int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
-              int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder"}
+
 
 
 @dataclass
@@ -89,7 +88,7 @@ def robot_description(s: Session) -> dict[str, Any]:
     geoms = []
     for g in _robot_geoms(model):
         body = model.body(model.geom_bodyid[g]).name
-        geoms.append({"type": GEOM_TYPES[int(model.geom_type[g])], "size": model.geom_size[g].tolist(),
+        geoms.append({"type": KIND_OF_GEOM[int(model.geom_type[g])], "size": model.geom_size[g].tolist(),
                       "body": body, "valuable": body in valuable})
     return {"robot": r.name, "description": r.description, "joints": joints, "geoms": geoms,
             "valuable_parts": [{"name": p.name, "link": p.link, "what": p.what} for p in r.valuable_parts],
@@ -191,14 +190,15 @@ def set_scenario(s: Session, name: str, push_speed: float | None = None, frictio
 
 
 def summary(d: DamageReport, robot: Robot) -> dict[str, Any]:
-    """The damage panel's numbers: status, objective, first contact and its speed, impacts, valuable-part
-    contacts, flags, and per joint the four impulses with thresholds and the worst joints."""
-    out: dict[str, Any] = {"status": d.status, "objective": d.objective, "first_contact": d.first_contact,
-                           "impact_speed": d.impact_speed, "violations": list(d.violations),
-                           "impacts": [{"time": i.time, "link": i.link, "speed": i.speed,
-                                        "vertical_speed": i.vertical_speed} for i in d.impacts],
-                           "valuable_contacts": list(d.valuable_contacts), "clearance": dict(d.clearance)}
+    """The damage panel's numbers: the report's own dictionary (`DamageReport.as_dict`: status, objective,
+    first contact and its speed, impacts, valuable-part contacts, flags, measures), with per joint the four
+    impulses, the loads over threshold and the α-weighted maximum, and the three worst joints."""
+    out = d.as_dict()
+    out["measures"] = [{"name": k, "value": v["value"], "unit": v["unit"],
+                        "description": MEASURES[k].description if k in MEASURES else ""}
+                       for k, v in out["measures"].items()]
     if d.status != "ok":
+        out["joints"] = []
         return out
     thr = robot.thresholds()
     alpha = np.asarray(d.params["alpha"])
@@ -207,7 +207,6 @@ def summary(d: DamageReport, robot: Robot) -> dict[str, Any]:
                       "over": [k for k, load in enumerate(LOADS) if row[k] > thr[i, k]],
                       "weighted_max": float(weighted[i].max())}
                      for i, (j, row) in enumerate(zip(d.joints, d.impulses))]
-    out["worst_joint"] = d.worst_joint
     out["worst_joints"] = [d.joints[i] for i in np.argsort(-weighted.max(axis=1))[:3]]
     return out
 

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from retarget.damage.evaluate import Fall
+from retarget.damage.evaluate import ScoredFall
+from retarget.damage.measures import MEASURES
 from retarget.damage.report import DamageReport
 from retarget.damage.score import load_magnitudes
 from retarget.io import write_bytes_atomic, write_json_atomic, write_text_atomic
@@ -24,11 +25,10 @@ LOAD_LABELS = {"axial": "axial force (N s)", "radial": "radial force (N s)",
 
 
 def _joint_ids(robot: Robot, joints: tuple[str, ...]) -> list[str]:
-    ids = {v: k for k, v in robot.damage.get("paper_joint_ids", {}).items()}
-    return [ids.get(j, "") for j in joints]
+    return [robot.paper_joint_id(j) for j in joints]
 
 
-def table_rows(robot: Robot, falls: list[Fall]) -> tuple[list[str], list[list[str]]]:
+def table_rows(robot: Robot, falls: list[ScoredFall]) -> tuple[list[str], list[list[str]]]:
     """Header and rows: ID, joint, then the four impulses of each fall (paper joints first, in ID order)."""
     joints = list(falls[0].damage.objective_joints) + [j for j in robot.joint_names
                                                        if j not in falls[0].damage.objective_joints]
@@ -47,14 +47,14 @@ def table_rows(robot: Robot, falls: list[Fall]) -> tuple[list[str], list[list[st
     return header, rows
 
 
-def table_markdown(robot: Robot, falls: list[Fall]) -> str:
+def table_markdown(robot: Robot, falls: list[ScoredFall]) -> str:
     header, rows = table_rows(robot, falls)
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines) + "\n"
 
 
-def table_csv(robot: Robot, falls: list[Fall]) -> str:
+def table_csv(robot: Robot, falls: list[ScoredFall]) -> str:
     header, rows = table_rows(robot, falls)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -72,9 +72,12 @@ def comparison(a: DamageReport, b: DamageReport) -> dict:
            "impact_speed": {"a": a.impact_speed, "b": b.impact_speed,
                             "ratio_a_over_b": ratio(a.impact_speed, b.impact_speed)},
            "first_contact": {"a": a.first_contact, "b": b.first_contact},
-           "valuable_parts_touched": {"a": [c["part"] for c in a.valuable_contacts],
-                                      "b": [c["part"] for c in b.valuable_contacts]},
+           "valuable_parts_touched": {"a": [c.part for c in a.valuable_contacts],
+                                      "b": [c.part for c in b.valuable_contacts]},
            "worst_joint": {"a": a.worst_joint, "b": b.worst_joint}, "max_impulse": {}}
+    out["measures"] = {name: {"a": a.measures.get(name), "b": b.measures.get(name),
+                              "ratio_a_over_b": ratio(a.measures.get(name), b.measures.get(name))}
+                       for name in MEASURES}
     for k, load in enumerate(LOADS):
         out["max_impulse"][load] = {"a": float(a.impulses[:, k].max()), "b": float(b.impulses[:, k].max()),
                                     "ratio_a_over_b": ratio(a.impulses[:, k].max(), b.impulses[:, k].max())}
@@ -101,7 +104,7 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def plot_impulses(robot: Robot, falls: list[Fall]) -> bytes:
+def plot_impulses(robot: Robot, falls: list[ScoredFall]) -> bytes:
     """Fig. 5 style: per-joint impulses of each load type, the falls side by side."""
     import matplotlib
 
@@ -125,7 +128,7 @@ def plot_impulses(robot: Robot, falls: list[Fall]) -> bytes:
     return _png(fig)
 
 
-def plot_contact(robot: Robot, falls: list[Fall]) -> bytes:
+def plot_contact(robot: Robot, falls: list[ScoredFall]) -> bytes:
     """Fig. 6 style, per fall: force and torque at the joint nearest the first contact; speed of the first
     contact point; whole-body kinetic and potential energy."""
     import matplotlib
@@ -156,6 +159,9 @@ def plot_contact(robot: Robot, falls: list[Fall]) -> bytes:
             ax.axvline(imp.time, color="r", alpha=0.3, lw=0.8)
         ax.legend(fontsize=7)
         ax = axes[2, c]
+        if not s:  # a fall that was not scored (diverged, or the robot did not fall) has no series
+            ax.set_title(f"{f.label}: {d.status}, not scored", fontsize=9)
+            continue
         ax.plot(t, s["kinetic"], label="kinetic energy (J)")
         ax.plot(t, s["potential"] - s["potential"].min(), label="potential energy above its minimum (J)")
         ax.set_xlabel("time (s)")
@@ -166,7 +172,7 @@ def plot_contact(robot: Robot, falls: list[Fall]) -> bytes:
     return _png(fig)
 
 
-def write_report(robot: Robot, falls: list[Fall], out: str | Path, *, provenance: dict | None = None) -> dict:
+def write_report(robot: Robot, falls: list[ScoredFall], out: str | Path, *, provenance: dict | None = None) -> dict:
     """Write table.md, table.csv, impulses.png, contact.png, damage.json, report.html into `out`.
     With two falls, the comparison (ratios of the first over the second) is included."""
     out = Path(out)
@@ -190,18 +196,27 @@ def write_report(robot: Robot, falls: list[Fall], out: str | Path, *, provenance
     return summary
 
 
-def _html(robot: Robot, falls: list[Fall], png_imp: bytes, png_con: bytes, summary: dict) -> str:
+def _fmt(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:.4g}"
+
+
+def _html(robot: Robot, falls: list[ScoredFall], png_imp: bytes, png_con: bytes, summary: dict) -> str:
     def img(b: bytes) -> str:
         return f'<img src="data:image/png;base64,{base64.b64encode(b).decode()}" style="max-width:100%">'
 
     header, rows = table_rows(robot, falls)
+    measures = "<table><tr><th>measure</th>" + "".join(f"<th>{html.escape(f.label)}</th>" for f in falls) + "</tr>"
+    measures += "".join(
+        f"<tr><td title='{html.escape(m.description)}'>{html.escape(m.name)} ({html.escape(m.unit)})</td>"
+        + "".join(f"<td>{_fmt(f.damage.measures.get(m.name))}</td>" for f in falls) + "</tr>"
+        for m in MEASURES.values()) + "</table>"
     table = "<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>" + "".join(
         "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows) + "</table>"
     items = []
     for f in falls:
         d = f.damage
-        flags = "".join(f"<li>{html.escape(v)}</li>" for v in d.violations) or "<li>none</li>"
-        touched = ", ".join(f"{c['part']} at {c['vertical_speed']:.2f} m/s" for c in d.valuable_contacts) or "none"
+        flags = "".join(f"<li>{html.escape(v)}</li>" for v in d.messages) or "<li>none</li>"
+        touched = ", ".join(f"{c.part} at {c.vertical_speed:.2f} m/s" for c in d.valuable_contacts) or "none"
         f_txt = f"{d.objective:.3f}" if d.objective is not None else "n/a"
         speed = f"{d.impact_speed:.2f} m/s" if d.impact_speed is not None else "n/a"
         items.append(f"<h3>{html.escape(f.label)}</h3><p>status <b>{d.status}</b>; objective f = <b>{f_txt}</b>; "
@@ -215,6 +230,7 @@ def _html(robot: Robot, falls: list[Fall], png_imp: bytes, png_con: bytes, summa
                 f"<b>{r:.3f}</b></p>" if r is not None else "")
     style = ("body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;font-size:12px}"
              "td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}")
-    return (f"<!doctype html><html><head><meta charset='utf-8'><title>Fall damage: {robot.name}</title>"
-            f"<style>{style}</style></head><body><h1>Fall damage report: {robot.name}</h1>{''.join(items)}{comp}"
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>ScoredFall damage: {robot.name}</title>"
+            f"<style>{style}</style></head><body><h1>ScoredFall damage report: {robot.name}</h1>{''.join(items)}{comp}"
+            f"<h2>Damage measures</h2>{measures}"
             f"<h2>Joint impulses</h2>{table}{img(png_imp)}<h2>First contact</h2>{img(png_con)}</body></html>\n")

@@ -84,6 +84,29 @@ class ValuablePart:
 
 
 @dataclass(frozen=True)
+class DamageParams:
+    """What robot.json says about damage: the impulse window (s) after each impact, impulse thresholds per load
+    (N s for forces, N m s for torques; per joint where given, else the defaults), joint weights beta_i (default 1),
+    the joints of the objective in order (the NAO's paper joint IDs 1..22; empty: all joints in URDF order), and
+    the largest acceptable first-contact speed (m/s)."""
+
+    window_s: float
+    default_thresholds: Mapping[str, float]
+    thresholds: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    weights: Mapping[str, float] = field(default_factory=dict)
+    paper_joint_ids: Mapping[str, str] = field(default_factory=dict)  # "1".."22" -> joint name
+    max_impact_speed: float = math.inf
+
+
+@dataclass(frozen=True)
+class SimulationParams:
+    """MuJoCo options of a robot: friction cone ("elliptic" or "pyramidal") and impratio (>= 1)."""
+
+    cone: str = "elliptic"
+    impratio: float = 10.0
+
+
+@dataclass(frozen=True)
 class Robot:
     """One robot loaded from its folder. Joint order everywhere is `joint_names` (URDF order)."""
 
@@ -100,8 +123,8 @@ class Robot:
     valuable_parts: tuple[ValuablePart, ...]
     standing: np.ndarray  # (n,) rad
     servos: tuple[ServoParams, ...]  # (n,)
-    damage: Mapping[str, Any] = field(default_factory=dict)
-    simulation: Mapping[str, Any] = field(default_factory=dict)  # MuJoCo options: friction cone, impratio
+    damage: DamageParams
+    simulation: SimulationParams = field(default_factory=SimulationParams)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -152,14 +175,24 @@ class Robot:
     def thresholds(self) -> np.ndarray:
         """(n, 4) impulse thresholds per joint: axial, radial (N s), rotational, radial torque (N m s)."""
         d = self.damage
-        base = [d["default_thresholds"][k] for k in LOADS]
-        return np.array([[d.get("thresholds", {}).get(j, {}).get(k, base[i]) for i, k in enumerate(LOADS)]
+        base = [d.default_thresholds[k] for k in LOADS]
+        return np.array([[d.thresholds.get(j, {}).get(k, base[i]) for i, k in enumerate(LOADS)]
                          for j in self.joint_names], dtype=float)
 
     def weights(self) -> np.ndarray:
         """(n,) joint importance weights beta_i (default 1)."""
-        w = self.damage.get("weights", {})
+        w = self.damage.weights
         return np.array([float(w.get(j, 1.0)) for j in self.joint_names])
+
+    @property
+    def objective_joints(self) -> tuple[str, ...]:
+        """The joints the objective sums over, in order (the paper's joint IDs where given)."""
+        ids = self.damage.paper_joint_ids
+        return tuple(ids[str(k)] for k in range(1, len(ids) + 1)) if ids else self.joint_names
+
+    def paper_joint_id(self, joint: str) -> str:
+        """The paper's joint ID of `joint` ("" where it has none)."""
+        return next((k for k, v in self.damage.paper_joint_ids.items() if v == joint), "")
 
 
 def _floats(text: str | None, n: int, default: float, file: Path, where: str) -> tuple[float, ...]:
@@ -372,8 +405,24 @@ def load_robot(name_or_path: str | Path) -> Robot:
             or not isinstance(simulation.get("impratio", 1.0), (int, float)) or simulation.get("impratio", 1.0) < 1:
         raise RobotFileError("simulation needs cone 'pyramidal' or 'elliptic' and impratio >= 1", file=meta_path,
                              where="simulation")
+    cone = simulation.get("cone", "elliptic")
+    sim_params = SimulationParams(cone, float(simulation.get("impratio", 10.0 if cone == "elliptic" else 1.0)))
+    ids = damage.get("paper_joint_ids", {})
+    if not isinstance(ids, dict) or sorted(ids, key=str) != sorted(map(str, range(1, len(ids) + 1)), key=str) \
+            or any(v not in names for v in ids.values()):
+        raise RobotFileError("paper_joint_ids must map 1..N to URDF joints", file=meta_path,
+                             where="damage.paper_joint_ids")
+    vmax = damage.get("max_impact_speed", math.inf)
+    if not isinstance(vmax, (int, float)) or not vmax > 0:
+        raise RobotFileError("max_impact_speed must be a positive number (m/s)", file=meta_path,
+                             where="damage.max_impact_speed")
+    damage_params = DamageParams(
+        float(damage["window_s"]), MappingProxyType({k: float(thr[k]) for k in LOADS}),
+        MappingProxyType({j: MappingProxyType(dict(v)) for j, v in damage.get("thresholds", {}).items()}),
+        MappingProxyType({j: float(v) for j, v in damage.get("weights", {}).items()}),
+        MappingProxyType(dict(ids)), float(vmax))
     return Robot(name=name, folder=folder, urdf_path=urdf_path, description=str(meta.get("description", "")),
                  root_link=root_link, joints=joints, fixed_joints=tuple(j for j in all_joints if j.kind == "fixed"),
                  links=MappingProxyType(links), frames=MappingProxyType(dict(frames)), imu_link=imu_link,
                  valuable_parts=tuple(parts), standing=standing, servos=tuple(servos),
-                 damage=MappingProxyType(damage), simulation=MappingProxyType(dict(simulation)))
+                 damage=damage_params, simulation=sim_params)

@@ -6,7 +6,7 @@ its z axis along the joint axis carrying a `force` and a `torque` sensor, a floo
 link with shapes, an IMU (gyro and orientation, what the fall detector reads), `touch` sensors covering each
 valuable part and the pose of its link (for its clearance above the floor). Only what is needed at every step
 is a sensor: link poses and velocities (needed at a few impact instants) and energies follow from the recorded
-qpos/qvel (`retarget.simulate.kinematics_at`, `energies`), computed only where they are needed.
+qpos/qvel (`retarget.sim.result.link_motion_at`, `energies`), computed only where they are needed.
 
 Collisions: robot shapes collide with the floor only (contype 1 / conaffinity 0 on the robot, 0 / 1 on
 the floor): self-collisions are not simulated.
@@ -18,8 +18,9 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from retarget.conventions import rpy_quat_wxyz, z_to_axis_quat_wxyz
+from retarget.robots import sensors
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import standing_base_height
 
@@ -35,23 +36,24 @@ class FloorParams:
     solref: tuple[float, float] = (0.02, 1.0)
 
 
-def _z_to_axis_quat(axis: np.ndarray) -> np.ndarray:
-    """Quaternion w-x-y-z that turns +z onto `axis` (3,)."""
-    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    rot, _ = Rotation.align_vectors([axis], [[0.0, 0.0, 1.0]])
-    x, y, z, w = rot.as_quat()
-    return np.array([w, x, y, z])
+GEOM_OF_KIND = {"box": mujoco.mjtGeom.mjGEOM_BOX, "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+                "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER}
+KIND_OF_GEOM = {int(v): k for k, v in GEOM_OF_KIND.items()}
+
+
+def geom_size(shape, margin: float = 0.0) -> list[float]:
+    """MuJoCo's size (3,) of a URDF primitive shape grown by `margin` (m): half sizes for a box, radius for a
+    sphere, radius and half length for a cylinder."""
+    if shape.kind == "box":
+        return [s / 2 + margin for s in shape.size]
+    if shape.kind == "sphere":
+        return [shape.size[0] + margin, 0.0, 0.0]
+    return [shape.size[0] + margin, shape.size[1] / 2 + margin, 0.0]
 
 
 def _site_for_shape(body: mujoco.MjsBody, name: str, shape, margin: float) -> None:
-    x, y, z, w = Rotation.from_euler("xyz", shape.rpy).as_quat()
-    if shape.kind == "box":
-        kind, size = mujoco.mjtGeom.mjGEOM_BOX, [s / 2 + margin for s in shape.size]
-    elif shape.kind == "sphere":
-        kind, size = mujoco.mjtGeom.mjGEOM_SPHERE, [shape.size[0] + margin, 0, 0]
-    else:
-        kind, size = mujoco.mjtGeom.mjGEOM_CYLINDER, [shape.size[0] + margin, shape.size[1] / 2 + margin, 0]
-    body.add_site(name=name, type=kind, size=size, pos=list(shape.xyz), quat=[w, x, y, z], group=4)
+    body.add_site(name=name, type=GEOM_OF_KIND[shape.kind], size=geom_size(shape, margin), pos=list(shape.xyz),
+                  quat=list(rpy_quat_wxyz(shape.rpy)), group=4)
 
 
 def shaped_links(robot: Robot) -> tuple[str, ...]:
@@ -73,9 +75,9 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
     # friction cone per robot (robot.json "simulation"). The shipped robots use elliptic cones with impratio 10:
     # the more faithful friction model, and without it a standing H1's feet creep apart. Pyramidal (MuJoCo's
     # default) runs about 20 % faster but changes fall objectives by up to 25 % (measured on the NAO).
-    cone = robot.simulation.get("cone", "elliptic")
+    cone = robot.simulation.cone
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
-    spec.option.impratio = float(robot.simulation.get("impratio", 10.0 if cone == "elliptic" else 1.0))
+    spec.option.impratio = robot.simulation.impratio
     root = spec.body(robot.root_link)
     root.add_freejoint(name="root")
     root.pos = [0.0, 0.0, standing_base_height(robot)]
@@ -94,11 +96,12 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
         mj.damping = [servo.damping, 0.0, 0.0]  # linear damping (MuJoCo 4 takes a polynomial)
         mj.armature, mj.frictionloss = servo.armature, servo.frictionloss
         body = spec.body(j.child)
-        body.add_site(name=f"jsite:{j.name}", pos=[0, 0, 0], quat=list(_z_to_axis_quat(j.axis)), group=5)
-        spec.add_sensor(name=f"force:{j.name}", type=mujoco.mjtSensor.mjSENS_FORCE,
-                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"jsite:{j.name}")
-        spec.add_sensor(name=f"torque:{j.name}", type=mujoco.mjtSensor.mjSENS_TORQUE,
-                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"jsite:{j.name}")
+        body.add_site(name=sensors.joint_site(j.name), pos=[0, 0, 0], quat=list(z_to_axis_quat_wxyz(j.axis)),
+                      group=5)
+        spec.add_sensor(name=sensors.joint_force(j.name), type=mujoco.mjtSensor.mjSENS_FORCE,
+                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=sensors.joint_site(j.name))
+        spec.add_sensor(name=sensors.joint_torque(j.name), type=mujoco.mjtSensor.mjSENS_TORQUE,
+                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=sensors.joint_site(j.name))
         if j.name in mimic:
             continue  # driven through its leader by the URDF mimic's equality constraint
         act = spec.add_actuator(name=j.name, target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
@@ -113,24 +116,25 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
                                               mujoco.mjtConDataField.mjCONDATA_POS))
     for name in shaped_links(robot):
         # floor contact of this link: [contacts found, net force (3, contact frame), mean point (3, world)]
-        sen = spec.add_sensor(name=f"contact:{name}", type=mujoco.mjtSensor.mjSENS_CONTACT,
+        sen = spec.add_sensor(name=sensors.floor_contact(name), type=mujoco.mjtSensor.mjSENS_CONTACT,
                               objtype=mujoco.mjtObj.mjOBJ_BODY, objname=name, reftype=mujoco.mjtObj.mjOBJ_GEOM,
                               refname="floor")
         sen.intprm = [contact_data, 3, 1]  # reduce: net force over the link's contacts
 
     imu = spec.body(robot.imu_link)
-    imu.add_site(name="imu", pos=[0, 0, 0], group=5)
-    for tag, kind in (("imu_gyro", mujoco.mjtSensor.mjSENS_GYRO), ("imu_quat", mujoco.mjtSensor.mjSENS_FRAMEQUAT)):
-        spec.add_sensor(name=tag, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu")
+    imu.add_site(name=sensors.IMU_SITE, pos=[0, 0, 0], group=5)
+    for tag, kind in ((sensors.IMU_GYRO, mujoco.mjtSensor.mjSENS_GYRO),
+                      (sensors.IMU_QUAT, mujoco.mjtSensor.mjSENS_FRAMEQUAT)):
+        spec.add_sensor(name=tag, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=sensors.IMU_SITE)
 
     for part in robot.valuable_parts:
-        for tag, kind in (("vpos", mujoco.mjtSensor.mjSENS_FRAMEPOS), ("vquat", mujoco.mjtSensor.mjSENS_FRAMEQUAT)):
-            spec.add_sensor(name=f"{tag}:{part.name}", type=kind, objtype=mujoco.mjtObj.mjOBJ_XBODY,
-                            objname=part.link)
+        for name, kind in ((sensors.part_position(part.name), mujoco.mjtSensor.mjSENS_FRAMEPOS),
+                           (sensors.part_orientation(part.name), mujoco.mjtSensor.mjSENS_FRAMEQUAT)):
+            spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_XBODY, objname=part.link)
         body = spec.body(part.link)
         shapes = robot.links[part.link][1]
         for i in part.shape_index:
-            site = f"touch:{part.name}:{i}"
+            site = sensors.part_touch(part.name, i)
             _site_for_shape(body, site, shapes[i], TOUCH_MARGIN)
             spec.add_sensor(name=site, type=mujoco.mjtSensor.mjSENS_TOUCH, objtype=mujoco.mjtObj.mjOBJ_SITE,
                             objname=site)
@@ -148,30 +152,20 @@ class MjIndex:
     """Where each robot quantity sits in a compiled model's arrays (robot joint order)."""
 
     qpos: np.ndarray  # (n,) qpos address of each joint
-    qvel: np.ndarray  # (n,) qvel address of each joint
     actuator_joint: np.ndarray  # (nu,) robot joint index driven by each actuator
-    force: np.ndarray  # (n, 3) sensordata addresses of each joint's force sensor
-    torque: np.ndarray  # (n, 3)
-    sensors: dict  # name -> slice into sensordata
+    sensors: dict  # sensor name (see retarget.robots.sensors) -> slice into sensordata
 
     @staticmethod
     def of(model: mujoco.MjModel, robot: Robot) -> MjIndex:
         names = robot.joint_names
-        jid = [model.joint(n).id for n in names]
-        sensors = {}
+        sensor_slices = {}
         for i in range(model.nsensor):
             s = model.sensor(i)
-            sensors[s.name] = slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
-
-        def addr(prefix: str) -> np.ndarray:
-            return np.array([np.arange(sensors[f"{prefix}:{n}"].start, sensors[f"{prefix}:{n}"].stop)
-                             for n in names])
-
+            sensor_slices[s.name] = slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
         return MjIndex(
-            qpos=np.array([model.jnt_qposadr[i] for i in jid]),
-            qvel=np.array([model.jnt_dofadr[i] for i in jid]),
+            qpos=np.array([model.jnt_qposadr[model.joint(n).id] for n in names]),
             actuator_joint=np.array([names.index(model.actuator(a).name) for a in range(model.nu)]),
-            force=addr("force"), torque=addr("torque"), sensors=sensors,
+            sensors=sensor_slices,
         )
 
 

@@ -11,6 +11,9 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
+from retarget.conventions import state_row
+from retarget.robots import sensors
+
 
 @dataclass
 class SimResult:
@@ -48,13 +51,15 @@ def sensor_index(result: SimResult, names: list[str]) -> np.ndarray:
 
 def contact_point(result: SimResult, rows: np.ndarray, links: Sequence[str]) -> np.ndarray:
     """(R, 3) world mean floor-contact point of link links[i] at row rows[i] (from its contact sensor)."""
-    starts = np.array([result.sensors[f"contact:{ln}"].start for ln in links], dtype=int)
-    return result.sensordata[np.asarray(rows, dtype=int)[:, None], starts[:, None] + np.arange(4, 7)].reshape(-1, 3)
+    starts = np.array([result.sensors[sensors.floor_contact(ln)].start for ln in links], dtype=int)
+    cols = starts[:, None] + np.arange(sensors.CONTACT_POINT.start, sensors.CONTACT_POINT.stop)
+    return result.sensordata[np.asarray(rows, dtype=int)[:, None], cols].reshape(-1, 3)
 
 
 def contact_found(result: SimResult, links: Sequence[str]) -> np.ndarray:
     """(T, B) number of floor contacts of each link at each row."""
-    return result.sensordata[:, [result.sensors[f"contact:{ln}"].start for ln in links]]
+    return result.sensordata[:, [result.sensors[sensors.floor_contact(ln)].start + sensors.CONTACT_FOUND
+                                 for ln in links]]
 
 
 _SCRATCH = threading.local()
@@ -71,10 +76,10 @@ def _scratch(model: mujoco.MjModel) -> mujoco.MjData:
     return cache[id(model)][1]
 
 
-def kinematics_at(result: SimResult, rows: np.ndarray, links: str | Sequence[str]) -> dict[str, np.ndarray]:
+def link_motion_at(result: SimResult, rows: np.ndarray, links: str | Sequence[str]) -> dict[str, np.ndarray]:
     """A link's world position "pos" (R, 3), rotation "rot" (R, 3, 3), and the velocity of its origin,
-    "linvel" and "angvel" (R, 3) m/s, rad/s, at the instants the sensors of `rows` (R,) describe (the state of
-    the row before; the initial standing state for row 0 is not recorded, so row 0 uses its own state).
+    "linvel" and "angvel" (R, 3) m/s, rad/s, at the instants the sensors of `rows` (R,) describe
+    (`retarget.conventions.state_row`).
     `links`: one link for every row, or one per row. The numbers MuJoCo's framepos/framelinvel/frameangvel
     sensors would give."""
     model = result.model
@@ -84,8 +89,7 @@ def kinematics_at(result: SimResult, rows: np.ndarray, links: str | Sequence[str
     out = {"pos": np.empty((len(rows), 3)), "rot": np.empty((len(rows), 3, 3)), "linvel": np.empty((len(rows), 3)),
            "angvel": np.empty((len(rows), 3))}
     v6 = np.empty(6)
-    for i, (k, body) in enumerate(zip(rows, ids)):
-        j = max(int(k) - 1, 0)
+    for i, (j, body) in enumerate(zip(state_row(rows), ids)):
         data.qpos[:], data.qvel[:] = result.state_qpos[j], result.state_qvel[j]
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
@@ -103,8 +107,7 @@ def energies(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     data = mujoco.MjData(model)
     T = len(result.times)
     ke, pe = np.empty(T), np.empty(T)
-    for k in range(T):
-        j = max(k - 1, 0)
+    for k, j in enumerate(state_row(np.arange(T))):
         data.qpos[:], data.qvel[:] = result.state_qpos[j], result.state_qvel[j]
         mujoco.mj_fwdPosition(model, data)
         mujoco.mj_fwdVelocity(model, data)
@@ -114,11 +117,12 @@ def energies(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     return ke, pe
 
 
-def simulated_point(result: SimResult, link: str, offset=(0.0, 0.0, 0.0), plane=(0, 2)) -> dict:
+def body_point_path(result: SimResult, link: str, offset=(0.0, 0.0, 0.0), plane=(0, 2)) -> dict:
     """A body point's path in a simulated fall (in the camera plane, axes `plane` of the world: x and z for a
-    side view), with velocity, acceleration and jerk by finite differences of the recorded states."""
+    side view), with velocity, acceleration and jerk by finite differences of the recorded states: times (T,) s,
+    position (T, 2) m, velocity, acceleration, jerk (T, 2)."""
     rows = np.arange(len(result.times))
-    kin = kinematics_at(result, rows + 1, link)  # row k + 1's instant is row k's state
+    kin = link_motion_at(result, rows + 1, link)  # sensor row k + 1 describes state row k: the states themselves
     p = kin["pos"] + kin["rot"] @ np.asarray(offset)
     xy = p[:, list(plane)]
     t = result.times

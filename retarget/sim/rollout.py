@@ -19,9 +19,11 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
+from retarget.conventions import tilt_deg
 from retarget.errors import RetargetError
 from retarget.io import versions
 from retarget.retargeting.sequence import FallSequence
+from retarget.robots import sensors
 from retarget.robots.model import Robot
 from retarget.robots.mujoco_model import FloorParams, MjIndex, mujoco_model, standing_state
 from retarget.sim.result import SimResult
@@ -63,10 +65,8 @@ def rate_limit_step(ctrl: np.ndarray, target: np.ndarray, max_step: np.ndarray, 
 
 def _tilt_and_rate(sensordata: np.ndarray, quat: slice, gyro: slice) -> tuple[float, float]:
     """Torso tilt from vertical (deg) and angular rate (rad/s) from the IMU sensors."""
-    _, x, y, _ = sensordata[quat].tolist()
     gx, gy, gz = sensordata[gyro].tolist()
-    zz = min(1.0, max(-1.0, 1.0 - 2.0 * (x * x + y * y)))  # world z component of the IMU's z axis
-    return math.degrees(math.acos(zz)), math.sqrt(gx * gx + gy * gy + gz * gz)
+    return tilt_deg(sensordata[quat].tolist()), math.sqrt(gx * gx + gy * gy + gz * gz)
 
 
 @dataclass
@@ -133,7 +133,7 @@ def run_to_trigger(robot: Robot, scen: Scenario) -> TriggerState:
         mujoco.mj_step(model, data)
         rec.add(data)
         if trigger is None:
-            tilt, rate = _tilt_and_rate(data.sensordata, idx.sensors["imu_quat"], idx.sensors["imu_gyro"])
+            tilt, rate = _tilt_and_rate(data.sensordata, idx.sensors[sensors.IMU_QUAT], idx.sensors[sensors.IMU_GYRO])
             if data.time > (scen.push.start if scen.push else 0.0) and scen.detector.fires(tilt, rate):
                 trigger = data.time
     problems += _warnings(data)

@@ -221,6 +221,11 @@ function renderDamage(r) {
     ["valuable parts on the ground", "valuable", touched, null],
     ["flags", "n-flags", (x) => x && x.violations.length, null],
   ];
+  // every registered damage measure (retarget.damage.measures), with its unit
+  const measureOf = (x, name) => (x && x.measures ? (x.measures.find((m) => m.name === name) || {}).value : null);
+  for (const m of d.measures || []) {
+    rows.push([`${m.name.replaceAll("_", " ")} (${m.unit})`, `measure-${m.name}`, (x) => measureOf(x, m.name), 3]);
+  }
   for (const [label, id, get, digits] of rows) {
     const tr = document.createElement("tr");
     const th = document.createElement("td");
