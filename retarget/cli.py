@@ -550,7 +550,8 @@ def track_plot(a, b, point, labels, output):
               help="Folder for saved sequences, exports and optimizer runs.")
 def design(fall, robot_name, scenario_name, push_speed, timestep, friction, port, output):
     """The interactive fall designer: a local web app (127.0.0.1 only, works offline) to edit the keyframes of
-    FALL (a sequence file, or a BVH file whose first fall is retargeted), run the fall and see its damage."""
+    FALL (a sequence file, or a BVH file whose first fall is retargeted), run the fall and see its damage.
+    It answers only its own page: open the address it prints, whose ?token= is new each time."""
     from retarget import designer
     from retarget.robot import load_robot
     from retarget.sequence import load_sequence
@@ -573,8 +574,8 @@ def design(fall, robot_name, scenario_name, push_speed, timestep, friction, port
 
         raise RetargetError(f"cannot listen on 127.0.0.1:{port}: {exc.strerror}",
                             fix="pass another --port (or --port 0 for any free one)") from None
-    click.echo(f"fall designer for {robot.name}: open http://127.0.0.1:{server.server_address[1]}/ "
-               f"(Ctrl-C stops it); files go to {Path(output).resolve()}")
+    click.echo(f"fall designer for {robot.name}: open {server.url} (Ctrl-C stops it; the address holds this "
+               f"session's token); files go to {Path(output).resolve()}")
     try:
         server.serve_forever()
     except KeyboardInterrupt:

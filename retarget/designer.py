@@ -35,6 +35,7 @@ from retarget.sequence import (
 from retarget.simulate import SimResult, scenario_model
 
 PLAYBACK_FPS = 60.0  # frames/s of the poses sent for playback
+BUDGET_RANGE = (10, 100_000)  # evaluations the page may ask of the optimizer
 RANGE_TOL = 1e-9  # rad: a value this far outside a joint's range still counts as inside (float round-off)
 # the shapes a robot file may have (robot.py admits no others)
 GEOM_TYPES = {int(mujoco.mjtGeom.mjGEOM_BOX): "box", int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
@@ -280,8 +281,9 @@ def start_optimizer(s: Session, budget: int) -> None:
     session's scenario; progress in `s.optimizer`; results in out/optimize/ (resumable like the CLI's)."""
     from retarget.design import optimize
 
-    if not 10 <= budget <= 100_000:
-        raise RetargetError(f"budget {budget} is out of range", fix="use 10 to 100000 evaluations")
+    lo, hi = BUDGET_RANGE
+    if not lo <= budget <= hi:
+        raise RetargetError(f"budget {budget} is out of range", fix=f"use {lo} to {hi} evaluations")
     with s.lock:
         if s.optimizer["state"] == "running":
             raise RetargetError("the optimizer is already running", fix="wait for it to finish")

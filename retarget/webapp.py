@@ -1,8 +1,8 @@
 """The fall designer's local web server: the page (retarget/web/, no network needed) and a JSON API on
 127.0.0.1 only.
 
-API (JSON in, JSON out; an expected error answers 400 with {"error": message}, a bug 500, and the server
-keeps running):
+API (JSON in, JSON out; an expected error answers 400 with {"error": message} naming the field at fault, a
+bug 500 (the details in the server's terminal only), and the server keeps running):
 
 - GET  /api/robot              joints, shapes, valuable parts, scenarios
 - GET  /api/design             keyframes (times s, targets rad), scenario, output folder
@@ -15,13 +15,41 @@ keeps running):
 - POST /api/load               {"name": "x.json" | "x.bvh", "text": file contents}: start from a file
 - POST /api/optimize           {"budget": N}: hand the design to the optimizer (background)
 - GET  /api/optimize           its progress; POST /api/optimize/take loads its best fall
+
+Who may talk to it. Listening on 127.0.0.1 keeps other machines out, not the web pages the user visits: any
+of them can send requests to 127.0.0.1, and one whose own name resolves to 127.0.0.1 (DNS rebinding) can read
+the answers. So, as Jupyter does, every request is checked, and refused with 403 and {"error": message},
+before anything is read, written or started:
+
+- Host must be 127.0.0.1, localhost or [::1] with the server's port (DNS rebinding sends the attacker's name);
+- an Origin header, where a browser sends one, must be http://127.0.0.1:PORT, http://localhost:PORT or
+  http://[::1]:PORT (a request from a page on another site carries that site's origin);
+- every /api request, GET included, must carry the session's token in the X-Retarget-Token header. The token
+  (secrets.token_urlsafe, new for each server: `DesignerServer.token`) is in the address `retarget design`
+  prints, http://127.0.0.1:PORT/?token=...; the page reads it from its own address and sends it with each
+  request. A custom header also makes a browser ask before sending a cross-site request, which this server
+  never allows (it answers no CORS). The static files (the page, its script and style) hold no secret and are
+  served without the token (a bookmark of the bare address shows the page, which then asks for the token);
+- POST and PUT must have Content-Type application/json (else 415): a form or a "simple" cross-site fetch
+  can only send text/plain, form data or multipart.
+
+Bodies: Content-Length must be a plain number of bytes up to MAX_BODY (no chunked bodies), the body UTF-8 JSON
+(no NaN or infinity) of a single object, at most MAX_DEPTH deep, its strings free of NUL bytes and lone
+surrogates. The handler's `timeout` (REQUEST_TIMEOUT s by default) bounds how long a request may stall: the
+headers may pause no longer, the whole body must arrive within it; a stalled connection is closed (with 408
+once its headers are in), so it holds its thread no longer.
 """
 
 from __future__ import annotations
 
+import hmac
 import json
+import math
+import secrets
+import socket
 import sys
 import tempfile
+import time
 import traceback
 from collections.abc import Callable
 from http import HTTPStatus
@@ -34,26 +62,189 @@ from retarget import designer
 from retarget.errors import RetargetError
 
 HOST = "127.0.0.1"
+HOST_NAMES = ("127.0.0.1", "localhost", "[::1]")  # the names the page may be opened under (Host, Origin)
+TOKEN_HEADER = "X-Retarget-Token"
 STATIC = {"/": ("index.html", "text/html; charset=utf-8"), "/app.js": ("app.js", "text/javascript"),
           "/view3d.js": ("view3d.js", "text/javascript"), "/app.css": ("app.css", "text/css")}
 MAX_BODY = 64 * 1024 * 1024  # bytes: a BVH upload may be large, not larger
+MAX_DEPTH = 8  # nesting of a request's JSON (the deepest the API needs: an object of lists of lists)
+MAX_NAME = 200  # characters of a file name
+REQUEST_TIMEOUT = 5.0  # s: the longest pause in a request's headers, and the time for its whole body
+RESPONSE_TIMEOUT = 60.0  # s: for the page to take an answer (a playback may be a few MB)
+LINGER = 1.0  # s: after refusing a request whose body was not read, how long to wait for the rest of it
+
+
+class Refused(Exception):
+    """A request this server does not answer (not from its page, or not JSON): `status` and the message."""
+
+    def __init__(self, status: int, message: str) -> None:
+        super().__init__(message)
+        self.status, self.message = status, message
+
+
+class Stalled(Exception):
+    """A request body that did not arrive within the timeout."""
 
 
 def sequence_from_upload(s: designer.Session, name: str, text: str):
-    """A fall sequence from an uploaded file: a sequence file (.json) or a BVH whose first fall is retargeted."""
+    """A fall sequence from an uploaded file: a sequence file (.json) or a BVH whose first fall is retargeted.
+    Errors name the file as uploaded (its name, no folder), never the temporary copy read here."""
     from retarget.sequence import load_sequence
 
-    suffix = Path(name or "").suffix.lower()
+    shown = Path(name or "").name
+    suffix = Path(shown).suffix.lower()
     if suffix not in (".json", ".bvh"):
         raise RetargetError(f"cannot start from {name!r}", fix="load a fall sequence (.json) or a BVH file (.bvh)")
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / Path(name).name
-        path.write_text(text)
-        if suffix == ".json":
-            return load_sequence(path)
-        from retarget.retarget import retarget_file
+        path = Path(tmp) / shown
+        path.write_text(text, encoding="utf-8")
+        try:
+            if suffix == ".json":
+                return load_sequence(path)
+            from retarget.retarget import retarget_file
 
-        return retarget_file(path, s.robot)
+            return retarget_file(path, s.robot)
+        except RetargetError as exc:
+            raise _uploaded(exc, shown, tmp, path) from None
+        except RecursionError:
+            raise RetargetError("the file is nested too deeply to read", file=shown) from None
+
+
+def _uploaded(exc: RetargetError, shown: str, tmp: str, path: Path) -> RetargetError:
+    """`exc` naming the uploaded file `shown` instead of its temporary copy `path` (in folder `tmp`)."""
+    def clean(text: str | Path | None) -> str | None:
+        if text is None:
+            return None
+        text = str(text)
+        for long in (str(path.resolve()), str(path), str(Path(tmp).resolve()), tmp):
+            text = text.replace(long, shown)
+        return text
+
+    exc.file = clean(exc.file)
+    exc.what, exc.where, exc.fix = clean(exc.what), clean(exc.where), clean(exc.fix)
+    exc.args = (exc.render(),)
+    return exc
+
+
+# ---------- the values in a request, checked (the message names the field) ----------
+
+def _shown(v: Any) -> str:
+    """A short rendering of a JSON value for a message."""
+    if isinstance(v, list):
+        return "a list"
+    if isinstance(v, dict):
+        return "an object"
+    text = json.dumps(v)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _bad(field: str, what: str, fix: str | None = None) -> RetargetError:
+    return RetargetError(what, where=field, fix=fix)
+
+
+def _text(b: dict, field: str, default: str = "", max_len: int | None = None) -> str:
+    v = b.get(field, default)
+    if not isinstance(v, str):
+        raise _bad(field, f"must be a string, not {_shown(v)}")
+    if max_len is not None and len(v) > max_len:
+        raise _bad(field, f"is too long ({len(v)} characters, at most {max_len})")
+    return v
+
+
+def _optional_number(b: dict, field: str, unit: str) -> float | None:
+    """A finite number, or None where the field is missing or null (the default)."""
+    v = b.get(field)
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise _bad(field, f"must be a finite number ({unit}), not {_shown(v)}")
+    return float(v)
+
+
+def _whole(b: dict, field: str, default: int, lo: int, hi: int) -> int:
+    """A whole number in [lo, hi] (`default` where the field is missing; null is no number)."""
+    v = b.get(field, default)
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise _bad(field, f"must be a whole number, not {_shown(v)}", fix=f"use {lo} to {hi}")
+    if not lo <= v <= hi:
+        raise _bad(field, f"{_shown(v)} is out of range", fix=f"use {lo} to {hi}")
+    return v
+
+
+def _is_number(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+def _numbers(b: dict, field: str, n: int | None = None, what: str = "numbers") -> list[float]:
+    """A list of `n` (any number if None) finite numbers."""
+    v = b.get(field)
+    if not isinstance(v, list) or (n is not None and len(v) != n):
+        raise _bad(field, f"must be a list of {'' if n is None else f'{n} '}{what}, not {_shown(v)}")
+    for i, x in enumerate(v):
+        if not _is_number(x) or not math.isfinite(x):
+            raise _bad(f"{field}[{i}]", f"must be a finite number, not {_shown(x)}")
+    return [float(x) for x in v]
+
+
+def _rows(b: dict, field: str) -> list[list[float]]:
+    """A list of lists of numbers (their count and finiteness are designer.set_keyframes' to check)."""
+    v = b.get(field)
+    if not isinstance(v, list):
+        raise _bad(field, f"must be a list of keyframes (lists of joint values, rad), not {_shown(v)}")
+    for k, row in enumerate(v):
+        if not isinstance(row, list):
+            raise _bad(f"{field}[{k}]", f"must be a list of joint values (rad), not {_shown(row)}")
+        for j, x in enumerate(row):
+            if not _is_number(x) or not math.isfinite(x):
+                raise _bad(f"{field}[{k}][{j}]", f"must be a finite number (rad), not {_shown(x)}")
+    return v
+
+
+def _check_values(v: Any, field: str, depth: int = 1) -> None:
+    """Every string in a request free of NUL bytes and lone surrogates, the nesting at most MAX_DEPTH."""
+    if depth > MAX_DEPTH:
+        raise _bad(field, f"is nested too deeply (a request is at most {MAX_DEPTH} levels deep)")
+    if isinstance(v, str):
+        if "\0" in v:
+            raise _bad(field, "contains a NUL byte")
+        try:
+            v.encode("utf-8")
+        except UnicodeEncodeError:
+            raise _bad(field, "is not valid text (it holds a lone UTF-16 surrogate)") from None
+    elif isinstance(v, dict):
+        for k, x in v.items():
+            _check_values(k, f"{field} (a field name)" if field else "a field name", depth)
+            _check_values(x, f"{field}.{k}" if field else k, depth + 1)
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            _check_values(x, f"{field}[{i}]", depth + 1)
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
+def parse_body(raw: bytes) -> dict:
+    """The request's JSON object, checked (a RetargetError says what is wrong)."""
+    if not raw:
+        return {}
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise RetargetError(f"the request is not UTF-8 text (byte {exc.start})") from None
+    try:
+        body = json.loads(text, parse_constant=_no_constant)
+    except RecursionError:
+        raise RetargetError(f"the request is nested too deeply (at most {MAX_DEPTH} levels)") from None
+    except json.JSONDecodeError as exc:
+        raise RetargetError(f"the request is not valid JSON: {exc}") from None
+    except ValueError as exc:  # NaN or infinity (_no_constant), or an integer of more digits than Python reads
+        what = str(exc) if "JSON allows" in str(exc) else "a number has too many digits"
+        raise RetargetError(f"the request is not valid JSON: {what}") from None
+    if not isinstance(body, dict):
+        raise RetargetError(f"the request must be a JSON object, not {_shown(body)}")
+    _check_values(body, "")
+    return body
 
 
 def _routes(s: designer.Session) -> dict[tuple[str, str], Callable[[dict], Any]]:
@@ -62,24 +253,35 @@ def _routes(s: designer.Session) -> dict[tuple[str, str], Callable[[dict], Any]]
                 "out": str(s.out.resolve())}
 
     def put_design(b: dict) -> dict:
-        designer.set_keyframes(s, b.get("times"), b.get("targets"))
+        designer.set_keyframes(s, _numbers(b, "times", what="keyframe times (s)"), _rows(b, "targets"))
         return design(b)
 
     def put_scenario(b: dict) -> dict:
-        designer.set_scenario(s, str(b.get("name")), b.get("push_speed"), b.get("friction"))
+        designer.set_scenario(s, _text(b, "name", max_len=MAX_NAME), _optional_number(b, "push_speed", "m/s"),
+                              _optional_number(b, "friction", "friction coefficient"))
         return design(b)
 
     def load(b: dict) -> dict:
-        designer.load(s, sequence_from_upload(s, str(b.get("name", "")), str(b.get("text", ""))))
+        name = _text(b, "name", max_len=MAX_NAME)
+        seq = sequence_from_upload(s, name, _text(b, "text"))
+        try:
+            designer.load(s, seq)
+        except RetargetError as exc:
+            exc.file = exc.file or Path(name).name
+            exc.args = (exc.render(),)
+            raise
         return design(b)
 
     def start_opt(b: dict) -> dict:
-        designer.start_optimizer(s, int(b.get("budget", 300)))
+        designer.start_optimizer(s, _whole(b, "budget", 300, *designer.BUDGET_RANGE))
         return designer.optimizer_status(s)
 
     def take(b: dict) -> dict:
         designer.take_optimized(s)
         return design(b)
+
+    def out_file(b: dict) -> str:
+        return _text(b, "name", max_len=MAX_NAME)
 
     return {
         ("GET", "/api/robot"): lambda _: designer.robot_description(s),
@@ -88,8 +290,8 @@ def _routes(s: designer.Session) -> dict[tuple[str, str], Callable[[dict], Any]]
         ("POST", "/api/posture"): lambda b: {"poses": designer.posture(s, _floats(b.get("q"), s.robot.n))},
         ("PUT", "/api/scenario"): put_scenario,
         ("POST", "/api/run"): lambda _: designer.run(s),
-        ("POST", "/api/save"): lambda b: {"path": str(designer.save(s, str(b.get("name", ""))).resolve())},
-        ("POST", "/api/export"): lambda b: {"path": str(designer.export(s, str(b.get("name", ""))).resolve())},
+        ("POST", "/api/save"): lambda b: {"path": str(designer.save(s, out_file(b)).resolve())},
+        ("POST", "/api/export"): lambda b: {"path": str(designer.export(s, out_file(b)).resolve())},
         ("POST", "/api/load"): load,
         ("POST", "/api/optimize"): start_opt,
         ("GET", "/api/optimize"): lambda _: designer.optimizer_status(s),
@@ -98,61 +300,167 @@ def _routes(s: designer.Session) -> dict[tuple[str, str], Callable[[dict], Any]]
 
 
 def _floats(v: Any, n: int) -> list[float]:
-    if not isinstance(v, list) or len(v) != n or not all(isinstance(x, int | float) for x in v):
-        raise RetargetError(f"a posture is a list of {n} joint angles (rad)")
-    return [float(x) for x in v]
+    return _numbers({"q": v}, "q", n, "joint angles (rad)")
 
 
-def make_server(session: designer.Session, port: int = 8765, *, quiet: bool = True) -> ThreadingHTTPServer:
-    """The designer's HTTP server on 127.0.0.1:`port` (0: any free port); call serve_forever() on it."""
+class DesignerServer(ThreadingHTTPServer):
+    """The designer's HTTP server: `token` is the session's secret, `url` the page's address with it."""
+
+    daemon_threads = True
+    request_queue_size = 64  # connections waiting to be accepted (a page opens several at once)
+    token: str
+
+    @property
+    def port(self) -> int:
+        return self.server_address[1]
+
+    @property
+    def url(self) -> str:
+        return f"http://{HOST}:{self.port}/?token={self.token}"
+
+    def allowed_hosts(self) -> set[str]:
+        names = {f"{h}:{self.port}" for h in HOST_NAMES}
+        return names | set(HOST_NAMES) if self.port == 80 else names
+
+    def allowed_origins(self) -> set[str]:
+        return {f"http://{h}" for h in self.allowed_hosts()}
+
+
+def make_server(session: designer.Session, port: int = 8765, *, quiet: bool = True, token: str | None = None,
+                timeout: float = REQUEST_TIMEOUT) -> DesignerServer:
+    """The designer's HTTP server on 127.0.0.1:`port` (0: any free port), answering requests that carry
+    `token` (default: a new random one; the server's `token`, and its `url` for the page); a request must
+    arrive within `timeout` s. Call serve_forever() on it."""
     routes = _routes(session)
     web = resources.files("retarget") / "web"
 
     class Handler(BaseHTTPRequestHandler):
         server_version = "retarget-design"
+        server: DesignerServer
 
         def log_message(self, fmt: str, *args: Any) -> None:
             if not quiet:
                 super().log_message(fmt, *args)
 
         def _send(self, status: int, body: bytes, ctype: str) -> None:
-            self.send_response(status)
-            self.send_header("Content-Type", ctype)
-            self.send_header("Content-Length", str(len(body)))
-            self.send_header("Cache-Control", "no-store")
-            self.end_headers()
-            self.wfile.write(body)
+            try:
+                self.connection.settimeout(RESPONSE_TIMEOUT)
+                self.send_response(status)
+                self.send_header("Content-Type", ctype)
+                self.send_header("Content-Length", str(len(body)))
+                self.send_header("Cache-Control", "no-store")
+                self.send_header("X-Content-Type-Options", "nosniff")
+                self.send_header("X-Frame-Options", "DENY")
+                self.send_header("Content-Security-Policy", "frame-ancestors 'none'")
+                self.send_header("Referrer-Policy", "no-referrer")
+                self.end_headers()
+                self.wfile.write(body)
+            except OSError:  # the client went away, or stopped reading
+                self.close_connection = True
 
         def _json(self, status: int, obj: Any) -> None:
             self._send(status, json.dumps(_clean(obj), allow_nan=False).encode(), "application/json")
 
+        def _check_sender(self, api: bool, method: str) -> None:
+            """Refuse a request that is not from the server's own page (see the module's docstring)."""
+            hosts = self.headers.get_all("Host") or []
+            if len(hosts) != 1 or hosts[0].strip().lower() not in self.server.allowed_hosts():
+                raise Refused(HTTPStatus.FORBIDDEN, f"refused: the Host header must be 127.0.0.1:{self.server.port}"
+                                                    f" or localhost:{self.server.port}")
+            origins = self.headers.get_all("Origin") or []
+            if len(origins) > 1 or (origins and origins[0].strip().lower() not in self.server.allowed_origins()):
+                raise Refused(HTTPStatus.FORBIDDEN, "refused: a request from a page of another origin")
+            if not api:
+                return
+            sent = self.headers.get(TOKEN_HEADER) or ""
+            if not hmac.compare_digest(sent.encode("utf-8", "surrogateescape"), self.server.token.encode()):
+                raise Refused(HTTPStatus.FORBIDDEN, f"refused: no valid token (the {TOKEN_HEADER} header); open "
+                                                    "the address that `retarget design` printed, with its ?token=")
+            if method in ("POST", "PUT") and self.headers.get_content_type() != "application/json":
+                raise Refused(HTTPStatus.UNSUPPORTED_MEDIA_TYPE, "refused: the request's Content-Type must be "
+                                                                 "application/json")
+
+        def _body_length(self) -> int:
+            if self.headers.get("Transfer-Encoding") is not None:
+                raise RetargetError("Transfer-Encoding is not supported", fix="send the body with a Content-Length")
+            lengths = self.headers.get_all("Content-Length") or []
+            if not lengths:
+                return 0
+            text = lengths[0].strip()
+            if len(lengths) > 1 or not (text.isascii() and text.isdigit()):
+                raise RetargetError(f"Content-Length {_shown(', '.join(lengths))} is not a number of bytes")
+            if len(text) > 12 or int(text) > MAX_BODY:
+                raise RetargetError(f"Content-Length: a request of {text} bytes is too large (at most {MAX_BODY})")
+            return int(text)
+
+        def _read_body(self, n: int) -> bytes:
+            """The body's `n` bytes, all within the timeout."""
+            chunks, left = [], n
+            deadline = time.monotonic() + self.timeout
+            while left:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise Stalled
+                self.connection.settimeout(remaining)
+                try:
+                    chunk = self.rfile.read1(min(left, 1 << 20))
+                except TimeoutError:
+                    raise Stalled from None
+                if not chunk:
+                    raise RetargetError(f"the request ended after {n - left} of its {n} bytes")
+                chunks.append(chunk)
+                left -= len(chunk)
+            return b"".join(chunks)
+
+        def _linger(self) -> None:
+            """After answering without reading the body: stop sending, and take what the client still sends
+            for a moment, so that closing does not reset the connection before it reads the answer."""
+            self.close_connection = True
+            try:
+                self.connection.shutdown(socket.SHUT_WR)
+                deadline, got = time.monotonic() + min(LINGER, self.timeout), 0
+                while got <= MAX_BODY and (remaining := deadline - time.monotonic()) > 0:
+                    self.connection.settimeout(remaining)
+                    chunk = self.connection.recv(1 << 16)
+                    if not chunk:
+                        break
+                    got += len(chunk)
+            except OSError:
+                pass
+
         def _handle(self, method: str) -> None:
             path = self.path.split("?", 1)[0]
-            if method == "GET" and path in STATIC:
-                fname, ctype = STATIC[path]
-                return self._send(200, (web / fname).read_bytes(), ctype)
-            route = routes.get((method, path))
-            if route is None:
-                return self._json(404, {"error": f"no such page or API: {method} {path}"})
+            api = path == "/api" or path.startswith("/api/")
+            read = False
             try:
-                n = int(self.headers.get("Content-Length") or 0)
-                if n > MAX_BODY:
-                    raise RetargetError(f"request of {n} bytes is too large (at most {MAX_BODY})")
-                raw = self.rfile.read(n) if n else b""
-                try:
-                    body = json.loads(raw) if raw else {}
-                except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-                    raise RetargetError(f"the request is not valid JSON: {exc}") from None
-                if not isinstance(body, dict):
-                    raise RetargetError("the request must be a JSON object")
-                self._json(200, route(body))
+                self._check_sender(api, method)
+                if not api:
+                    if method == "GET" and path in STATIC:
+                        fname, ctype = STATIC[path]
+                        return self._send(200, (web / fname).read_bytes(), ctype)
+                    return self._json(404, {"error": f"no such page: {method} {path}"})
+                route = routes.get((method, path))
+                if route is None:
+                    return self._json(404, {"error": f"no such API: {method} {path}"})
+                raw = self._read_body(self._body_length()) if method != "GET" else b""
+                read = True
+                self._json(200, route(parse_body(raw)))
+            except Refused as exc:
+                self._json(exc.status, {"error": exc.message})
+            except Stalled:
+                read = True  # what came is read; the client is waiting for nothing
+                self.close_connection = True
+                self._json(HTTPStatus.REQUEST_TIMEOUT,
+                           {"error": f"the request did not arrive within {self.timeout:g} s"})
             except RetargetError as exc:
                 self._json(HTTPStatus.BAD_REQUEST, {"error": exc.render()})
             except Exception as exc:  # noqa: BLE001 - a bug: reported, logged, and the server keeps running
                 traceback.print_exc(file=sys.stderr)
                 self._json(HTTPStatus.INTERNAL_SERVER_ERROR,
-                           {"error": f"internal error ({type(exc).__name__}: {exc}); the server's terminal has "
-                                     "the details"})
+                           {"error": f"internal error ({type(exc).__name__}); the server's terminal has the details"})
+            finally:
+                if not read and method != "GET":
+                    self._linger()
 
         def do_GET(self) -> None:  # noqa: N802 - http.server's names
             self._handle("GET")
@@ -163,8 +471,9 @@ def make_server(session: designer.Session, port: int = 8765, *, quiet: bool = Tr
         def do_PUT(self) -> None:  # noqa: N802
             self._handle("PUT")
 
-    server = ThreadingHTTPServer((HOST, port), Handler)
-    server.daemon_threads = True
+    Handler.timeout = timeout
+    server = DesignerServer((HOST, port), Handler)
+    server.token = token or secrets.token_urlsafe(32)
     return server
 
 

@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import json
+import socket
+import tempfile
+import threading
 import time
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 from conftest import tiny_meta, write_robot
-from designer_fixtures import call, cmu_nao_sequence, nao_session, running
+from designer_fixtures import TOKENS, call, cmu_nao_sequence, nao_session, raw, running
 
 from retarget import designer
 from retarget.cli import cli
@@ -194,6 +198,7 @@ def test_cli_serves_the_page_and_prints_its_address(tmp_path):
     import re
     import subprocess
     import sys
+    import urllib.error
     import urllib.request
 
     from retarget.sequence import save_sequence
@@ -204,6 +209,15 @@ def test_cli_serves_the_page_and_prints_its_address(tmp_path):
     try:
         line = proc.stdout.readline()
         url = re.search(r"http://127\.0\.0\.1:\d+/", line).group(0)
+        token = re.search(r"http://127\.0\.0\.1:\d+/\?token=([A-Za-z0-9_-]{32,})[ \n]", line).group(1)
+        for sent, status in ((token, 200), (None, 403), (token[::-1], 403)):
+            req = urllib.request.Request(url + "api/design", headers={"X-Retarget-Token": sent} if sent else {})
+            try:
+                with urllib.request.urlopen(req, timeout=30) as res:
+                    got = res.status
+            except urllib.error.HTTPError as exc:
+                got = exc.code
+            assert got == status, (sent, got)
         texts = {}
         for asset in ("", "app.js", "view3d.js", "app.css"):
             with urllib.request.urlopen(url + asset, timeout=30) as res:
@@ -215,3 +229,262 @@ def test_cli_serves_the_page_and_prints_its_address(tmp_path):
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+# ---------- the server is open to every web page the user visits: it must answer only its own page ----------
+
+def _files(folder) -> dict:
+    """Every file under `folder` with its size and modification time (empty when the folder is absent)."""
+    return {str(f): (f.stat().st_size, f.stat().st_mtime_ns) for f in sorted(folder.rglob("*"))} \
+        if folder.exists() else {}
+
+
+def _port(base: str) -> int:
+    return int(base.rsplit(":", 1)[1])
+
+
+def test_requests_from_other_sites_are_refused_and_change_nothing(tmp_path):
+    """A page on another site (a form or fetch posting text/plain, or DNS rebinding: its own name resolving to
+    127.0.0.1) can neither write files, replace the design, nor start the optimizer."""
+    out = tmp_path / "design"
+    s = nao_session(out)
+    with running(s) as base:
+        port = _port(base)
+        st, d = call(base, "POST", "/api/save", {"name": "before.json"})
+        assert st == 200
+        files, design = _files(out), call(base, "GET", "/api/design")[1]
+        other = sequence_to_dict(designer.FallSequence("nao", s.robot.joint_names, np.array([0.0, 0.4]),
+                                                       np.tile(s.robot.standing, (2, 1)), (0, 1)))
+        requests = [("POST", "/api/save", {"name": "evil.json"}), ("POST", "/api/export", {"name": "evil.csv"}),
+                    ("POST", "/api/load", {"name": "evil.json", "text": json.dumps(other)}),
+                    ("POST", "/api/optimize", {"budget": 10}),
+                    ("PUT", "/api/design", {"times": other["times"], "targets": other["targets"]}),
+                    ("PUT", "/api/scenario", {"name": "push-front"}), ("POST", "/api/run", {})]
+        refusals = [  # (headers, status, what the message says)
+            ({"Origin": "https://evil.example"}, 403, "origin"),
+            ({"Origin": "null"}, 403, "origin"),
+            ({"Origin": f"http://127.0.0.1:{port + 1}"}, 403, "origin"),
+            ({"Origin": f"http://evil.example:{port}"}, 403, "origin"),
+            ({"Host": f"evil.example:{port}"}, 403, "host"),
+            ({"Host": f"127.0.0.1.evil.example:{port}"}, 403, "host"),
+            ({"Host": f"127.0.0.1:{port + 1}"}, 403, "host"),
+            ({"Host": None}, 403, "host"),
+            ({"X-Retarget-Token": None}, 403, "token"),
+            ({"X-Retarget-Token": ""}, 403, "token"),
+            ({"X-Retarget-Token": TOKENS[base][:-1]}, 403, "token"),
+            ({"Content-Type": "text/plain"}, 415, "application/json"),
+            ({"Content-Type": "application/x-www-form-urlencoded"}, 415, "application/json"),
+            ({"Content-Type": None}, 415, "application/json"),
+            # what a page on another site can actually send: a simple cross-origin request, no token
+            ({"Origin": "https://evil.example", "Content-Type": "text/plain", "X-Retarget-Token": None}, 403, ""),
+        ]
+        for method, path, body in requests:
+            for headers, status, says in refusals:
+                st, e = raw(base, method, path, json.dumps(body).encode(), headers)
+                assert st == status, (method, path, headers, st, e)
+                assert isinstance(e, dict) and says in e["error"].lower(), (method, path, headers, e)
+        assert _files(out) == files, "nothing written"
+        assert call(base, "GET", "/api/design")[1] == design, "the design is unchanged"
+        assert call(base, "GET", "/api/optimize")[1]["state"] == "idle", "no optimizer started"
+        # the page's own requests still work: without Origin (a script), with the page's Origin, as localhost
+        for headers in ({}, {"Origin": f"http://127.0.0.1:{port}"}, {"Origin": f"http://localhost:{port}"},
+                        {"Host": f"localhost:{port}"}, {"Host": f"LOCALHOST:{port}"}, {"Host": f"[::1]:{port}"},
+                        {"Content-Type": "application/json; charset=utf-8"}):
+            st, r = raw(base, "POST", "/api/save", b'{"name": "after.json"}', headers)
+            assert st == 200, (headers, r)
+
+
+def test_reading_the_design_needs_the_right_host_and_the_token(tmp_path):
+    s = nao_session(tmp_path / "design")
+    with running(s) as base:
+        port = _port(base)
+        for path in ("/api/design", "/api/robot", "/api/optimize"):
+            for headers in ({"Host": f"evil.example:{port}"}, {"X-Retarget-Token": None},
+                            {"X-Retarget-Token": "x" * len(TOKENS[base])}, {"Origin": "https://evil.example"}):
+                st, e = raw(base, "GET", path, headers=headers)
+                assert st == 403 and set(e) == {"error"}, (path, headers, e)
+            assert raw(base, "GET", path)[0] == 200
+        # the page itself (no secret in it) is served without the token, but only under the server's own name
+        st, page = raw(base, "GET", "/", headers={"X-Retarget-Token": None})
+        assert st == 200 and b"Fall designer" in page
+        assert raw(base, "GET", f"/?token={TOKENS[base]}", headers={"X-Retarget-Token": None})[0] == 200
+        st, e = raw(base, "GET", "/app.js", headers={"Host": f"evil.example:{port}", "X-Retarget-Token": None})
+        assert st == 403 and "host" in e["error"].lower()
+
+
+def test_the_token_is_new_for_each_server_and_long(tmp_path):
+    from retarget.webapp import make_server
+
+    s = nao_session(tmp_path)
+    servers = [make_server(s, 0) for _ in range(2)]
+    try:
+        a, b = (x.token for x in servers)
+        assert a != b and len(a) >= 32
+        port = servers[0].server_address[1]
+        assert servers[0].url == f"http://127.0.0.1:{port}/?token={a}"
+    finally:
+        for x in servers:
+            x.server_close()
+
+
+BAD_VALUES = [  # (method, path, JSON body as text, the field the message names)
+    ("PUT", "/api/scenario", '{"name": "push-back", "push_speed": "fast"}', "push_speed"),
+    ("PUT", "/api/scenario", '{"name": "push-back", "push_speed": 1e999}', "push_speed"),
+    ("PUT", "/api/scenario", '{"name": "push-back", "push_speed": true}', "push_speed"),
+    ("PUT", "/api/scenario", '{"name": "push-back", "friction": [1]}', "friction"),
+    ("PUT", "/api/scenario", '{"name": null}', "name"),
+    ("PUT", "/api/scenario", '{"name": "push-back\\u0000"}', "name"),
+    ("POST", "/api/optimize", '{"budget": null}', "budget"),
+    ("POST", "/api/optimize", '{"budget": "300"}', "budget"),
+    ("POST", "/api/optimize", '{"budget": 12.7}', "budget"),
+    ("POST", "/api/optimize", '{"budget": true}', "budget"),
+    ("POST", "/api/optimize", '{"budget": 0}', "budget"),
+    ("POST", "/api/optimize", '{"budget": -5}', "budget"),
+    ("POST", "/api/optimize", '{"budget": 1000000000000}', "budget"),
+    ("POST", "/api/save", '{"name": "a\\u0000b.json"}', "name"),
+    ("POST", "/api/save", '{"name": "a\\ud800b.json"}', "name"),
+    ("POST", "/api/save", '{"name": 5}', "name"),
+    ("POST", "/api/save", '{"name": "' + "x" * 300 + '.json"}', "name"),
+    ("POST", "/api/export", '{"name": "a\\u0000.csv"}', "name"),
+    ("POST", "/api/load", '{"name": "a\\u0000.json", "text": "{}"}', "name"),
+    ("POST", "/api/load", '{"name": "a.json", "text": "x\\udc80"}', "text"),
+    ("POST", "/api/load", '{"name": "a.json", "text": 5}', "text"),
+    ("POST", "/api/load", '{"name": "a.json", "text": "' + "[" * 100_000 + '"}', "a.json"),
+    ("POST", "/api/posture", '{"q": [' + ", ".join(["true"] * 24) + ']}', "q"),
+    ("POST", "/api/posture", '{"q": [1e999' + ", 0" * 23 + ']}', "q"),
+    ("PUT", "/api/design", '{"times": "ab", "targets": [[0]]}', "times"),
+    ("PUT", "/api/design", '{"times": [0, 0.5], "targets": null}', "targets"),
+    ("PUT", "/api/design", '{"times": [0, "0.5"], "targets": [[0], [0]]}', "times"),
+    ("PUT", "/api/design", '{"times": [0, 0.5], "targets": [[0], "x"]}', "targets"),
+    ("PUT", "/api/design", '{"times": [0, 0.5], "targets": [[[[[[[[[[0]]]]]]]]]]}', "targets"),
+]
+
+BAD_BODIES = [  # (body, headers, what the message names)
+    (b'{"name": "x.json"}', {"Content-Length": "abc"}, "content-length"),
+    (b'{"name": "x.json"}', {"Content-Length": "-5"}, "content-length"),
+    (b'{"name": "x.json"}', {"Content-Length": "1e3"}, "content-length"),
+    (b'{"name": "x.json"}', {"Content-Length": "+18"}, "content-length"),
+    (b'{"name": "x.json"}', {"Content-Length": "1_8"}, "content-length"),
+    (b'{"name": "x.json"}', {"Content-Length": str(10 ** 30)}, "content-length"),
+    (b'{"name": "x.json"}', {"Content-Length": str(1 << 40)}, "content-length"),
+    (b'{"name": "x.json"}', {"Transfer-Encoding": "chunked"}, "transfer-encoding"),
+    (b"[1, 2]", {}, "json object"),
+    (b"null", {}, "json object"),
+    (b'"x.json"', {}, "json object"),
+    (b"[" * 100_000 + b"]" * 100_000, {}, "nested"),
+    (b'{"name": ' + b"[" * 100_000 + b"]" * 100_000 + b"}", {}, "nested"),
+    (b'{"name": [[[[[[[[[[[[[[[[[[[["x.json"]]]]]]]]]]]]]]]]]]]]}', {}, "name"),
+    (b'{"name": "x.json", "budget": NaN}', {}, "nan"),
+    (b'{"name": "x.json", "budget": 1' + b"0" * 5000 + b"}", {}, "json"),
+    (b'{"name": "\xff.json"}', {}, "utf-8"),
+    (b'{"name": "x.json"', {}, "json"),
+]
+
+
+def test_bad_values_get_400_naming_the_field_and_change_nothing(tmp_path):
+    out = tmp_path / "design"
+    s = nao_session(out)
+    with running(s) as base:
+        files, design = _files(out), call(base, "GET", "/api/design")[1]
+        for method, path, text, field in BAD_VALUES:
+            st, e = raw(base, method, path, text.encode())
+            assert st == 400 and isinstance(e, dict), (path, text[:80], st, e)
+            assert field in e["error"] and "internal error" not in e["error"], (path, text[:80], e)
+        for body, headers, says in BAD_BODIES:
+            st, e = raw(base, "POST", "/api/save", body, headers)
+            assert st == 400 and isinstance(e, dict), (body[:60], headers, st, e)
+            assert says in e["error"].lower() and "internal error" not in e["error"], (body[:60], headers, e)
+        assert _files(out) == files and call(base, "GET", "/api/design")[1] == design
+        assert call(base, "GET", "/api/optimize")[1]["state"] == "idle"
+        # a missing budget is the default one, missing push speed and friction the scenario's own
+        st, d = call(base, "PUT", "/api/scenario", {"name": "push-front", "push_speed": None, "friction": None})
+        assert st == 200 and d["scenario"]["name"] == "push-front"
+
+
+def test_error_messages_do_not_show_the_servers_temporary_paths(tmp_path, monkeypatch):
+    s = nao_session(tmp_path / "design")
+    tmp = tempfile.gettempdir()
+    ok = sequence_to_dict(designer.FallSequence("h1", load_robot("nao").joint_names, np.array([0.0, 0.4]),
+                                                np.zeros((2, 24)), (0, 1)))
+    with running(s) as base:
+        for name, text, says in [("bad.json", "{not json", "invalid JSON"), ("empty.json", "{}", "format"),
+                                 ("sub/dir/h1.json", json.dumps(ok), "robot 'h1'"),
+                                 ("broken.bvh", "HIERARCHY\nROOT Hips\n{", "MOTION"),
+                                 ("deep.json", "[" * 100_000, "deep.json")]:
+            st, e = call(base, "POST", "/api/load", {"name": name, "text": text})
+            assert st == 400 and says in e["error"], (name, e)
+            assert tmp not in e["error"] and "tmp" not in e["error"], (name, e)
+            assert e["error"].startswith(name.rsplit("/", 1)[-1] + ":"), (name, e)
+
+        def broken(_):
+            raise OSError(2, "No such file or directory", f"{tmp}/tmpabcdefgh/secret.json")
+
+        monkeypatch.setattr(designer, "run", broken)
+        st, e = call(base, "POST", "/api/run", {})
+        assert st == 500 and "internal error" in e["error"] and tmp not in e["error"] and "secret" not in e["error"]
+        assert call(base, "GET", "/api/design")[0] == 200
+
+
+def _stall(port: int, token: str, partial: bytes) -> socket.socket:
+    sock = socket.create_connection(("127.0.0.1", port), timeout=30)
+    sock.sendall(partial.replace(b"PORT", str(port).encode()).replace(b"TOKEN", token.encode()))
+    return sock
+
+
+def test_stalled_requests_are_closed_within_the_timeout(tmp_path):
+    from retarget.webapp import make_server
+
+    default = make_server(nao_session(tmp_path), 0)
+    try:
+        assert 0 < default.RequestHandlerClass.timeout <= 10, "a stalled socket is closed after a few seconds"
+    finally:
+        default.server_close()
+    out = tmp_path / "design"
+    s = nao_session(out)
+    timeout = 1.0
+    head = (b"POST /api/save HTTP/1.1\r\nHost: 127.0.0.1:PORT\r\nContent-Type: application/json\r\n"
+            b"X-Retarget-Token: TOKEN\r\nContent-Length: 100\r\n\r\n")
+    partials = [head + b'{"name": "stalled', head + b'{"na', head, b"POST /api/save HTTP/1.1\r\nHost: 127.",
+                b"GET /api/design HTTP/1.1\r\n"]
+    with running(s, timeout=timeout) as base:
+        port = _port(base)
+        assert call(base, "GET", "/api/design")[0] == 200
+        time.sleep(0.2)
+        before = threading.active_count()
+        t0 = time.monotonic()
+        socks = [_stall(port, TOKENS[base], p) for p in partials]
+        try:
+            deadline = time.monotonic() + 5
+            while threading.active_count() < before + len(socks):  # the server holds a thread for each ...
+                assert time.monotonic() < deadline, threading.active_count()
+                time.sleep(0.01)
+            answers = []
+            for sock in socks:  # ... until it closes the socket (EOF here), well within the timeout
+                data = b""
+                while chunk := sock.recv(65536):
+                    data += chunk
+                answers.append(data)
+            elapsed = time.monotonic() - t0
+        finally:
+            for sock in socks:
+                sock.close()
+        assert timeout * 0.9 <= elapsed < timeout + 3, elapsed
+        for data in answers[:3]:  # a body that stopped coming: 408 and a short JSON message
+            assert data.startswith(b"HTTP/1.0 408") and b'"error"' in data, data
+        deadline = time.monotonic() + 5
+        while threading.active_count() > before:  # and the threads end
+            assert time.monotonic() < deadline, (threading.active_count(), before)
+            time.sleep(0.01)
+        assert not out.exists() or not list(out.iterdir()), "nothing written"
+        assert call(base, "GET", "/api/design")[0] == 200, "the server still answers"
+
+
+@pytest.mark.parametrize("budget", [10, 300])
+def test_a_whole_budget_is_accepted(tmp_path, budget, monkeypatch):
+    started = []
+    monkeypatch.setattr(designer, "start_optimizer", lambda s, b: started.append(b))
+    with running(nao_session(tmp_path / "design")) as base:
+        st, _ = call(base, "POST", "/api/optimize", {"budget": budget})
+        assert st == 200 and started == [budget]
+        st, _ = call(base, "POST", "/api/optimize", {})
+        assert st == 200 and started == [budget, 300], "no budget: 300 evaluations"

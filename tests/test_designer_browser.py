@@ -10,7 +10,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from designer_fixtures import call, nao_session, running
+from designer_fixtures import call, nao_session, page_url, running
 from test_designer import _score_cli
 
 from retarget.sequence import load_sequence
@@ -60,7 +60,7 @@ def test_page_edit_run_compare_and_save(browser, tmp_path):
 
     s = nao_session(tmp_path / "design")
     with running(s) as base:
-        browser.get(base + "/")
+        browser.get(page_url(base))
         _wait(browser, lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "1")
         assert "Fall designer" in browser.title + browser.find_element(By.TAG_NAME, "h1").text
         # first run: the damage panel fills in
@@ -140,7 +140,7 @@ def test_page_reports_a_diverging_simulation(browser, tmp_path):
     robot = load_robot(write_robot(tmp_path / "stiff", meta))
     seq = designer.FallSequence(robot.name, robot.joint_names, np.array([0.0, 0.5]), np.zeros((2, robot.n)))
     with running(designer.new_session(robot, seq, scenario("intentional"), tmp_path / "d")) as base:
-        browser.get(base + "/")
+        browser.get(page_url(base))
         _wait(browser, lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "1")
         browser.find_element(By.ID, "run").click()
         _wait(browser, lambda d: "diverged" in d.find_element(By.ID, "message").text)
@@ -163,7 +163,7 @@ def test_page_adds_moves_and_removes_keyframes_and_starts_from_a_file(browser, t
                                 (0, 1, 2))
     keys = lambda d: d.find_elements(By.CSS_SELECTOR, "#timeline .key")  # noqa: E731
     with running(designer.new_session(nao, seq, scenario("push-back"), tmp_path / "d")) as base:
-        browser.get(base + "/")
+        browser.get(page_url(base))
         _wait(browser, lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "1")
         assert len(keys(browser)) == 3
         browser.find_element(By.ID, "key-1").click()
@@ -184,3 +184,13 @@ def test_page_adds_moves_and_removes_keyframes_and_starts_from_a_file(browser, t
         browser.find_element(By.ID, "load-file").send_keys(str(path))
         _wait(browser, lambda d: len(keys(d)) == 5)
         assert "started from other.json" in browser.find_element(By.ID, "message").text
+
+
+def test_page_without_its_token_says_how_to_open_it(browser, tmp_path):
+    from selenium.webdriver.common.by import By
+
+    with running(nao_session(tmp_path / "design")) as base:
+        browser.get(base + "/")
+        _wait(browser, lambda d: "token" in d.find_element(By.ID, "message").text)
+        assert "retarget design" in browser.find_element(By.ID, "message").text
+        assert browser.find_element(By.ID, "status").text == "could not start"

@@ -11,9 +11,16 @@ const st = {
   lastRun: null, height: 0.6,
 };
 
+// The session's token: in the address `retarget design` printed (…/?token=…); the server answers no API
+// request without it (webapp.py's docstring says why).
+const TOKEN = new URLSearchParams(window.location.search).get("token") || "";
+
 async function api(method, path, body) {
+  if (!TOKEN) throw new Error("this page's address has no token: open the address that `retarget design` printed, the one ending in ?token=…");
+  const headers = { "X-Retarget-Token": TOKEN };
+  if (body !== undefined) headers["Content-Type"] = "application/json";
   const res = await fetch(path, {
-    method, headers: { "Content-Type": "application/json" }, body: body === undefined ? undefined : JSON.stringify(body),
+    method, headers, body: body === undefined ? undefined : JSON.stringify(body), credentials: "omit", cache: "no-store",
   });
   let data;
   try { data = await res.json(); } catch { data = { error: `the server answered ${res.status} without JSON` }; }
