@@ -1,4 +1,4 @@
-"""The interactive fall designer's state and actions (the web app in `retarget.webapp` serves them).
+"""The interactive fall designer's state and actions (the web app in `retarget.design.webapp` serves them).
 
 A design is a list of keyframes: times (K,) s from the reaction's start, strictly increasing from 0, and joint
 targets (K, n) rad in the robot's joint order; the robot moves linearly between keyframes, rate-limited by its
@@ -37,6 +37,7 @@ from retarget.sim.rollout import scenario_model
 from retarget.sim.scenarios import SCENARIOS, Scenario, scenario
 
 PLAYBACK_FPS = 60.0  # frames/s of the poses sent for playback
+BUDGET_RANGE = (10, 100_000)  # evaluations the page may ask of the optimizer
 RANGE_TOL = 1e-9  # rad: a value this far outside a joint's range still counts as inside (float round-off)
 
 
@@ -280,8 +281,9 @@ def start_optimizer(s: Session, budget: int) -> None:
     session's scenario; progress in `s.optimizer`; results in out/optimize/ (resumable like the CLI's)."""
     from retarget.design.optimizer import optimize
 
-    if not 10 <= budget <= 100_000:
-        raise RetargetError(f"budget {budget} is out of range", fix="use 10 to 100000 evaluations")
+    lo, hi = BUDGET_RANGE
+    if not lo <= budget <= hi:
+        raise RetargetError(f"budget {budget} is out of range", fix=f"use {lo} to {hi} evaluations")
     with s.lock:
         if s.optimizer["state"] == "running":
             raise RetargetError("the optimizer is already running", fix="wait for it to finish")
