@@ -53,8 +53,7 @@ def scenario_options(f):
 def make_scenario(name: str, push_speed, timestep, friction):
     from retarget.sim.scenarios import scenario
 
-    kw = {k: v for k, v in (("speed", push_speed), ("timestep", timestep), ("friction", friction)) if v is not None}
-    return scenario(name, **kw)
+    return scenario(name, speed=push_speed, timestep=timestep, friction=friction)
 
 
 def load_fall(arg: str, robot):

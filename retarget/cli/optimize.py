@@ -38,7 +38,7 @@ def optimize(fall, robot_name, scenario_names, push_speeds, frictions, aggregate
 
     seq = load_sequence(fall)
     robot = load_robot(robot_name or seq.robot)
-    scens = [scenario(n, **{k: v for k, v in (("speed", sp), ("friction", fr)) if v is not None})
+    scens = [scenario(n, speed=sp, friction=fr)
              for n in scenario_names for sp in (push_speeds or [None]) for fr in (frictions or [None])]
     click.echo(f"designing on {robot.name} over {len(scens)} scenario(s), budget {budget} evaluations, seed {seed}")
     with tqdm(total=budget, unit="eval", disable=None) as bar:

@@ -180,12 +180,11 @@ def set_keyframes(s: Session, times: list[float], targets: list[list[float]]) ->
 
 def set_scenario(s: Session, name: str, push_speed: float | None = None, friction: float | None = None) -> None:
     """Switch to a named scenario (push strength m/s, floor friction optional)."""
-    kw = {k: float(v) for k, v in (("speed", push_speed), ("friction", friction)) if v is not None}
-    if "speed" in kw and not 0 < kw["speed"] <= 5:
-        raise RetargetError(f"push speed {kw['speed']} m/s is out of range", fix="use a speed in (0, 5] m/s")
-    if "friction" in kw and not 0 < kw["friction"] <= 3:
-        raise RetargetError(f"floor friction {kw['friction']} is out of range", fix="use a friction in (0, 3]")
-    new = scenario(name, **kw)
+    if push_speed is not None and not 0 < push_speed <= 5:
+        raise RetargetError(f"push speed {push_speed} m/s is out of range", fix="use a speed in (0, 5] m/s")
+    if friction is not None and not 0 < friction <= 3:
+        raise RetargetError(f"floor friction {friction} is out of range", fix="use a friction in (0, 3]")
+    new = scenario(name, speed=push_speed, friction=friction)
     with s.lock:
         s.scen = new
 

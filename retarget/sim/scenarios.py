@@ -11,12 +11,20 @@ detection.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
 from retarget.errors import RetargetError
 from retarget.robots.model import Robot
+
+
+def _finite(what: str, value) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise RetargetError(f"{what} must be a finite number, not {value!r}", where=what)
+
 
 DIRECTIONS = {"front": (1.0, 0.0), "back": (-1.0, 0.0), "left": (0.0, 1.0), "right": (0.0, -1.0)}
 REACTIONS = ("sequence", "hold", "limp")
@@ -34,6 +42,16 @@ class Push:
     start: float = 0.2
     height: float = 0.0
     angle_deg: float = 0.0  # the push direction turned about the vertical (counter-clockwise seen from above)
+
+    def __post_init__(self) -> None:
+        for key in ("speed", "duration", "start", "height", "angle_deg"):
+            _finite(f"push {key}", getattr(self, key))
+        if self.speed < 0:
+            raise RetargetError(f"push speed {self.speed} m/s is negative", where="push speed",
+                                fix="give a speed >= 0 and choose the direction by the scenario (push-front, "
+                                    "push-back, push-left, push-right)")
+        if self.duration <= 0 or self.start < 0:
+            raise RetargetError("a push needs a positive duration and a start time >= 0 (s)", where="push")
 
     def force(self, robot: Robot) -> np.ndarray:
         """(3,) world force (N) during the push."""
@@ -73,6 +91,13 @@ class Scenario:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        for key in ("after", "max_wait", "timestep", "friction"):
+            _finite(key, getattr(self, key))
+        if self.friction <= 0:
+            raise RetargetError(f"floor friction {self.friction} must be positive", where="friction",
+                                fix="use a friction coefficient such as 0.5 to 1.0")
+        if self.after <= 0 or self.max_wait <= 0:
+            raise RetargetError("the simulated durations (after, max_wait) must be positive seconds")
         if self.reaction not in REACTIONS:
             raise RetargetError(f"unknown reaction {self.reaction!r}", fix=f"use one of {', '.join(REACTIONS)}")
         if not 0 < self.timestep <= 0.002:
@@ -89,15 +114,43 @@ class Scenario:
         return asdict(self)
 
 
-SCENARIOS = ("push-front", "push-back", "push-left", "push-right", "intentional")
+SCENARIOS: dict[str, Callable[..., Scenario]] = {}
+
+
+def register_scenario(name: str):
+    """Decorator: register `factory(**fields) -> Scenario` under `name` (fields it does not know go to Scenario)."""
+    def wrap(factory: Callable[..., Scenario]) -> Callable[..., Scenario]:
+        SCENARIOS[name] = factory
+        return factory
+    return wrap
+
+
+PUSH_FIELDS = ("speed", "duration", "start", "height", "angle_deg")
+
+
+def _push_scenario(direction: str) -> Callable[..., Scenario]:
+    def factory(**fields) -> Scenario:
+        push = {k: fields.pop(k) for k in PUSH_FIELDS if k in fields}
+        return Scenario(f"push-{direction}", push=replace(Push(direction=direction), **push), **fields)
+    return factory
+
+
+for _direction in DIRECTIONS:
+    register_scenario(f"push-{_direction}")(_push_scenario(_direction))
+
+
+@register_scenario("intentional")
+def _intentional(**fields) -> Scenario:
+    unknown = [k for k in PUSH_FIELDS if k in fields]
+    if unknown:
+        raise RetargetError(f"the intentional scenario has no push: {', '.join(unknown)} does not apply",
+                            fix="use a push-* scenario to push the robot")
+    return Scenario("intentional", push=None, **fields)
 
 
 def scenario(name: str, **overrides) -> Scenario:
-    """A named scenario (see module doc) with optional field overrides (e.g. reaction="hold")."""
-    push_fields = {k: overrides.pop(k) for k in ("speed", "duration", "start", "height", "angle_deg")
-                   if k in overrides}
-    if name == "intentional":
-        return Scenario(name, push=None, **overrides)
-    if not name.startswith("push-") or name[5:] not in DIRECTIONS:
+    """A registered scenario (see module doc) with optional field overrides (e.g. reaction="hold", speed=1.5 for
+    the push, friction=0.6); an override given as None keeps the default."""
+    if name not in SCENARIOS:
         raise RetargetError(f"unknown scenario {name!r}", fix=f"use one of {', '.join(SCENARIOS)}")
-    return Scenario(name, push=replace(Push(direction=name[5:]), **push_fields), **overrides)
+    return SCENARIOS[name](**{k: v for k, v in overrides.items() if v is not None})
