@@ -56,7 +56,8 @@ def test_the_wheel_lists_every_package_folder():
     folders = {"retarget"} | {"retarget." + p.parent.relative_to(PKG).as_posix().replace("/", ".")
                               for p in PKG.rglob("__init__.py") if p.parent != PKG}
     assert folders <= listed, f"packages missing from pyproject.toml: {sorted(folders - listed)}"
-    assert {"retarget.data.robots", "retarget.data.mocap"} <= listed
+    robots = {f"retarget.data.robots.{p.parent.name}" for p in (ROOT / "robots").glob("*/robot.json")}
+    assert robots | {"retarget.data.mocap", "retarget.design.web"} <= listed, "a shipped robot folder is not listed"
 
 
 @pytest.fixture
