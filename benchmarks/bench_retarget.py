@@ -11,10 +11,10 @@ import tracemalloc
 from pathlib import Path
 
 from retarget.mocap.bvh import forward_kinematics, read_bvh
-from retarget.mocap.falls import choose_fall, find_falls
 from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
-from retarget.retargeting.pipeline import retarget
+from retarget.retargeting.pipeline import retarget, retarget_fall
+from retarget.retargeting.quality import QualityReport
 from retarget.robots.model import load_robot
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "bvh"
@@ -63,15 +63,16 @@ def main() -> None:
             n = last - first if backend == "placo" else 500
             runs = [retarget(motion, robot, first, first + n, backend=backend, check_self_collisions=False)
                     for _ in range(3 if backend == "placo" else 1)]
-            ik = statistics.median(r.diagnostics["ik_frames_per_second"] for r in runs)
+            ik = statistics.median(QualityReport.from_dict(r.diagnostics).ik_frames_per_second for r in runs)
             t = best_of(lambda robot=robot, backend=backend, n=n: retarget(
                 motion, robot, first, first + n, backend=backend, check_self_collisions=False), 1)
             print(f"{robot_name:>4} {backend:>5}: IK {ik:8.0f} frames/s; whole retarget (targets, IK, floor, quality "
                   f"report) {n / t:7.0f} frames/s over {n} frames")
     robot = load_robot("nao")
-    f0, f1 = choose_fall(motion, find_falls(motion))
-    t = best_of(lambda: retarget(motion, robot, f0, f1, check_self_collisions=True), 3)
-    print(f"nao placo with the self-collision check, one fall ({f1 - f0} frames): {(f1 - f0) / t:.0f} frames/s")
+    fall = retarget_fall(motion, robot)  # the clip's first fall
+    n = fall.last - fall.first
+    t = best_of(lambda: retarget(motion, robot, fall.first, fall.last, check_self_collisions=True), 3)
+    print(f"nao placo with the self-collision check, one fall ({n} frames): {n / t:.0f} frames/s")
 
     peaks = {}
     for n in (500, 1000, 2000):

@@ -1,8 +1,11 @@
-"""Retargeting real human falls onto NAO and H1: limits, floor, speeds, coupling, backend agreement."""
+"""Retargeting real human falls onto NAO and H1: limits, floor, speeds, coupling, backend agreement; the
+sequence file with its base trajectory and quality report; the IK backend registry; `retarget seed`."""
 
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from dataclasses import replace
 from functools import cache
 
@@ -10,17 +13,25 @@ import numpy as np
 import pytest
 from conftest import BVH_DIR, shared_or_skip
 
-from retarget.mocap.falls import choose_fall, find_falls
+from retarget.conventions import quat_wxyz_from_matrix
+from retarget.errors import RetargetError
+from retarget.mocap.falls import find_falls
 from retarget.mocap.motion import load_motion
-from retarget.retargeting.pipeline import retarget, sequence_frame_positions
+from retarget.mocap.shipped import shipped_clip
+from retarget.retargeting.ik import BACKENDS, FrameTargets
+from retarget.retargeting.pipeline import retarget, retarget_fall, retarget_file, sequence_frame_positions
+from retarget.retargeting.quality import KeypointErrors, QualityReport
 from retarget.retargeting.sequence import (
+    FallSequence,
     export_sequence,
     extract_keyframes,
     keyframe_sequence,
     load_sequence,
     save_sequence,
+    sequence_to_dict,
 )
 from retarget.retargeting.targets import standing_pelvis_height
+from retarget.robots.geometry import SelfCollision
 from retarget.robots.model import load_robot
 from retarget.robots.pinocchio_model import robot_height
 
@@ -33,10 +44,9 @@ def _motion(name: str):
 
 
 @cache
-def _seq(name: str, robot: str, backend: str):
-    m = _motion(name)
-    first, last = choose_fall(m, find_falls(m))
-    return retarget(m, load_robot(robot), first, last, backend=backend, check_self_collisions=backend == "placo")
+def _seq(name: str, robot: str, backend: str) -> FallSequence:
+    return retarget_fall(_motion(name), load_robot(robot), backend=backend,
+                         check_self_collisions=backend == "placo").sequence
 
 
 @pytest.mark.parametrize("robot_name", ["nao", "h1"])
@@ -44,19 +54,21 @@ def _seq(name: str, robot: str, backend: str):
 def test_every_fall_retargets_within_limits_and_above_the_floor(name, robot_name):
     robot = load_robot(robot_name)
     seq = _seq(name, robot_name, "placo")
-    d = seq.diagnostics
+    report = QualityReport.from_dict(seq.diagnostics)
     q = seq.targets
-    assert d["joint_limit_violations"] == 0
+    assert report.joint_limit_violations == 0
     assert (q >= robot.lower - 1e-12).all() and (q <= robot.upper + 1e-12).all()
-    assert d["lowest_point_after_lift_m"] > -0.005
-    assert d["speed_limit_violations"] == 0
+    assert report.lowest_point_after_lift_m > -0.005
+    assert report.speed_limit_violations == 0
     speeds = np.abs(np.diff(q, axis=0)) / np.diff(seq.times)[:, None]
     assert (speeds <= robot.speed_limit * (1 + 1e-6)).all()
     for follower, leader in robot.couplings:
         np.testing.assert_allclose(q[:, robot.index(follower)], q[:, robot.index(leader)], atol=1e-6)
     # the robot follows the human: mean keypoint error below 15 % of the robot's height
-    assert d["keypoint_error_m"]["mean"] < 0.15 * robot_height(robot)
-    assert isinstance(d["self_collisions"], list)
+    assert report.keypoint_error.mean < 0.15 * robot_height(robot)
+    assert report.self_collisions is not None
+    for c in report.self_collisions:
+        assert c.bodies == tuple(sorted(c.bodies)) and 0 < c.frames <= len(q) and 0 <= c.first_frame < len(q)
 
 
 @pytest.mark.parametrize("robot_name", ["nao", "h1"])
@@ -67,14 +79,16 @@ def test_placo_and_pink_agree(name, robot_name):
     1.7 %). Both respect the same hard limits."""
     robot = load_robot(robot_name)
     a, b = _seq(name, robot_name, "placo"), _seq(name, robot_name, "pink")
-    assert b.diagnostics["joint_limit_violations"] == 0 and b.diagnostics["speed_limit_violations"] == 0
+    pink_report = QualityReport.from_dict(b.diagnostics)
+    assert pink_report.joint_limit_violations == 0 and pink_report.speed_limit_violations == 0
+    assert pink_report.self_collisions is None  # not checked
     dist = np.linalg.norm(sequence_frame_positions(robot, a) - sequence_frame_positions(robot, b), axis=2)
     assert dist.mean() < 0.03 * robot_height(robot)
 
 
 def test_froude_time_scaling_and_override(nao):
     m = _motion(FILES[-1])
-    first, last = choose_fall(m, find_falls(m))
+    first = find_falls(m)[0].onset
     seq = retarget(m, nao, first, first + 10, check_self_collisions=False)
     s = seq.provenance["parameters"]
     expected = np.sqrt(s["robot_pelvis_height_m"] / standing_pelvis_height(m))
@@ -91,6 +105,10 @@ def test_sequence_round_trip_and_exports(tmp_path, nao):
     np.testing.assert_allclose(back.targets, seq.targets, atol=1e-9)
     np.testing.assert_allclose(back.times, seq.times, atol=1e-9)
     assert back.joint_names == seq.joint_names and back.keyframes == seq.keyframes
+    # the base trajectory is its own field of the file, kept exactly (the sequence holds it at the file's precision)
+    assert "base_trajectory" in json.loads(path.read_text()) and "base_trajectory" not in back.provenance
+    np.testing.assert_array_equal(back.base.position, seq.base.position)
+    np.testing.assert_array_equal(back.base.quaternion_wxyz, seq.base.quaternion_wxyz)
     assert back.provenance["versions"]["placo"] == "0.10.2"
     assert back.provenance["inputs"]["motion"]["sha256"]
     csv_text = export_sequence(seq, tmp_path / "fall.csv").read_text().splitlines()
@@ -127,3 +145,128 @@ def test_corrupt_sequence_file_is_reported(tmp_path):
     (tmp_path / "b.json").write_text(json.dumps(d))
     with pytest.raises(RetargetError, match="strictly increasing"):
         load_sequence(tmp_path / "b.json")
+
+
+def test_a_file_with_the_base_in_its_provenance_still_reads(tmp_path, nao):
+    """Files written before the base trajectory had its own field kept it in the provenance."""
+    seq = _seq(FILES[-1], "nao", "placo")
+    d = sequence_to_dict(seq)
+    d["provenance"]["base_trajectory"] = d.pop("base_trajectory")
+    (tmp_path / "older.json").write_text(json.dumps(d))
+    back = load_sequence(tmp_path / "older.json")
+    assert "base_trajectory" not in back.provenance
+    np.testing.assert_array_equal(back.base.position, seq.base.position)
+    # the same robot poses, but for the file's 1e-9 rad on the joint targets
+    np.testing.assert_allclose(sequence_frame_positions(nao, back), sequence_frame_positions(nao, seq), atol=1e-8)
+    assert sequence_to_dict(back) == sequence_to_dict(seq)  # saved again, it has the current layout
+
+
+def test_keyframes_keep_their_base_and_a_designed_sequence_has_none(tmp_path, nao):
+    seq = _seq(FILES[-1], "nao", "placo")
+    keys = (0, 5, len(seq.times) - 1)
+    ks = keyframe_sequence(seq, keys)
+    np.testing.assert_array_equal(ks.base.quaternion_wxyz, seq.base.quaternion_wxyz[list(keys)])
+    with pytest.raises(ValueError, match="base trajectory has"):
+        replace(seq, times=seq.times[:3], targets=seq.targets[:3])
+    designed = FallSequence(nao.name, nao.joint_names, np.array([0.0, 0.5]), np.tile(nao.standing, (2, 1)))
+    assert "base_trajectory" not in sequence_to_dict(designed)
+    assert load_sequence(save_sequence(designed, tmp_path / "designed.json")).base is None
+    with pytest.raises(RetargetError, match="no base trajectory"):
+        sequence_frame_positions(nao, designed)
+    d = sequence_to_dict(seq)
+    del d["base_trajectory"]["quaternion_wxyz"]
+    (tmp_path / "bad.json").write_text(json.dumps(d))
+    with pytest.raises(RetargetError, match="base_trajectory: missing field 'quaternion_wxyz'"):
+        load_sequence(tmp_path / "bad.json")
+
+
+def _report(**changes) -> QualityReport:
+    errors = KeypointErrors((0.01, 0.02, 0.03), (0.02, 0.03, 0.04), 0.04, 0.02, {"pelvis": 0.01, "head": 0.04})
+    report = QualityReport(frames=3, dt_s=0.01, keypoint_error=errors, joint_limit_violations=0,
+                           joint_limit_margin_min_rad={"A": 0.5, "B": 0.01234},
+                           peak_speed_over_limit={"A": 0.5, "B": 1.25}, speed_limit_violations=2,
+                           floor_lift_max_m=0.0123, floor_lift_frames=2,
+                           lowest_point_after_lift_m=0.0004, ik_seconds=0.5, ik_frames_per_second=6.0,
+                           self_collisions=(SelfCollision(("LThigh", "RThigh"), 2, 1),))
+    return replace(report, **changes)
+
+
+def test_quality_report_round_trip_and_summary(tmp_path):
+    seq = _seq(FILES[-1], "nao", "placo")
+    report = QualityReport.from_dict(seq.diagnostics)
+    assert json.dumps(report.as_dict()) == json.dumps(dict(seq.diagnostics))  # the file's JSON, key order included
+    assert QualityReport.from_dict(_report().as_dict()) == _report()
+    assert QualityReport.from_dict(_report(self_collisions=None).as_dict()).self_collisions is None
+    assert _report().summary_lines() == [
+        "keypoint error after scaling: mean 20.0 mm, worst 40.0 mm (head)",
+        "joint-limit violations: 0; smallest margin 0.0123 rad",
+        "peak joint speed: 1.25 × limit (B); speed-limit violations: 2",
+        "floor: robot lifted by up to 12.3 mm in 2 frames; lowest point 0.4 mm",
+        "self-collisions: LThigh–RThigh (2 frames)",
+    ]
+    assert _report(self_collisions=()).summary_lines()[-1] == "self-collisions: none"
+    d = _report().as_dict()
+    del d["speed_limit_violations"]
+    with pytest.raises(RetargetError, match="diagnostics: the quality report lacks field 'speed_limit_violations'"):
+        QualityReport.from_dict(d, tmp_path / "fall.json")
+
+
+def test_retarget_file_finds_chooses_and_retargets_the_fall(nao):
+    motion = load_motion(shipped_clip())
+    run = retarget_fall(motion, nao, check_self_collisions=False)
+    falls = find_falls(motion)
+    assert run.falls == tuple(falls) and (run.first, run.last) == (falls[0].onset, falls[0].end + 1)
+    assert run.quality.frames == run.last - run.first == len(run.sequence.times)
+    seq = retarget_file(shipped_clip(), nao, check_self_collisions=False)
+    np.testing.assert_array_equal(seq.targets, run.sequence.targets)
+    ranged = retarget_file(shipped_clip(), nao, start=0.2, end=0.3, backend="pink", time_scale=1.0,
+                           check_self_collisions=False)
+    params = ranged.provenance["parameters"]
+    assert params["frames"] == [24, 37] and params["backend"] == "pink" and params["time_scale"] == 1.0
+    with pytest.raises(RetargetError, match="fall 1 does not exist: 1 falls found"):
+        retarget_fall(motion, nao, fall_index=1)
+
+
+class StandingIK:
+    """A backend added through the registry: the standing posture, carried by the pelvis target."""
+
+    name = "standing"
+
+    def __init__(self, robot, weights=None) -> None:
+        self.robot = robot
+
+    def reset(self, p_world_base: np.ndarray, R_world_base: np.ndarray, q: np.ndarray) -> None:
+        assert p_world_base.shape == (3,) and R_world_base.shape == (3, 3) and q.shape == (self.robot.n,)
+
+    def solve(self, targets: FrameTargets, dt: float, iterations: int = 2):
+        assert targets.pelvis_pos.shape == (3,) and targets.left_foot_rot.shape == (3, 3)
+        return targets.pelvis_pos.copy(), quat_wxyz_from_matrix(targets.pelvis_rot), self.robot.standing.copy()
+
+
+def test_a_backend_added_to_the_registry_is_used(nao, monkeypatch):
+    from retarget.retargeting.targets import human_targets
+
+    monkeypatch.setitem(BACKENDS, "standing", f"{__name__}:StandingIK")
+    motion = load_motion(shipped_clip())
+    seq = retarget(motion, nao, 40, 50, backend="standing", check_self_collisions=False)
+    np.testing.assert_array_equal(seq.targets, np.tile(nao.standing, (10, 1)))
+    targets, _ = human_targets(motion, nao, 40, 50)
+    np.testing.assert_allclose(seq.base.position[:, :2], targets.pelvis_pos[:, :2], atol=1e-6)
+    assert seq.provenance["parameters"]["backend"] == "standing"
+    with pytest.raises(RetargetError, match="unknown IK backend 'nope'"):
+        retarget(motion, nao, backend="nope")
+
+
+def test_seed_command(tmp_path):
+    cli = [sys.executable, "-m", "retarget.cli", "seed", str(shipped_clip())]
+    res = subprocess.run([*cli, "--robot", "nao", "--keyframes", "6", "-o", str(tmp_path / "fall.json")],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "1 fall(s) found" in res.stdout and "retargeted frames 46..108 onto nao with placo" in res.stdout
+    assert "joint-limit violations: 0" in res.stdout
+    seq = load_sequence(tmp_path / "fall.json")
+    assert len(seq.keyframes) == 6 and len(seq.base.position) == len(seq.times) == 63
+    res = subprocess.run([*cli, "--list", "-o", str(tmp_path / "listed.json")], capture_output=True, text=True)
+    assert res.returncode == 0 and "[0]" in res.stdout and not (tmp_path / "listed.json").exists()
+    res = subprocess.run([*cli, "--backend", "nope"], capture_output=True, text=True)
+    assert res.returncode == 2 and "'placo'" in res.stderr and "'pink'" in res.stderr

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from retarget.cli.common import print_falls, quality_summary
 from retarget.cli.group import cli
+from retarget.retargeting.ik import BACKENDS
+
+if TYPE_CHECKING:
+    from retarget.mocap.motion import Motion
 
 
 @cli.command()
@@ -16,7 +22,7 @@ from retarget.cli.group import cli
 @click.option("--fall", "fall_index", type=int, default=None, help="Index of the fall to use (default: the first).")
 @click.option("--start", type=float, default=None, help="Start of the range to retarget (s), instead of --fall.")
 @click.option("--end", type=float, default=None, help="End of the range to retarget (s).")
-@click.option("--backend", type=click.Choice(["placo", "pink"]), default="placo", show_default=True)
+@click.option("--backend", type=click.Choice(list(BACKENDS)), default="placo", show_default=True)
 @click.option("--time-scale", type=float, default=None, help="Robot time / human time (default sqrt(L_robot/L_human)).")
 @click.option("--units", default="auto", show_default=True, help="BVH units: auto, m, cm, mm, inch, cmu.")
 @click.option("--up", default="auto", show_default=True, help="BVH up axis: auto, x, y, z, -x, -y, -z.")
@@ -34,35 +40,30 @@ def seed(source, robot_name, fall_index, start, end, backend, time_scale, units,
     hip, knee, ankle, toe; calibrated with --scale-bar)."""
     from tqdm import tqdm
 
-    from retarget.mocap.falls import choose_fall, find_falls
-    from retarget.mocap.motion import load_motion
-    from retarget.retargeting.pipeline import retarget
+    from retarget.mocap.falls import find_falls
+    from retarget.retargeting.pipeline import retarget_fall
     from retarget.retargeting.sequence import export_sequence, extract_keyframes, save_sequence
     from retarget.robots.model import load_robot
 
-    if Path(source).is_dir():
-        from retarget.tracking.human import motion_from_track
-        from retarget.tracking.track import read_track_dir
-
-        track_, metres = read_track_dir(source)
-        motion = motion_from_track(track_, metres, source=str(source))
-    else:
-        motion = load_motion(source, units=units, up=up, mapping=mapping)
+    motion = _source_motion(source, units, up, mapping)
     src = motion.source
     click.echo(f"{source}: {motion.n_frames} frames at {1 / motion.frame_time:.1f} fps, units {src.get('units')}, "
                f"up {src.get('up_axis')}, skeleton {src.get('skeleton_height_m', 0):.2f} m")
-    falls = find_falls(motion)
-    print_falls(falls)
     if list_only:
+        print_falls(find_falls(motion))
         return
-    first, last = choose_fall(motion, falls, index=fall_index, start=start, end=end)
     robot = load_robot(robot_name)
-    click.echo(f"retargeting frames {first}..{last - 1} onto {robot.name} with {backend}")
-    with tqdm(total=last - first, unit="frame", disable=None) as bar:
-        seq = retarget(motion, robot, first, last, backend=backend, time_scale=time_scale, progress=bar.update)
-    if keyframes is not None:
-        from dataclasses import replace
+    with tqdm(unit="frame", disable=None) as bar:
+        def advance(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
 
+        run = retarget_fall(motion, robot, fall_index=fall_index, start=start, end=end, backend=backend,
+                            time_scale=time_scale, progress=advance)
+    print_falls(run.falls)
+    click.echo(f"retargeted frames {run.first}..{run.last - 1} onto {robot.name} with {backend}")
+    seq = run.sequence
+    if keyframes is not None:
         seq = replace(seq, keyframes=extract_keyframes(seq, count=keyframes))
     save_sequence(seq, output)
     click.echo(quality_summary(seq))
@@ -71,3 +72,16 @@ def seed(source, robot_name, fall_index, start, end, backend, time_scale, units,
         click.echo(f"wrote {export_sequence(seq, csv_path)}")
     if naoqi_path:
         click.echo(f"wrote {export_sequence(seq, naoqi_path)}")
+
+
+def _source_motion(source: str, units: str, up: str, mapping: str | None) -> Motion:
+    """The human motion of SOURCE: a track folder of `retarget track`, or a motion file read by `load_motion`."""
+    if Path(source).is_dir():
+        from retarget.tracking.human import motion_from_track
+        from retarget.tracking.track import read_track_dir
+
+        track, metres = read_track_dir(source)
+        return motion_from_track(track, metres, source=str(source))
+    from retarget.mocap.motion import load_motion
+
+    return load_motion(source, units=units, up=up, mapping=mapping)

@@ -12,6 +12,7 @@ From the pelvis height h(t) (smoothed over 0.1 s) and the standing pelvis height
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -27,9 +28,9 @@ NON_FOOT = ("head", "head_top", "chest", "pelvis", "l_shoulder", "r_shoulder", "
 
 
 @dataclass(frozen=True)
-class Fall:
-    """One fall: frames (into the clip) and times (s), drop of the pelvis (m), peak descent speed (m/s),
-    and the body point that reached the floor first."""
+class HumanFall:
+    """One human fall found in a clip (not a robot's scored fall): frames (into the clip) and times (s), drop of
+    the pelvis (m), peak descent speed (m/s), and the body point that reached the floor first."""
 
     index: int
     onset: int
@@ -54,7 +55,7 @@ def _smooth(x: np.ndarray, n: int) -> np.ndarray:
     return np.convolve(pad, k, mode="valid")
 
 
-def find_falls(motion: Motion) -> list[Fall]:
+def find_falls(motion: Motion) -> list[HumanFall]:
     """All falls in the clip, in time order (see module doc for the rules)."""
     dt = motion.frame_time
     h = _smooth(motion.kp("pelvis")[:, 2], max(1, round(0.1 / dt)))
@@ -62,7 +63,7 @@ def find_falls(motion: Motion) -> list[Fall]:
     v = np.gradient(h, dt)
     low_names = [k for k in NON_FOOT if motion.has(k)]
     low = np.array([motion.kp(k)[:, 2] - CONTACT_HEIGHT_BY_KEYPOINT.get(k, CONTACT_HEIGHT_M) for k in low_names])
-    falls: list[Fall] = []
+    falls: list[HumanFall] = []
     armed = False
     t = 0
     T = len(h)
@@ -92,14 +93,14 @@ def find_falls(motion: Motion) -> list[Fall]:
         h_min = float(h[ground:stop].min())
         end = max(impact, ground + int(np.nonzero(h[ground:stop] <= h_min + 0.02)[0][0]))
         if h[onset] - h_min >= 0.4 * hs:
-            falls.append(Fall(len(falls), onset, impact, end, onset * dt, impact * dt, end * dt,
+            falls.append(HumanFall(len(falls), onset, impact, end, onset * dt, impact * dt, end * dt,
                               float(h[onset] - h_min), float(-v[onset:end + 1].min()), contact))
         armed = False
         t = end + 1
     return falls
 
 
-def choose_fall(motion: Motion, falls: list[Fall], *, index: int | None = None, start: float | None = None,
+def choose_fall(motion: Motion, falls: Sequence[HumanFall], *, index: int | None = None, start: float | None = None,
                 end: float | None = None) -> tuple[int, int]:
     """Frame range [first, last) to retarget: a found fall by index (default the first), or a time range (s)."""
     if start is not None or end is not None:

@@ -1,20 +1,36 @@
-"""Whole-body IK backends on the robot's Pinocchio model: PlaCo (default) and pink.
+"""Whole-body IK on the robot's Pinocchio model: the interface every backend implements, its inputs, and the
+registry of backends.
 
-Both solve one frame at a time, warm-started from the previous frame, with the same tasks and weights:
-frame tasks (position + orientation) for pelvis, torso and feet, position tasks for hands and head, a weak
-posture task towards the standing posture; joint limits as hard constraints, joint speed limits over the
-frame's duration, and coupled joints (the NAO's HipYawPitch) as a hard equality.
+A backend solves one frame at a time, warm-started from the previous frame, with the same tasks and weights:
+frame tasks (position + orientation) for pelvis, torso and feet, position tasks for hands and head, a weak posture
+task towards the standing posture; joint limits as hard constraints, joint speed limits over the frame's duration,
+and coupled joints (the NAO's HipYawPitch) as a hard equality.
+
+All poses are in the world frame (z up, floor at z = 0): positions in m, rotations as (3, 3) matrices R_world_frame,
+quaternions w-x-y-z. Joint angles are in `Robot.joint_names` order, rad.
+
+Adding a backend: one module defining a class with the `IKBackend` interface and a constructor
+``(robot: Robot, weights: IKWeights | None)``, and one line in `BACKENDS` naming it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import importlib
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING, Protocol
 
-import numpy as np
+from retarget.errors import RetargetError
 
-from retarget.conventions import quat_xyzw_to_wxyz
-from retarget.robots.model import Robot
-from retarget.robots.pinocchio_model import pin_joint_q_index, pinocchio_model, placo_robot
+if TYPE_CHECKING:  # kept out at run time: the CLI imports this module to list the backends
+    import numpy as np
+
+    from retarget.robots.model import Robot
+
+BACKENDS: dict[str, str] = {
+    "placo": "retarget.retargeting.placo_backend:PlacoIK",
+    "pink": "retarget.retargeting.pink_backend:PinkIK",
+}
+"""IK backend name → ``module:class`` implementing `IKBackend` (imported when first used)."""
 
 
 @dataclass(frozen=True)
@@ -32,9 +48,10 @@ class IKWeights:
     posture: float = 5e-2
 
 
-@dataclass
+@dataclass(frozen=True)
 class FrameTargets:
-    """World targets for one frame: positions (3,) m, rotations (3, 3)."""
+    """World targets of the task frames: positions p_world_frame (m) and rotations R_world_frame, either for one
+    frame (positions (3,), rotations (3, 3)) or along a clip (positions (T, 3), rotations (T, 3, 3))."""
 
     pelvis_pos: np.ndarray
     pelvis_rot: np.ndarray
@@ -47,147 +64,33 @@ class FrameTargets:
     right_foot_pos: np.ndarray
     right_foot_rot: np.ndarray
 
+    def at(self, t: int) -> FrameTargets:
+        """The targets of frame t of a clip's targets."""
+        return FrameTargets(**{f.name: getattr(self, f.name)[t] for f in fields(self)})
 
-def _T(R: np.ndarray, p: np.ndarray) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R, p
-    return T
-
-
-class PlacoIK:
-    """PlaCo `KinematicsSolver` backend."""
-
-    name = "placo"
-
-    def __init__(self, robot: Robot, weights: IKWeights | None = None) -> None:
-        import placo
-
-        self.robot = robot
-        self.bot = placo_robot(robot)
-        self.solver = placo.KinematicsSolver(self.bot)
-        s = self.solver
-        s.mask_fbase(False)
-        s.enable_joint_limits(True)
-        s.enable_velocity_limits(True)
-        for j in robot.joints:
-            self.bot.set_velocity_limit(j.name, j.velocity)
-        f = robot.frames
-        weights = weights or IKWeights()
-        w = IKWeights(**{k: v * v for k, v in weights.__dict__.items()})  # PlaCo weighs squared errors
-        self.pelvis = s.add_frame_task(f["pelvis"], np.eye(4))
-        self.pelvis.configure("pelvis", "soft", w.pelvis_position, w.pelvis_orientation)
-        self.torso = s.add_orientation_task(f["torso"], np.eye(3))
-        self.torso.configure("torso", "soft", w.torso_orientation)
-        self.feet = []
-        for side in ("left", "right"):
-            t = s.add_frame_task(f[f"{side}_foot"], np.eye(4))
-            t.configure(f"{side}_foot", "soft", w.foot_position, w.foot_orientation)
-            self.feet.append(t)
-        self.hands = []
-        for side in ("left", "right"):
-            t = s.add_position_task(f[f"{side}_hand"], np.zeros(3))
-            t.configure(f"{side}_hand", "soft", w.hand_position)
-            self.hands.append(t)
-        self.head = s.add_position_task(f["head"], np.zeros(3))
-        self.head.configure("head", "soft", w.head_position)
-        posture = s.add_joints_task()
-        posture.set_joints(dict(zip(robot.joint_names, robot.standing.tolist())))
-        posture.configure("posture", "soft", w.posture)
-        self.qi = pin_joint_q_index(robot, self.bot.model)
-        for follower, leader in robot.couplings:
-            A = np.zeros((2, self.bot.model.nq))
-            A[0, self.qi[robot.index(follower)]], A[0, self.qi[robot.index(leader)]] = 1.0, -1.0
-            A[1] = -A[0]
-            c = s.add_joint_space_half_spaces_constraint(A, np.zeros(2))
-            c.configure("coupling", "hard")
-
-    def reset(self, base_pos: np.ndarray, base_rot: np.ndarray, q: np.ndarray) -> None:
-        """Start from a configuration (base position (3,) m, rotation (3, 3), joints (n,) rad)."""
-        for name, v in zip(self.robot.joint_names, q):
-            self.bot.set_joint(name, float(v))
-        self.bot.set_T_world_fbase(_T(base_rot, base_pos))
-        self.bot.update_kinematics()
-
-    def solve(self, tg: FrameTargets, dt: float, iterations: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One frame: returns base position (3,), base quaternion w-x-y-z (4,), joints (n,)."""
-        self.pelvis.T_world_frame = _T(tg.pelvis_rot, tg.pelvis_pos)
-        self.torso.R_world_frame = tg.torso_rot
-        self.feet[0].T_world_frame = _T(tg.left_foot_rot, tg.left_foot_pos)
-        self.feet[1].T_world_frame = _T(tg.right_foot_rot, tg.right_foot_pos)
-        self.hands[0].target_world = tg.left_hand_pos
-        self.hands[1].target_world = tg.right_hand_pos
-        self.head.target_world = tg.head_pos
-        self.solver.dt = dt / iterations
-        for _ in range(iterations):
-            self.solver.solve(True)
-            self.bot.update_kinematics()
-        q = self.bot.state.q
-        return q[:3].copy(), quat_xyzw_to_wxyz(q[3:7].copy()), q[self.qi].copy()
+    def position(self, frame: str) -> np.ndarray:
+        """Position target (3,) or (T, 3) m of a task frame with a position target ("pelvis", "head",
+        "left_hand", "right_hand", "left_foot", "right_foot")."""
+        return getattr(self, f"{frame}_pos")
 
 
-class PinkIK:
-    """pink backend (differential IK on the same Pinocchio model, QP solved by daqp)."""
+class IKBackend(Protocol):
+    """One whole-body IK solver on one robot, stateful: each `solve` starts from the previous configuration."""
 
-    name = "pink"
+    name: str
 
-    def __init__(self, robot: Robot, weights: IKWeights | None = None) -> None:
-        import pink
-        import pinocchio as pin
-        from pink.limits import ConfigurationLimit, VelocityLimit
-        from pink.tasks import FrameTask, PostureTask
+    def reset(self, p_world_base: np.ndarray, R_world_base: np.ndarray, q: np.ndarray) -> None:
+        """Start from a configuration: base position (3,) m, base rotation (3, 3), joints (n,) rad."""
 
-        self.pin, self.pink = pin, pink
-        self.robot = robot
-        self.model = pinocchio_model(robot).copy()  # joint and speed limits come from the URDF
-        self.data = self.model.createData()
-        self.qi = pin_joint_q_index(robot, self.model)
-        f, w = robot.frames, weights or IKWeights()
-        self.pelvis = FrameTask(f["pelvis"], position_cost=w.pelvis_position, orientation_cost=w.pelvis_orientation)
-        self.torso = FrameTask(f["torso"], position_cost=0.0, orientation_cost=w.torso_orientation)
-        self.feet = [FrameTask(f[f"{s}_foot"], position_cost=w.foot_position, orientation_cost=w.foot_orientation)
-                     for s in ("left", "right")]
-        self.hands = [FrameTask(f[f"{s}_hand"], position_cost=w.hand_position, orientation_cost=0.0)
-                      for s in ("left", "right")]
-        self.head = FrameTask(f["head"], position_cost=w.head_position, orientation_cost=0.0)
-        self.posture = PostureTask(cost=w.posture)
-        q0 = pin.neutral(self.model)
-        q0[self.qi] = robot.standing
-        self.posture.set_target(q0)
-        self.tasks = [self.pelvis, self.torso, *self.feet, *self.hands, self.head, self.posture]
-        self.couplings: list = []
-        self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model)]
-        self.conf = None
-
-    def reset(self, base_pos: np.ndarray, base_rot: np.ndarray, q: np.ndarray) -> None:
-        from scipy.spatial.transform import Rotation
-
-        qpin = self.pin.neutral(self.model)
-        qpin[:3] = base_pos
-        qpin[3:7] = Rotation.from_matrix(base_rot).as_quat()
-        qpin[self.qi] = q
-        self.conf = self.pink.Configuration(self.model, self.data, qpin)
-        from pink.tasks import JointCouplingTask
-
-        self.couplings = [JointCouplingTask([follower, leader], [1.0, -1.0], cost=1.0, configuration=self.conf)
-                          for follower, leader in self.robot.couplings]
-
-    def solve(self, tg: FrameTargets, dt: float, iterations: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        SE3 = self.pin.SE3
-        eye = np.eye(3)
-        self.pelvis.set_target(SE3(tg.pelvis_rot, tg.pelvis_pos))
-        self.torso.set_target(SE3(tg.torso_rot, np.zeros(3)))
-        self.feet[0].set_target(SE3(tg.left_foot_rot, tg.left_foot_pos))
-        self.feet[1].set_target(SE3(tg.right_foot_rot, tg.right_foot_pos))
-        self.hands[0].set_target(SE3(eye, tg.left_hand_pos))
-        self.hands[1].set_target(SE3(eye, tg.right_hand_pos))
-        self.head.set_target(SE3(eye, tg.head_pos))
-        h = dt / iterations
-        for _ in range(iterations):
-            v = self.pink.solve_ik(self.conf, self.tasks, h, solver="daqp", limits=self.limits,
-                                   constraints=self.couplings or None, safety_break=False)
-            self.conf.integrate_inplace(v, h)
-        q = self.conf.q
-        return q[:3].copy(), quat_xyzw_to_wxyz(q[3:7].copy()), q[self.qi].copy()
+    def solve(self, targets: FrameTargets, dt: float, iterations: int = 2) -> tuple[np.ndarray, np.ndarray,
+                                                                                     np.ndarray]:
+        """Track one frame's targets over `dt` s (joint speed limits apply over dt) in `iterations` steps; returns
+        the base position (3,) m, base quaternion w-x-y-z (4,) and joints (n,) rad."""
 
 
-BACKENDS = {"placo": PlacoIK, "pink": PinkIK}
+def make_backend(name: str, robot: Robot, weights: IKWeights | None = None) -> IKBackend:
+    """The IK backend registered as `name` in `BACKENDS`, built for `robot` with task `weights`."""
+    if name not in BACKENDS:
+        raise RetargetError(f"unknown IK backend {name!r}", fix=f"use one of {', '.join(BACKENDS)}")
+    module, cls = BACKENDS[name].split(":")
+    return getattr(importlib.import_module(module), cls)(robot, weights)

@@ -10,12 +10,17 @@ where the foot is on the ground). Time scales by sqrt(L_robot / L_human) (Froude
 
 After IK the whole robot is lifted where any shape would be below the floor (the joint targets are not
 changed by this; the lift is reported).
+
+Entry points, from the most to the least done for the caller: `retarget_file` (a motion file's fall → sequence),
+`retarget_fall` (a loaded motion's fall → `RetargetRun`: the falls found, the frames chosen, the sequence) and
+`retarget` (given frames of a motion → sequence).
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,101 +28,128 @@ import pinocchio as pin
 
 from retarget.errors import RetargetError
 from retarget.io import provenance
-from retarget.mocap.motion import Motion
-from retarget.retargeting.ik import BACKENDS, FrameTargets, IKWeights
-from retarget.retargeting.quality import TASK_FRAMES, quality_report
-from retarget.retargeting.sequence import FallSequence, extract_keyframes
+from retarget.mocap.falls import HumanFall, choose_fall, find_falls
+from retarget.mocap.motion import Motion, load_motion
+from retarget.retargeting.ik import IKWeights, make_backend
+from retarget.retargeting.quality import TASK_FRAMES, QualityReport, keypoint_errors, quality_report
+from retarget.retargeting.sequence import BASE_DECIMALS, BaseTrajectory, FallSequence, extract_keyframes
 from retarget.retargeting.targets import human_targets
 from retarget.robots.geometry import lowest_points, self_collisions
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import pinocchio_model, to_pin_q
 
 DEFAULT_WEIGHTS = IKWeights()
+SETTLE_SOLVES = 30  # IK solves onto the first frame before the fall starts (no speed limit: dt = 1 s)
+
+Progress = Callable[[int, int], None]
+"""Called after each retargeted frame with (frames done, frames to do)."""
 
 
 def retarget(motion: Motion, robot: Robot, first: int = 0, last: int | None = None, *, backend: str = "placo",
              time_scale: float | None = None, weights: IKWeights = DEFAULT_WEIGHTS, iterations: int = 2,
-             check_self_collisions: bool = True, progress: Callable[[int], None] | None = None) -> FallSequence:
-    """Retarget frames first..last-1 of a human motion onto `robot`; returns the sequence with its quality
-    report in `diagnostics`."""
-    if backend not in BACKENDS:
-        raise RetargetError(f"unknown IK backend {backend!r}", fix=f"use one of {', '.join(BACKENDS)}")
+             check_self_collisions: bool = True, progress: Progress | None = None) -> FallSequence:
+    """Retarget frames first..last-1 of a human motion onto `robot` with the IK `backend` (see `BACKENDS`);
+    returns the sequence with its base trajectory and its quality report (`QualityReport.as_dict`) in
+    `diagnostics`."""
+    ik = make_backend(backend, robot, weights)
     last = motion.n_frames if last is None else last
     if not 0 <= first < last - 1 < motion.n_frames:
         raise RetargetError(f"frame range {first}..{last} is empty or outside the clip ({motion.n_frames} frames)")
-    tg, scaling = human_targets(motion, robot, first, last)
+    targets, scaling = human_targets(motion, robot, first, last)
     geo_scale = scaling["robot_pelvis_height_m"] / scaling["human_pelvis_height_m"]
     ts = float(np.sqrt(geo_scale)) if time_scale is None else float(time_scale)
     if not ts > 0:
         raise RetargetError(f"time scale must be positive, got {ts}")
     dt = motion.frame_time * ts
     T = last - first
-    ik = BACKENDS[backend](robot, weights)
-    ik.reset(tg["pelvis_pos"][0], tg["pelvis_rot"][0], robot.standing)
-
-    def frame(t: int) -> FrameTargets:
-        return FrameTargets(**{k: v[t] for k, v in tg.items()})
-
-    for _ in range(30):  # settle onto the first frame (no speed limit before the fall starts)
-        ik.solve(frame(0), 1.0, iterations=1)
-    base = np.zeros((T, 3))
-    quat = np.zeros((T, 4))
+    ik.reset(targets.pelvis_pos[0], targets.pelvis_rot[0], robot.standing)
+    for _ in range(SETTLE_SOLVES):
+        ik.solve(targets.at(0), 1.0, iterations=1)
+    p_world_base = np.zeros((T, 3))
+    quat_world_base = np.zeros((T, 4))  # w-x-y-z
     q = np.zeros((T, robot.n))
     t0 = time.perf_counter()
     for t in range(T):
-        base[t], quat[t], q[t] = ik.solve(frame(t), dt, iterations)
-        if not (np.isfinite(q[t]).all() and np.isfinite(base[t]).all()):
+        p_world_base[t], quat_world_base[t], q[t] = ik.solve(targets.at(t), dt, iterations)
+        if not (np.isfinite(q[t]).all() and np.isfinite(p_world_base[t]).all()):
             raise RetargetError(f"the {backend} IK diverged at frame {first + t} (t = {t * dt:.3f} s)",
                                 file=motion.source.get("file"),
                                 fix="try the other backend (--backend) or check the clip's keypoints there")
         if progress:
-            progress(1)
+            progress(t + 1, T)
     ik_seconds = time.perf_counter() - t0
     q = np.clip(q, robot.lower, robot.upper)  # remove solver round-off (< 1e-9 rad) at the limits
     model = pinocchio_model(robot)
-    qpins = np.array([to_pin_q(robot, model, base[t], quat[t], q[t]) for t in range(T)])
-    diag = quality_report(robot, tg, qpins, q, dt)  # the IK's own tracking, before the floor lift
-    low = lowest_points(robot, qpins)
-    lift = np.maximum(0.0, -low)
-    base[:, 2] += lift
-    qpins[:, 2] += lift
-    diag.update({"floor_lift_max_m": float(lift.max()), "floor_lift_frames": int((lift > 0).sum()),
-                 "lowest_point_after_lift_m": float(low.min() + lift[np.argmin(low)]) if T else 0.0,
-                 "ik_seconds": ik_seconds, "ik_frames_per_second": T / ik_seconds if ik_seconds > 0 else None})
-    if check_self_collisions:
-        diag["self_collisions"] = self_collisions(robot, base, quat, q)
-    times = np.arange(T) * dt
+    qpins = np.array([to_pin_q(robot, model, p_world_base[t], quat_world_base[t], q[t]) for t in range(T)])
+    errors = keypoint_errors(robot, targets, qpins)  # the IK's own tracking, before the floor lift
+    lowest = lowest_points(robot, qpins)
+    lift = np.maximum(0.0, -lowest)
+    p_world_base[:, 2] += lift
+    collisions = self_collisions(robot, p_world_base, quat_world_base, q) if check_self_collisions else None
+    report = quality_report(robot, errors, q, dt, lift, lowest, ik_seconds, collisions)
     prov = provenance({"motion": motion.source.get("file", "")} if motion.source.get("file") else None,
                       backend=backend, time_scale=ts, frames=[int(first), int(last)], iterations=iterations,
                       weights=weights.__dict__, **scaling)
     prov["motion"] = dict(motion.source)
-    prov["base_trajectory"] = {"position": base.round(6).tolist(), "quaternion_wxyz": quat.round(6).tolist()}
-    seq = FallSequence(robot.name, robot.joint_names, times, q, (), prov, diag)
-    return FallSequence(seq.robot, seq.joint_names, seq.times, seq.targets, extract_keyframes(seq), prov, diag)
+    # rounded as the sequence file keeps it, so that a sequence equals its saved copy
+    base = BaseTrajectory(p_world_base.round(BASE_DECIMALS), quat_world_base.round(BASE_DECIMALS))
+    seq = FallSequence(robot.name, robot.joint_names, np.arange(T) * dt, q, (), prov, report.as_dict(), base)
+    return replace(seq, keyframes=extract_keyframes(seq))
+
+
+@dataclass(frozen=True)
+class RetargetRun:
+    """A human clip's fall retargeted: the motion, the human falls found in it, the frames [first, last) of the
+    clip retargeted and the robot sequence."""
+
+    motion: Motion
+    falls: tuple[HumanFall, ...]
+    first: int
+    last: int
+    sequence: FallSequence
+
+    @property
+    def quality(self) -> QualityReport:
+        """The sequence's quality report."""
+        return QualityReport.from_dict(self.sequence.diagnostics)
+
+
+def retarget_fall(motion: Motion, robot: Robot, *, fall_index: int | None = None, start: float | None = None,
+                  end: float | None = None, backend: str = "placo", time_scale: float | None = None,
+                  check_self_collisions: bool = True, progress: Progress | None = None) -> RetargetRun:
+    """A human fall of a clip retargeted onto the robot: the fall found at `fall_index` (default the first), or
+    the time range `start`..`end` (s) of the clip; the other options as for `retarget`."""
+    falls = tuple(find_falls(motion))
+    first, last = choose_fall(motion, falls, index=fall_index, start=start, end=end)
+    seq = retarget(motion, robot, first, last, backend=backend, time_scale=time_scale,
+                   check_self_collisions=check_self_collisions, progress=progress)
+    return RetargetRun(motion, falls, first, last, seq)
+
+
+def retarget_file(path: str | Path, robot: Robot, *, fall_index: int | None = None, start: float | None = None,
+                  end: float | None = None, backend: str = "placo", time_scale: float | None = None,
+                  units: str = "auto", up: str = "auto", mapping: str | Path | None = None,
+                  check_self_collisions: bool = True, progress: Progress | None = None) -> FallSequence:
+    """The sequence of a human motion file's fall (BVH or .motion.json, read with `units`, `up` and the skeleton
+    `mapping` file as by `load_motion`), retarget as by `retarget_fall`."""
+    motion = load_motion(path, units=units, up=up, mapping=mapping)
+    return retarget_fall(motion, robot, fall_index=fall_index, start=start, end=end, backend=backend,
+                         time_scale=time_scale, check_self_collisions=check_self_collisions,
+                         progress=progress).sequence
 
 
 def sequence_frame_positions(robot: Robot, seq: FallSequence, frames: tuple[str, ...] = TASK_FRAMES) -> np.ndarray:
-    """(T, len(frames), 3) world positions (m) of semantic frames along a retargeted sequence, using the base
-    trajectory that the retargeting recorded in its provenance."""
+    """(T, len(frames), 3) world positions (m) of semantic frames along a retargeted sequence, placed by its base
+    trajectory."""
+    if seq.base is None:
+        raise RetargetError("the sequence has no base trajectory (a designed sequence has none)",
+                            fix="use a sequence retargeted from a human motion (retarget seed)")
     model = pinocchio_model(robot)
     data = model.createData()
-    bt = seq.provenance["base_trajectory"]
-    base, quat = np.asarray(bt["position"]), np.asarray(bt["quaternion_wxyz"])
     ids = [model.getFrameId(robot.frames[k], pin.FrameType.BODY) for k in frames]
     q = seq.for_robot(robot.joint_names)
     out = np.zeros((len(q), len(ids), 3))
-    for t in range(len(q)):
-        pin.framesForwardKinematics(model, data, to_pin_q(robot, model, base[t], quat[t], q[t]))
+    for t, (p_world_base, quat_world_base) in enumerate(zip(seq.base.position, seq.base.quaternion_wxyz)):
+        pin.framesForwardKinematics(model, data, to_pin_q(robot, model, p_world_base, quat_world_base, q[t]))
         out[t] = [data.oMf[i].translation for i in ids]
     return out
-
-
-def retarget_file(path: str | Path, robot: Robot, fall_index: int | None = None) -> FallSequence:
-    """A human motion file's fall (the first found, or `fall_index`) retargeted onto the robot with the
-    defaults of `retarget seed`."""
-    from retarget.mocap.falls import choose_fall, find_falls
-    from retarget.mocap.motion import load_motion
-
-    motion = load_motion(path)
-    first, last = choose_fall(motion, find_falls(motion), index=fall_index)
-    return retarget(motion, robot, first, last)

@@ -1,8 +1,9 @@
 """The robot fall sequence: a versioned JSON file, keyframes, and exports (CSV, NAOqi timeline).
 
 A `FallSequence` holds times (T,) s from the fall's start, joint targets (T, n) rad in the robot's joint
-order, optional keyframe indices, provenance (source motion, mapping, scale, time scale, versions) and
-diagnostics (the retargeting quality report).
+order, optional keyframe indices, provenance (source motion, mapping, scale, time scale, versions),
+diagnostics (the retargeting quality report, `retarget.retargeting.quality.QualityReport.as_dict`) and, for a
+retargeted sequence, the base trajectory the IK found (a designed sequence has none).
 """
 
 from __future__ import annotations
@@ -20,11 +21,36 @@ from retarget.errors import RetargetError
 from retarget.io import read_json, write_json_atomic, write_text_atomic
 
 SEQUENCE_FORMAT = "retarget-fall/1"
+BASE_DECIMALS = 6  # a file keeps the base trajectory to 1e-6 (m, quaternion components)
+
+
+@dataclass(frozen=True)
+class BaseTrajectory:
+    """The robot's floating base along a sequence, in the world frame (z up, floor at z = 0): position (T, 3) m
+    and orientation as quaternions (T, 4) w-x-y-z."""
+
+    position: np.ndarray
+    quaternion_wxyz: np.ndarray
+
+    def __post_init__(self) -> None:
+        p, q = np.asarray(self.position, dtype=float), np.asarray(self.quaternion_wxyz, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 3 or q.shape != (len(p), 4):
+            raise ValueError(f"base position (T, 3) and quaternion (T, 4) expected, got {p.shape}, {q.shape}")
+        if not (np.isfinite(p).all() and np.isfinite(q).all()):
+            raise ValueError("the base trajectory must be finite")
+        object.__setattr__(self, "position", p)
+        object.__setattr__(self, "quaternion_wxyz", q)
+
+    def as_dict(self) -> dict[str, Any]:
+        """The trajectory as its file's JSON object (rounded to `BASE_DECIMALS`)."""
+        return {"position": np.round(self.position, BASE_DECIMALS).tolist(),
+                "quaternion_wxyz": np.round(self.quaternion_wxyz, BASE_DECIMALS).tolist()}
 
 
 @dataclass(frozen=True)
 class FallSequence:
-    """A robot fall: times (T,) s, strictly increasing from 0; targets (T, n) rad."""
+    """A robot fall: times (T,) s, strictly increasing from 0; targets (T, n) rad; for a retargeted fall, the
+    base trajectory over the same T frames (None for a designed one)."""
 
     robot: str
     joint_names: tuple[str, ...]
@@ -33,6 +59,7 @@ class FallSequence:
     keyframes: tuple[int, ...] = ()
     provenance: Mapping[str, Any] = field(default_factory=dict)
     diagnostics: Mapping[str, Any] = field(default_factory=dict)
+    base: BaseTrajectory | None = None
 
     def __post_init__(self) -> None:
         t, q = np.asarray(self.times, dtype=float), np.asarray(self.targets, dtype=float)
@@ -42,6 +69,8 @@ class FallSequence:
             raise ValueError("a sequence needs at least 2 strictly increasing times")
         if not (np.isfinite(t).all() and np.isfinite(q).all()):
             raise ValueError("times and targets must be finite")
+        if self.base is not None and len(self.base.position) != len(t):
+            raise ValueError(f"the base trajectory has {len(self.base.position)} frames, the sequence {len(t)}")
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "targets", q)
 
@@ -65,10 +94,27 @@ class FallSequence:
 
 
 def sequence_to_dict(seq: FallSequence) -> dict[str, Any]:
-    """The sequence as its file's JSON object (times and targets rounded to 1e-9)."""
-    return {"format": SEQUENCE_FORMAT, "robot": seq.robot, "joint_names": list(seq.joint_names),
-            "times": np.round(seq.times, 9).tolist(), "targets": np.round(seq.targets, 9).tolist(),
-            "keyframes": list(seq.keyframes), "provenance": dict(seq.provenance), "diagnostics": dict(seq.diagnostics)}
+    """The sequence as its file's JSON object (times and targets rounded to 1e-9; "base_trajectory" only for a
+    sequence with a base)."""
+    d = {"format": SEQUENCE_FORMAT, "robot": seq.robot, "joint_names": list(seq.joint_names),
+         "times": np.round(seq.times, 9).tolist(), "targets": np.round(seq.targets, 9).tolist(),
+         "keyframes": list(seq.keyframes)}
+    if seq.base is not None:
+        d["base_trajectory"] = seq.base.as_dict()
+    return {**d, "provenance": dict(seq.provenance), "diagnostics": dict(seq.diagnostics)}
+
+
+def _base_from_dict(bt: Any, file: str | Path | None) -> BaseTrajectory | None:
+    """The base trajectory of a file's "base_trajectory" object (None: the sequence has none)."""
+    if bt is None:
+        return None
+    try:
+        return BaseTrajectory(np.array(bt["position"], dtype=float), np.array(bt["quaternion_wxyz"], dtype=float))
+    except KeyError as exc:
+        raise RetargetError(f"missing field {exc.args[0]!r}", file=file, where="base_trajectory") from None
+    except (ValueError, TypeError) as exc:
+        raise RetargetError(str(exc), file=file, where="base_trajectory",
+                            fix="retarget the fall again (retarget seed) to write its base trajectory") from None
 
 
 def sequence_from_dict(d: Any, file: str | Path | None = None) -> FallSequence:
@@ -79,10 +125,13 @@ def sequence_from_dict(d: Any, file: str | Path | None = None) -> FallSequence:
     for key in ("robot", "joint_names", "times", "targets"):
         if key not in d:
             raise RetargetError(f"missing field {key!r}", file=file, where=key)
+    provenance = dict(d.get("provenance", {}))
+    older = provenance.pop("base_trajectory", None)  # where files kept it before it had its own field
+    base = _base_from_dict(d.get("base_trajectory", older), file)
     try:
         return FallSequence(d["robot"], tuple(d["joint_names"]), np.array(d["times"], dtype=float),
                             np.array(d["targets"], dtype=float), tuple(d.get("keyframes", ())),
-                            d.get("provenance", {}), d.get("diagnostics", {}))
+                            provenance, d.get("diagnostics", {}), base)
     except (ValueError, TypeError) as exc:
         raise RetargetError(str(exc), file=file, where="times/targets") from None
 
@@ -120,7 +169,8 @@ def extract_keyframes(seq: FallSequence, *, count: int | None = None, max_error:
 def keyframe_sequence(seq: FallSequence, keyframes: tuple[int, ...]) -> FallSequence:
     """The sequence reduced to its keyframes."""
     k = list(keyframes)
-    return replace(seq, times=seq.times[k], targets=seq.targets[k], keyframes=tuple(range(len(k))))
+    base = None if seq.base is None else BaseTrajectory(seq.base.position[k], seq.base.quaternion_wxyz[k])
+    return replace(seq, times=seq.times[k], targets=seq.targets[k], keyframes=tuple(range(len(k))), base=base)
 
 
 def to_csv(seq: FallSequence) -> str:

@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation
 
 from retarget.errors import RetargetError
 from retarget.mocap.motion import Motion
+from retarget.retargeting.ik import FrameTargets
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import frame_placements, pinocchio_model, to_pin_q
 
@@ -81,8 +82,9 @@ def standing_pelvis_height(motion: Motion) -> float:
     return motion.leg_length + max(0.0, float(np.percentile(ankle, 5)))
 
 
-def human_targets(motion: Motion, robot: Robot, first: int, last: int) -> tuple[dict[str, np.ndarray], dict]:
-    """Robot-scaled world targets (arrays over frames first..last-1) and the scaling used."""
+def human_targets(motion: Motion, robot: Robot, first: int, last: int) -> tuple[FrameTargets, dict[str, float]]:
+    """Robot-scaled world targets over frames first..last-1 (T = last - first: positions (T, 3) m, rotations
+    (T, 3, 3)) and the scaling used (scales, pelvis heights and arm lengths in m, heading in rad)."""
     geo = robot_geometry(robot)
     P = motion.positions
     h_stand = standing_pelvis_height(motion)
@@ -127,4 +129,4 @@ def human_targets(motion: Motion, robot: Robot, first: int, last: int) -> tuple[
     scaling = {"scale": s, "arm_scale": s_arm, "human_pelvis_height_m": h_stand,
                "robot_pelvis_height_m": geo.pelvis_height, "human_arm_length_m": arm_h,
                "robot_arm_length_m": geo.arm_length, "heading_rad": float(yaw0)}
-    return out, scaling
+    return FrameTargets(**out), scaling

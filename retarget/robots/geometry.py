@@ -3,11 +3,13 @@ over a trajectory, and self-collisions (pairs of shapes overlapping)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
 import pinocchio as pin
-from scipy.spatial.transform import Rotation
 
+from retarget.conventions import rpy_matrix
 from retarget.robots.model import Robot
 from retarget.robots.mujoco_model import build_spec
 from retarget.robots.pinocchio_model import pinocchio_model
@@ -19,7 +21,7 @@ def _shape_points(robot: Robot) -> list[tuple[str, np.ndarray, np.ndarray]]:
     for link, (_, shapes) in robot.links.items():
         pts, rad = [], []
         for s in shapes:
-            R = Rotation.from_euler("xyz", s.rpy).as_matrix()
+            R = rpy_matrix(s.rpy)
             c = np.array(s.xyz)
             if s.kind == "sphere":
                 pts.append(c[None]), rad.append([s.size[0]])
@@ -72,9 +74,20 @@ def _adjacent_pairs(robot: Robot) -> set[tuple[str, str]]:
     return pairs
 
 
+@dataclass(frozen=True)
+class SelfCollision:
+    """Two links (not adjacent) whose shapes overlap along a trajectory: link names in sorted order, the number of
+    frames where they do, and the first such frame (index into the trajectory)."""
+
+    bodies: tuple[str, str]
+    frames: int
+    first_frame: int
+
+
 def self_collisions(robot: Robot, base_pos: np.ndarray, base_quat: np.ndarray, q: np.ndarray,
-                    tolerance: float = 0.005) -> list[dict]:
-    """Link pairs (not adjacent) whose shapes overlap by more than `tolerance` (m): frames and first frame."""
+                    tolerance: float = 0.005) -> list[SelfCollision]:
+    """Link pairs (not adjacent) whose shapes overlap by more than `tolerance` (m) along a trajectory of base
+    positions (T, 3) m, base quaternions w-x-y-z (T, 4) and joints (T, n) rad, in sorted order of the pairs."""
     spec = build_spec(robot)
     for g in spec.geoms:
         g.contype = g.conaffinity = 0 if g.name == "floor" else 1
@@ -94,4 +107,4 @@ def self_collisions(robot: Robot, base_pos: np.ndarray, base_quat: np.ndarray, q
                                      model.body(model.geom_bodyid[c.geom2]).name)))
                 if pair not in adjacent:
                     hits.setdefault(pair, set()).add(t)
-    return [{"bodies": list(k), "frames": len(v), "first_frame": min(v)} for k, v in sorted(hits.items())]
+    return [SelfCollision(k, len(v), min(v)) for k, v in sorted(hits.items())]

@@ -1,0 +1,93 @@
+"""PlaCo IK backend: PlaCo's `KinematicsSolver` (QP over joint velocities) on the robot's URDF.
+
+Tasks are soft with PlaCo's squared-error weights (cost^2 of `IKWeights`); joint limits and joint speed limits are
+PlaCo's own constraints; a coupling (follower = leader) is a hard pair of half-spaces in joint space.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import placo
+
+from retarget.conventions import quat_xyzw_to_wxyz
+from retarget.retargeting.ik import FrameTargets, IKWeights
+from retarget.robots.model import Robot
+from retarget.robots.pinocchio_model import pin_joint_q_index, placo_robot
+
+
+def _transform(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """(4, 4) homogeneous transform of rotation R (3, 3) and translation p (3,) m."""
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, p
+    return T
+
+
+class PlacoIK:
+    """PlaCo `KinematicsSolver` backend (the default)."""
+
+    name = "placo"
+
+    def __init__(self, robot: Robot, weights: IKWeights | None = None) -> None:
+        self.robot = robot
+        self.bot = placo_robot(robot)
+        self.solver = placo.KinematicsSolver(self.bot)
+        s = self.solver
+        s.mask_fbase(False)
+        s.enable_joint_limits(True)
+        s.enable_velocity_limits(True)
+        for j in robot.joints:
+            self.bot.set_velocity_limit(j.name, j.velocity)
+        f = robot.frames
+        weights = weights or IKWeights()
+        w = IKWeights(**{k: v * v for k, v in weights.__dict__.items()})  # PlaCo weighs squared errors
+        self.pelvis = s.add_frame_task(f["pelvis"], np.eye(4))
+        self.pelvis.configure("pelvis", "soft", w.pelvis_position, w.pelvis_orientation)
+        self.torso = s.add_orientation_task(f["torso"], np.eye(3))
+        self.torso.configure("torso", "soft", w.torso_orientation)
+        self.feet = []
+        for side in ("left", "right"):
+            t = s.add_frame_task(f[f"{side}_foot"], np.eye(4))
+            t.configure(f"{side}_foot", "soft", w.foot_position, w.foot_orientation)
+            self.feet.append(t)
+        self.hands = []
+        for side in ("left", "right"):
+            t = s.add_position_task(f[f"{side}_hand"], np.zeros(3))
+            t.configure(f"{side}_hand", "soft", w.hand_position)
+            self.hands.append(t)
+        self.head = s.add_position_task(f["head"], np.zeros(3))
+        self.head.configure("head", "soft", w.head_position)
+        posture = s.add_joints_task()
+        posture.set_joints(dict(zip(robot.joint_names, robot.standing.tolist())))
+        posture.configure("posture", "soft", w.posture)
+        self.qi = pin_joint_q_index(robot, self.bot.model)
+        for follower, leader in robot.couplings:
+            A = np.zeros((2, self.bot.model.nq))
+            A[0, self.qi[robot.index(follower)]], A[0, self.qi[robot.index(leader)]] = 1.0, -1.0
+            A[1] = -A[0]
+            c = s.add_joint_space_half_spaces_constraint(A, np.zeros(2))
+            c.configure("coupling", "hard")
+
+    def reset(self, p_world_base: np.ndarray, R_world_base: np.ndarray, q: np.ndarray) -> None:
+        """Start from a configuration: base position (3,) m, base rotation (3, 3), joints (n,) rad."""
+        for name, v in zip(self.robot.joint_names, q):
+            self.bot.set_joint(name, float(v))
+        self.bot.set_T_world_fbase(_transform(R_world_base, p_world_base))
+        self.bot.update_kinematics()
+
+    def solve(self, targets: FrameTargets, dt: float, iterations: int = 2) -> tuple[np.ndarray, np.ndarray,
+                                                                                     np.ndarray]:
+        """Track one frame's targets over `dt` s in `iterations` steps; returns the base position (3,) m, base
+        quaternion w-x-y-z (4,) and joints (n,) rad."""
+        self.pelvis.T_world_frame = _transform(targets.pelvis_rot, targets.pelvis_pos)
+        self.torso.R_world_frame = targets.torso_rot
+        self.feet[0].T_world_frame = _transform(targets.left_foot_rot, targets.left_foot_pos)
+        self.feet[1].T_world_frame = _transform(targets.right_foot_rot, targets.right_foot_pos)
+        self.hands[0].target_world = targets.left_hand_pos
+        self.hands[1].target_world = targets.right_hand_pos
+        self.head.target_world = targets.head_pos
+        self.solver.dt = dt / iterations
+        for _ in range(iterations):
+            self.solver.solve(True)
+            self.bot.update_kinematics()
+        q_pin = self.bot.state.q  # free flyer: position (3,), quaternion x-y-z-w (4,), then the joints
+        return q_pin[:3].copy(), quat_xyzw_to_wxyz(q_pin[3:7].copy()), q_pin[self.qi].copy()
