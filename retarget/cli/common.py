@@ -80,14 +80,16 @@ def report(robot, falls, out, prov) -> None:
         d = f.damage
         if d.status == "ok":
             touched = ", ".join(c.part for c in d.valuable_contacts) or "none"
-            click.echo(f"{f.label:>14}: f = {d.objective:9.3f}; first contact {d.first_contact} at "
-                       f"{d.impact_speed:.2f} m/s; valuable parts on the ground: {touched}; "
+            click.echo(f"{f.label:>14}: f = {d.objective:9.3f}, f* = {d.objective_unit_free:.4f}; first contact "
+                       f"{d.first_contact} at {d.impact_speed:.2f} m/s; valuable parts on the ground: {touched}; "
                        f"{len(d.violations)} threshold/constraint flags")
         else:
             click.echo(f"{f.label:>14}: {d.status}: {'; '.join(d.messages)}")
     if "comparison" in summary and summary["comparison"]["objective"]["ratio_a_over_b"] is not None:
         click.echo(f"ratio f({falls[0].label}) / f({falls[1].label}) = "
                    f"{summary['comparison']['objective']['ratio_a_over_b']:.3f}")
+        click.echo(f"unit-free ratio f*({falls[0].label}) / f*({falls[1].label}) = "
+                   f"{summary['comparison']['objective_unit_free']['ratio_a_over_b']:.3f}")
     click.echo(f"report written to {out}/report.html (tables, plots, damage.json)")
     bad = [f for f in falls if f.damage.status == "diverged"]
     if bad:

@@ -62,7 +62,8 @@ class Violation:
 
 @dataclass
 class DamageReport:
-    """The damage of one fall. impulses (n, 4) N s / N m s in `joints` order; `measures` the registered damage
+    """The damage of one fall. impulses (n, 4) N s / N m s in `joints` order; `objective` the paper's f and
+    `objective_unit_free` f* (retarget.damage.objective); `measures` the registered damage
     measures (`retarget.damage.measures`) by name; `problems` why a fall that is not "ok" was not scored."""
 
     robot: str
@@ -82,6 +83,7 @@ class DamageReport:
     clearance: dict = field(default_factory=dict)
     measures: dict = field(default_factory=dict)  # measure name -> value (its unit in the registry)
     problems: list[str] = field(default_factory=list)
+    objective_unit_free: float | None = None  # f* (retarget.damage.objective): the one to compare falls with
 
     @property
     def worst_joint(self) -> dict[str, str]:

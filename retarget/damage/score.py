@@ -15,10 +15,11 @@ import numpy as np
 from retarget.conventions import shape_lowest_z
 from retarget.damage.impacts import DEBOUNCE_S, IMPACT_MIN_SPEED, find_impacts, first_contact, window_rows
 from retarget.damage.measures import FallContext, compute_all
-from retarget.damage.objective import PAPER, ObjectiveParams, objective
+from retarget.damage.objective import PAPER, UNIT_FREE, ObjectiveParams, objective, unit_free_objective
 from retarget.damage.report import DamageReport, Impact, ValuableContact, Violation
 from retarget.robots import sensors
 from retarget.robots.model import LOADS, Robot, ValuablePart
+from retarget.robots.pinocchio_model import damage_scales
 from retarget.sim.result import SimResult, contact_point, energies, link_motion_at, sensor_index
 
 
@@ -101,7 +102,10 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = PAPER,
     joints = robot.joint_names
     obj_joints = robot.objective_joints
     window = float(robot.damage.window_s if window is None else window)
+    scales = damage_scales(robot)
     pset = {"alpha": list(params.alpha), "mu": params.mu, "gamma": params.gamma, "window_s": window,
+            "unit_free": {"alpha": list(UNIT_FREE.alpha), "mu": UNIT_FREE.mu, "force_scale_N_s": scales[0],
+                          "torque_scale_N_m_s": scales[1]},
             "debounce_s": DEBOUNCE_S, "impact_min_speed": IMPACT_MIN_SPEED, "timestep_s": result.meta.get("timestep_s"),
             "floor_friction": result.meta.get("floor_friction"), "floor_solref": result.meta.get("floor_solref")}
     if result.status != "ok":
@@ -115,11 +119,12 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = PAPER,
     contacts, clearance = valuable_contacts(result, robot, after)
     idx = [joints.index(j) for j in obj_joints]
     f = objective(impulses[idx], robot.weights()[idx], params)
+    f_star = unit_free_objective(impulses[idx], scales, robot.weights()[idx])
     measures = compute_all(FallContext(result, robot, after, impacts, rows, impulses, f))
     return DamageReport(robot.name, "ok", joints, impulses, impacts, first.link if first else None,
                         first.speed if first else None, contacts,
                         violations(result, robot, impulses, first, contacts), f, obj_joints, pset,
-                        _series(result, first) if series else {}, clearance, measures)
+                        _series(result, first) if series else {}, clearance, measures, [], f_star)
 
 
 def _series(result: SimResult, first: Impact | None) -> dict:

@@ -27,12 +27,14 @@ from pathlib import Path
 import numpy as np
 
 from retarget.damage.measures import penalties as measure_penalties
+from retarget.damage.objective import objective, unit_free_objective
 from retarget.damage.report import DamageReport
 from retarget.damage.score import score
 from retarget.errors import RetargetError
 from retarget.io import provenance, write_bytes_atomic, write_json_atomic
 from retarget.retargeting.sequence import FallSequence, extract_keyframes, save_sequence
 from retarget.robots.model import Robot
+from retarget.robots.pinocchio_model import damage_scales
 from retarget.sim.rollout import run_to_trigger, simulate, simulate_batch
 from retarget.sim.scenarios import Scenario
 
@@ -42,9 +44,12 @@ CHECKPOINT_FORMAT = "retarget-optimize/1"
 
 @dataclass(frozen=True)
 class Penalties:
-    """Weights of the constraint penalties. The design cost is f / f_ref + penalties, with f_ref the objective
-    of the no-reaction fall in the same scenario, so the weights mean the same for every robot (1.0 = as bad
-    as the whole no-reaction fall)."""
+    """The design cost's parts. The cost is f / f_ref + penalties, with f the objective named by `objective`
+    ("unit_free": f*, the default; "paper": the paper's f) and f_ref the same objective of the no-reaction fall
+    in the same scenario, so the weights mean the same for every robot (1.0 = as bad as the whole no-reaction
+    fall)."""
+
+    objective: str = "unit_free"
 
     threshold: float = 0.2  # per unit of relative excess of an impulse over its threshold
     impact_speed: float = 0.4  # per m/s above the robot's max_impact_speed
@@ -104,20 +109,26 @@ def decode(design: Design, robot: Robot, x: np.ndarray) -> FallSequence:
     return FallSequence(robot.name, robot.joint_names, times - times[0], full, tuple(range(K)), prov, {})
 
 
+def design_objective(d: DamageReport, robot: Robot, pen: Penalties) -> float:
+    """The objective the design cost uses (`pen.objective`), with the design's joint weights where given."""
+    if pen.objective not in ("unit_free", "paper"):
+        raise RetargetError(f"unknown design objective {pen.objective!r}", fix="use unit_free or paper")
+    if not pen.joint_weights:
+        return d.objective_unit_free if pen.objective == "unit_free" else d.objective
+    beta = robot.weights()
+    for name, w in pen.joint_weights:
+        beta[robot.index(name)] = w
+    idx = [robot.index(j) for j in d.objective_joints]
+    if pen.objective == "paper":
+        return objective(d.impulses[idx], beta[idx])
+    return unit_free_objective(d.impulses[idx], damage_scales(robot), beta[idx])
+
+
 def penalised_cost(d: DamageReport, robot: Robot, pen: Penalties, f_ref: float = 1.0) -> tuple[float, dict]:
     """Objective (relative to `f_ref`) plus penalties of one scored fall, and the parts of the sum."""
     if d.status != "ok":
         return FAIL_COST, {"status": d.status}
-    parts = {"objective": d.objective}
-    if pen.joint_weights:
-        from retarget.damage.objective import objective
-
-        beta = robot.weights()
-        for name, w in pen.joint_weights:
-            beta[robot.index(name)] = w
-        idx = [robot.index(j) for j in d.objective_joints]
-        parts["objective"] = objective(d.impulses[idx], beta[idx])
-    parts["objective"] /= f_ref
+    parts = {"objective": design_objective(d, robot, pen) / f_ref}
     thr = robot.thresholds()
     parts["threshold"] = pen.threshold * float(np.maximum(d.impulses / thr - 1.0, 0.0).sum())
     v_max = robot.damage.max_impact_speed
@@ -154,7 +165,8 @@ class Evaluator:
         self.f_ref = []
         for s in self.scenarios:
             d = score(simulate(self.robot, replace(s, reaction="hold")), self.robot)
-            self.f_ref.append(d.objective if d.status == "ok" and d.objective else 1.0)
+            f = design_objective(d, self.robot, self.penalties) if d.status == "ok" else None
+            self.f_ref.append(f if f else 1.0)
 
     def __call__(self, seqs: list[FallSequence]) -> list[tuple[float, list[dict]]]:
         per = []

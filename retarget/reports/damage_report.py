@@ -69,6 +69,8 @@ def comparison(a: DamageReport, b: DamageReport) -> dict:
         return float(x / y) if x is not None and y not in (None, 0) else None
 
     out = {"objective": {"a": a.objective, "b": b.objective, "ratio_a_over_b": ratio(a.objective, b.objective)},
+           "objective_unit_free": {"a": a.objective_unit_free, "b": b.objective_unit_free,
+                                   "ratio_a_over_b": ratio(a.objective_unit_free, b.objective_unit_free)},
            "impact_speed": {"a": a.impact_speed, "b": b.impact_speed,
                             "ratio_a_over_b": ratio(a.impact_speed, b.impact_speed)},
            "first_contact": {"a": a.first_contact, "b": b.first_contact},

@@ -80,3 +80,30 @@ def placo_robot(robot: Robot):
     import placo
 
     return placo.RobotWrapper(str(robot.urdf_path), placo.Flags.ignore_collisions)
+
+
+GRAVITY = 9.81  # m/s²
+
+
+def standing_com_height(robot: Robot) -> float:
+    """Height (m) of the whole-body centre of mass above the floor in the standing posture."""
+    model = pinocchio_model(robot)
+    qpin = to_pin_q(robot, model, np.array([0.0, 0.0, standing_base_height(robot)]), np.array([1.0, 0, 0, 0]),
+                    robot.standing)
+    return float(pin.centerOfMass(model, model.createData(), qpin)[2])
+
+
+def damage_scales(robot: Robot) -> tuple[float, float]:
+    """The robot's own units of impulse: force impulses in m·√(g·h) (N s), torque impulses in m·√(g·h)·h
+    (N m s), with m its mass and h its standing centre-of-mass height. m·√(g·h) is the momentum the whole robot
+    carries when it topples from standing (its centre of mass falls at about √(g·h)), so an impulse of 1 in these
+    units is one fall's worth of momentum through that joint, for a NAO as for an H1."""
+    key = (str(robot.urdf_path), tuple(robot.standing.tolist()), robot.mass)
+    if key not in _SCALES:
+        h = standing_com_height(robot)
+        p = robot.mass * float(np.sqrt(GRAVITY * h))
+        _SCALES[key] = (p, p * h)
+    return _SCALES[key]
+
+
+_SCALES: dict[tuple, tuple[float, float]] = {}
