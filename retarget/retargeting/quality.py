@@ -93,18 +93,21 @@ class QualityReport:
         """The report of a sequence file's "diagnostics" object; a missing or malformed field gets a
         `RetargetError` naming it."""
         try:
-            e = d["keypoint_error_m"]
-            errors = KeypointErrors(tuple(e["per_frame_mean"]), tuple(e["per_frame_max"]), float(e["worst"]),
-                                    float(e["mean"]), dict(e["worst_by_frame"]))
-            sc = d.get("self_collisions")
-            fps = d["ik_frames_per_second"]
-            return cls(int(d["frames"]), float(d["dt_s"]), errors, int(d["joint_limit_violations"]),
-                       dict(d["joint_limit_margin_min_rad"]), dict(d["peak_speed_over_limit"]),
-                       int(d["speed_limit_violations"]), float(d["floor_lift_max_m"]), int(d["floor_lift_frames"]),
-                       float(d["lowest_point_after_lift_m"]), float(d["ik_seconds"]),
-                       None if fps is None else float(fps),
-                       None if sc is None else tuple(SelfCollision((c["bodies"][0], c["bodies"][1]), int(c["frames"]),
-                                                                   int(c["first_frame"])) for c in sc))
+            e, sc, fps = d["keypoint_error_m"], d.get("self_collisions"), d["ik_frames_per_second"]
+            return cls(
+                frames=int(d["frames"]), dt_s=float(d["dt_s"]),
+                keypoint_error=KeypointErrors(tuple(e["per_frame_mean"]), tuple(e["per_frame_max"]),
+                                              float(e["worst"]), float(e["mean"]), dict(e["worst_by_frame"])),
+                joint_limit_violations=int(d["joint_limit_violations"]),
+                joint_limit_margin_min_rad=dict(d["joint_limit_margin_min_rad"]),
+                peak_speed_over_limit=dict(d["peak_speed_over_limit"]),
+                speed_limit_violations=int(d["speed_limit_violations"]),
+                floor_lift_max_m=float(d["floor_lift_max_m"]), floor_lift_frames=int(d["floor_lift_frames"]),
+                lowest_point_after_lift_m=float(d["lowest_point_after_lift_m"]), ik_seconds=float(d["ik_seconds"]),
+                ik_frames_per_second=None if fps is None else float(fps),
+                self_collisions=None if sc is None else tuple(
+                    SelfCollision((c["bodies"][0], c["bodies"][1]), int(c["frames"]), int(c["first_frame"]))
+                    for c in sc))
         except KeyError as exc:
             raise RetargetError(f"the quality report lacks field {exc.args[0]!r}", file=file, where="diagnostics",
                                 fix="retarget the fall again (retarget seed) to write a complete report") from None
@@ -117,7 +120,7 @@ class QualityReport:
         e = self.keypoint_error
         speed = self.peak_speed_over_limit
         fastest = max(speed, key=speed.get)
-        lines = [
+        return [
             f"keypoint error after scaling: mean {e.mean * 1000:.1f} mm, worst {e.worst * 1000:.1f} mm "
             f"({e.worst_frame})",
             f"joint-limit violations: {self.joint_limit_violations}; smallest margin "
@@ -126,10 +129,9 @@ class QualityReport:
             f"{self.speed_limit_violations}",
             f"floor: robot lifted by up to {self.floor_lift_max_m * 1000:.1f} mm in {self.floor_lift_frames} "
             f"frames; lowest point {self.lowest_point_after_lift_m * 1000:.1f} mm",
+            "self-collisions: " + (", ".join(f"{'–'.join(c.bodies)} ({c.frames} frames)"
+                                             for c in self.self_collisions or ()) or "none"),
         ]
-        lines.append("self-collisions: " + (", ".join(f"{'–'.join(c.bodies)} ({c.frames} frames)"
-                                                       for c in self.self_collisions or ()) or "none"))
-        return lines
 
 
 def keypoint_errors(robot: Robot, targets: FrameTargets, qpins: np.ndarray) -> KeypointErrors:
