@@ -10,18 +10,15 @@ import numpy as np
 from bench_sim import interleaved  # benchmarks/ is on the path when run as a script
 
 from retarget.design.optimizer import Evaluator, decode, design_from_sequence, evaluations_to_fraction, optimize
-from retarget.mocap.falls import choose_fall, find_falls
-from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
-from retarget.retargeting.pipeline import retarget
+from retarget.retargeting.pipeline import retarget_file
 from retarget.robots.model import load_robot
 from retarget.sim.scenarios import scenario
 
 
 def main(budget: int = 600) -> None:
     nao = load_robot("nao")
-    m = load_motion(shipped_clip())
-    seq = retarget(m, nao, *choose_fall(m, find_falls(m)), check_self_collisions=False)
+    seq = retarget_file(shipped_clip(), nao, check_self_collisions=False)
     scen = scenario("push-front", after=2.7)  # 3-second falls
     design = design_from_sequence(nao, seq)
     rng = np.random.default_rng(0)

@@ -12,10 +12,8 @@ import mujoco.rollout
 import numpy as np
 
 from retarget.damage.score import score
-from retarget.mocap.falls import choose_fall, find_falls
-from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
-from retarget.retargeting.pipeline import retarget
+from retarget.retargeting.pipeline import retarget_file
 from retarget.robots.model import load_robot
 from retarget.robots.mujoco_model import build_spec
 from retarget.sim.rollout import reaction_controls, run_to_trigger, simulate, simulate_batch
@@ -56,9 +54,7 @@ def bare_model(robot) -> mujoco.MjModel:
 
 def main() -> None:
     nao = load_robot("nao")
-    m = load_motion(shipped_clip())
-    first, last = choose_fall(m, find_falls(m))
-    seq = retarget(m, nao, first, last, check_self_collisions=False)
+    seq = retarget_file(shipped_clip(), nao, check_self_collisions=False)
     scen = scenario("push-front", after=2.7)  # a 3-second fall: 0.3 s to the trigger + 2.7 s
     res = simulate(nao, scen, seq)
     sim_s = res.times[-1]

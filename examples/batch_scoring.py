@@ -3,17 +3,14 @@
 from dataclasses import replace
 
 from retarget.damage.score import score
-from retarget.mocap.falls import choose_fall, find_falls
-from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
-from retarget.retargeting.pipeline import retarget
+from retarget.retargeting.pipeline import retarget_file
 from retarget.robots.model import load_robot
 from retarget.sim.rollout import run_to_trigger, simulate_batch
 from retarget.sim.scenarios import scenario
 
 nao = load_robot("nao")
-motion = load_motion(shipped_clip())
-seq = retarget(motion, nao, *choose_fall(motion, find_falls(motion)), check_self_collisions=False)
+seq = retarget_file(shipped_clip(), nao, check_self_collisions=False)
 scen = scenario("push-front")
 pre = run_to_trigger(nao, scen)  # shared by every candidate
 candidates = [replace(seq, times=seq.times * k) for k in (0.8, 1.0, 1.25, 1.5, 2.0)]  # slower and faster

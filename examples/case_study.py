@@ -23,11 +23,9 @@ import numpy as np
 from retarget.damage.evaluate import evaluate_named
 from retarget.design.optimizer import Penalties, optimize
 from retarget.io import provenance, write_json_atomic, write_text_atomic
-from retarget.mocap.falls import choose_fall, find_falls
-from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import MOCAP_DIR, shipped_clip
 from retarget.reports.damage_report import table_markdown, write_report
-from retarget.retargeting.pipeline import retarget
+from retarget.retargeting.pipeline import retarget_file
 from retarget.robots.model import load_robot
 from retarget.sim.scenarios import scenario
 
@@ -60,8 +58,7 @@ def study(robot_name: str, budget: int, out: Path) -> list[dict]:
     for direction in ("front", "back"):
         name = f"push-{direction}"
         clip = seed_clip(direction)
-        motion = load_motion(clip)
-        seq = retarget(motion, robot, *choose_fall(motion, find_falls(motion)), check_self_collisions=False)
+        seq = retarget_file(clip, robot, check_self_collisions=False)
         scen = scenario(name)
         t0 = time.perf_counter()
         res = optimize(robot, seq, [scenario(name, speed=v) for v in DESIGN_SPEEDS],

@@ -1,17 +1,14 @@
 """Simulate a retargeted fall after a push, score it against no reaction, and write the report."""
 
 from retarget.damage.evaluate import evaluate_named
-from retarget.mocap.falls import choose_fall, find_falls
-from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
 from retarget.reports.damage_report import comparison, write_report
-from retarget.retargeting.pipeline import retarget
+from retarget.retargeting.pipeline import retarget_file
 from retarget.robots.model import load_robot
 from retarget.sim.scenarios import scenario
 
 nao = load_robot("nao")
-motion = load_motion(shipped_clip())
-seq = retarget(motion, nao, *choose_fall(motion, find_falls(motion)))
+seq = retarget_file(shipped_clip(), nao)
 scen = scenario("push-front", speed=1.0)  # pushed from behind: falls forwards
 baseline = evaluate_named(nao, scen, "hold")  # no reaction (the paper's "Head" fall)
 fall = evaluate_named(nao, scen, seq, "retargeted")

@@ -11,10 +11,8 @@ import pytest
 
 from retarget.damage.evaluate import evaluate_named
 from retarget.design.optimizer import Penalties, optimize
-from retarget.mocap.falls import choose_fall, find_falls
-from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
-from retarget.retargeting.pipeline import retarget
+from retarget.retargeting.pipeline import retarget_file
 from retarget.robots.model import load_robot
 from retarget.sim.scenarios import scenario
 
@@ -33,8 +31,7 @@ def designed(direction: str, tmp: str):
     # the back fall is seeded from a captured human fall (LAFAN1, test data): from the authored breakfall the design
     # does not reach these claims (measured: the head touches; 0.79 x no reaction under one other push)
     clip = shipped_clip() if direction == "front" else shared_or_skip(BVH_DIR / "lafan1_pushAndFall1_subject1.bvh")
-    motion = load_motion(clip)
-    seq = retarget(motion, nao, *choose_fall(motion, find_falls(motion)), check_self_collisions=False)
+    seq = retarget_file(clip, nao, check_self_collisions=False)
     penalties = Penalties(joint_weights=tuple((j, HEAD_WEIGHT) for j in HEAD_JOINTS))
     res = optimize(nao, seq, [scenario(f"push-{direction}", speed=v) for v in DESIGN_SPEEDS], f"{tmp}/{direction}",
                    budget=BUDGET, seed=1, penalties=penalties, resume=False)

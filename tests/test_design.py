@@ -12,10 +12,8 @@ import pytest
 
 from retarget.design import optimizer as design_mod
 from retarget.design.optimizer import decode, design_from_sequence, optimize
-from retarget.mocap.falls import choose_fall, find_falls
-from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
-from retarget.retargeting.pipeline import retarget
+from retarget.retargeting.pipeline import retarget_file
 from retarget.retargeting.sequence import save_sequence
 from retarget.robots.model import load_robot
 from retarget.sim.scenarios import scenario
@@ -24,8 +22,7 @@ from retarget.sim.scenarios import scenario
 @cache
 def _seed():
     nao = load_robot("nao")
-    m = load_motion(shipped_clip())
-    return retarget(m, nao, *choose_fall(m, find_falls(m)), check_self_collisions=False)
+    return retarget_file(shipped_clip(), nao, check_self_collisions=False)
 
 
 def test_zero_parameters_decode_to_the_keyframed_seed(nao):

@@ -13,10 +13,8 @@ from conftest import tiny_meta, write_robot
 from retarget.damage.evaluate import evaluate_named
 from retarget.damage.objective import objective
 from retarget.damage.score import load_magnitudes, score
-from retarget.mocap.falls import choose_fall, find_falls
-from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
-from retarget.retargeting.pipeline import retarget
+from retarget.retargeting.pipeline import retarget_file
 from retarget.robots.model import load_robot
 from retarget.robots.mujoco_model import MjIndex, mujoco_model, shaped_links, standing_state
 from retarget.sim.result import energies
@@ -29,9 +27,7 @@ G = 9.81
 @cache
 def _cmu_seq():
     nao = load_robot("nao")
-    m = load_motion(shipped_clip())
-    first, last = choose_fall(m, find_falls(m))
-    return retarget(m, nao, first, last, check_self_collisions=False)
+    return retarget_file(shipped_clip(), nao, check_self_collisions=False)
 
 
 def test_paper_objective_reproduces_the_published_fitness():
@@ -175,9 +171,7 @@ def test_retargeted_fall_that_folds_the_legs_beats_no_reaction(nao):
     """A LAFAN1 push-and-fall (the subject drops onto a knee) retargeted onto the NAO, pushed backwards."""
     from conftest import BVH_DIR, shared_or_skip
 
-    m = load_motion(shared_or_skip(BVH_DIR / "lafan1_pushAndFall1_subject1.bvh"))
-    first, last = choose_fall(m, find_falls(m))
-    seq = retarget(m, nao, first, last, check_self_collisions=False)
+    seq = retarget_file(shared_or_skip(BVH_DIR / "lafan1_pushAndFall1_subject1.bvh"), nao, check_self_collisions=False)
     knee = seq.targets[:, nao.index("LKneePitch")]
     assert knee.max() > nao.standing[nao.index("LKneePitch")] + 0.3  # it folds the legs
     hold = evaluate_named(nao, scenario("push-back"), "hold").damage

@@ -17,25 +17,12 @@ def print_falls(falls) -> None:
 
 def quality_summary(seq) -> str:
     """The retargeting quality report in a few lines."""
-    d = seq.diagnostics
-    err = d["keypoint_error_m"]
-    speed = d["peak_speed_over_limit"]
-    fast = max(speed, key=speed.get)
-    lines = [
-        f"{len(seq.times)} frames, {seq.duration:.3f} s on the robot "
-        f"(time scale {seq.provenance['parameters']['time_scale']:.3f}), {len(seq.keyframes)} keyframes",
-        f"keypoint error after scaling: mean {err['mean'] * 1000:.1f} mm, worst {err['worst'] * 1000:.1f} mm "
-        f"({max(err['worst_by_frame'], key=err['worst_by_frame'].get)})",
-        f"joint-limit violations: {d['joint_limit_violations']}; smallest margin "
-        f"{min(d['joint_limit_margin_min_rad'].values()):.4f} rad",
-        f"peak joint speed: {speed[fast]:.2f} × limit ({fast}); speed-limit violations: {d['speed_limit_violations']}",
-        f"floor: robot lifted by up to {d['floor_lift_max_m'] * 1000:.1f} mm in {d['floor_lift_frames']} frames; "
-        f"lowest point {d['lowest_point_after_lift_m'] * 1000:.1f} mm",
-    ]
-    sc = d.get("self_collisions", [])
-    lines.append("self-collisions: none" if not sc else "self-collisions: " + ", ".join(
-        f"{a}–{b} ({n} frames)" for (a, b), n in ((c["bodies"], c["frames"]) for c in sc)))
-    return "\n".join(lines)
+    from retarget.retargeting.quality import QualityReport
+
+    report = QualityReport.from_dict(seq.diagnostics)
+    return "\n".join([f"{len(seq.times)} frames, {seq.duration:.3f} s on the robot "
+                      f"(time scale {seq.provenance['parameters']['time_scale']:.3f}), {len(seq.keyframes)} keyframes",
+                      *report.summary_lines()])
 
 
 SCENARIO_HELP = ("push-back (pushed from the front, falls backwards), push-front, push-left, push-right, "

@@ -71,21 +71,18 @@ def demo(robot_name, clip, scenario_name, output):
 
     from retarget.damage.evaluate import evaluate_named
     from retarget.io import provenance
-    from retarget.mocap.falls import choose_fall, find_falls
     from retarget.mocap.motion import load_motion
     from retarget.mocap.shipped import DEFAULT_CLIP, shipped_clip
-    from retarget.retargeting.pipeline import retarget
+    from retarget.retargeting.pipeline import retarget_fall
     from retarget.retargeting.sequence import save_sequence
     from retarget.robots.model import load_robot
     from retarget.sim.scenarios import scenario
 
     path = Path(clip) if clip and Path(clip).is_file() else shipped_clip(clip or DEFAULT_CLIP)
     robot = load_robot(robot_name)
-    motion = load_motion(path)
-    falls = find_falls(motion)
-    print_falls(falls)
-    first, last = choose_fall(motion, falls)
-    seq = retarget(motion, robot, first, last)
+    run = retarget_fall(load_motion(path), robot)
+    print_falls(run.falls)
+    seq = run.sequence
     click.echo(quality_summary(seq))
     save_sequence(seq, Path(output) / "fall.json")
     scen = scenario(scenario_name)
