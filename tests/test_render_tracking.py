@@ -16,8 +16,8 @@ def test_tracked_head_speed_matches_the_simulation(nao):
     from retarget.sim.render import SideCamera, render_fall
     from retarget.sim.rollout import simulate
     from retarget.sim.scenarios import scenario
-    from retarget.tracking.calibration import scale_bar, to_metres
-    from retarget.tracking.smoothing import kinematics
+    from retarget.tracking.calibration import ScaleBar, to_metres
+    from retarget.tracking.smoothing import derivatives
     from retarget.tracking.trackers import track_points
 
     res = simulate(nao, scenario("push-back", reaction="hold", after=0.6))
@@ -34,15 +34,15 @@ def test_tracked_head_speed_matches_the_simulation(nao):
     assert track.valid.all()
     assert np.abs(marker[:, 1] - marker[0, 1]).max() < 1e-3  # the marker stays in its plane: one scale holds
     m = cam.m_per_px(marker[0, 1])
-    cal = scale_bar((0.0, 0.0), (1.0 / m, 0.0), 1.0)
-    kin = kinematics(to_metres(track, cal), track.times, "rts")
+    cal = ScaleBar((0.0, 0.0), (1.0 / m, 0.0), 1.0)
+    kin = derivatives(to_metres(track, cal), track.times, "rts")
     v_true = np.linalg.norm(np.gradient(marker[:, [0, 2]], track.times, axis=0), axis=1)
     fast = (v_true > 0.5) & (track.times < track.times[-1] - 0.01)
     rel = np.abs(kin["speed"][fast, 0] - v_true[fast]) / v_true[fast]
     assert rel.mean() < 0.05
     assert abs(kin["speed"][fast, 0].max() - v_true[fast].max()) < 0.05 * v_true[fast].max()
     # the simulated body point the comparison uses is the rendered marker's path
-    from retarget.sim.result import simulated_point
+    from retarget.sim.result import body_point_path
 
-    sim = simulated_point(res, "Head", (0.0, -0.07, 0.055))
+    sim = body_point_path(res, "Head", (0.0, -0.07, 0.055))
     np.testing.assert_allclose(sim["position"][list(rows)], marker[:, [0, 2]], atol=1e-9)

@@ -10,9 +10,9 @@ import pytest
 from video_fixtures import FPS, H, W, render, trajectory, write_png_folder
 
 from retarget.errors import RetargetError
-from retarget.tracking.calibration import homography, scale_bar, to_metres
+from retarget.tracking.calibration import Homography, ScaleBar, to_metres
 from retarget.tracking.readers import VideoError, frames, probe
-from retarget.tracking.smoothing import kinematics
+from retarget.tracking.smoothing import derivatives
 from retarget.tracking.track import TrackingError
 from retarget.tracking.trackers import track_points
 
@@ -47,7 +47,7 @@ def test_speed_and_impact_acceleration(fall_video):
     """Speed error below 2 % of the fall's peak speed outside the impact (and away from the occluded stretch);
     the impact-aware smoother's peak acceleration within 15 %, where fixed low-pass filters cut the peak."""
     track, _ = fall_video
-    pos = to_metres(track, scale_bar((0.0, 0.0), (1000.0, 0.0), 1.0))
+    pos = to_metres(track, ScaleBar((0.0, 0.0), (1000.0, 0.0), 1.0))
     t = track.times
     _, v_true, _, A = trajectory(t)
     peak_true = A - 9.81  # upward deceleration at the middle of the impact (m/s^2)
@@ -55,7 +55,7 @@ def test_speed_and_impact_acceleration(fall_video):
     away &= (t < OCCLUDED[0] / FPS - 0.01) | (t > OCCLUDED[1] / FPS + 0.01)
     peaks = {}
     for method in ("rts", "butterworth", "savgol"):
-        k = kinematics(pos, t, method)
+        k = derivatives(pos, t, method)
         vz = -k["velocity"][:, 0, 1]  # image y is down: downward speed is -v_y
         peaks[method] = float(-(-k["acceleration"][:, 0, 1]).min())
         if method == "rts":
@@ -110,7 +110,7 @@ def test_video_file_rate_from_container_or_override(tmp_path):
         out.write(img)
     out.release()
     info = probe(path)
-    assert info.fps_source == "container" and info.fps == pytest.approx(30.0) and info.n_frames == 10
+    assert info.time_source == "container" and info.fps == pytest.approx(30.0) and info.n_frames == 10
     assert probe(path, fps=500).fps == 500
     assert sum(1 for _ in frames(path, fps=500)) == 10
 
@@ -130,13 +130,13 @@ def test_homography_calibration_recovers_plane_positions():
     world = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.2]], float)
     Hm = np.array([[400, 30, 200], [-20, 380, 150], [0.05, 0.02, 1.0]])
     img = np.array([(Hm @ [x, y, 1])[:2] / (Hm @ [x, y, 1])[2] for x, y in world])
-    cal = homography(img, world)
+    cal = Homography.fit(img, world)
     from retarget.tracking.track import Track
 
     tr = Track(("a",), np.zeros(5), img[:, None, :], np.ones((5, 1)), np.ones((5, 1), bool))
     np.testing.assert_allclose(to_metres(tr, cal)[:, 0], world, atol=1e-6)  # 1 micrometre
     with pytest.raises(RetargetError):
-        homography(img[:3], world[:3])
+        Homography.fit(img[:3], world[:3])
 
 
 def test_cli_track(tmp_path):
@@ -152,6 +152,10 @@ def test_cli_track(tmp_path):
     assert res.returncode == 0, res.stderr[-2000:]
     summary = json.loads((tmp_path / "out" / "track.json").read_text())
     assert summary["fps"] == pytest.approx(500) and summary["invalid_frames"]["m"] == []
+    assert summary["video"]["time_source"] == "override" and summary["video"]["frames"] == 40
+    assert summary["calibration"] == {"kind": "scale_bar", "points_px": [[0.0, 0.0], [1000.0, 0.0]], "length_m": 1.0,
+                                      "m_per_px": 0.001}
+    assert "m" in summary["tracking"]["markers"]  # the round marker was found and tracked marker-centred
     lines = (tmp_path / "out" / "m.csv").read_text().splitlines()
     assert len(lines) == 41 and "speed_m_s" in lines[0]
     assert (tmp_path / "out" / "speed_acceleration.png").is_file()
@@ -183,8 +187,8 @@ def test_comparison_with_a_known_trajectory_is_aligned_and_close(fall_video):
     from retarget.tracking.impact import compare
 
     track, _ = fall_video
-    pos = to_metres(track, scale_bar((0.0, 0.0), (1000.0, 0.0), 1.0))
-    k = kinematics(pos, track.times, "rts")
+    pos = to_metres(track, ScaleBar((0.0, 0.0), (1000.0, 0.0), 1.0))
+    k = derivatives(pos, track.times, "rts")
     tracked = {"times": track.times, "velocity": k["velocity"][:, 0], "acceleration": k["acceleration"][:, 0],
                "jerk": k["jerk"][:, 0]}
     t = np.arange(0, 0.4, 0.002)
@@ -215,7 +219,7 @@ def test_human_fall_from_video_becomes_a_motion_that_retargets(tmp_path, nao):
     frames_, truth, px = render_human()
     tr = track_points(frames_, {n: tuple(p[0]) for n, p in px.items()}, template_half=10, search_half=20)
     assert tr.valid.all()
-    pm = to_metres(tr, scale_bar((0.0, 0.0), (1 / 0.0035, 0.0), 1.0))
+    pm = to_metres(tr, ScaleBar((0.0, 0.0), (1 / 0.0035, 0.0), 1.0))
     m = motion_from_track(tr, pm)
     for n in ("head", "shoulder", "wrist", "hip", "knee", "ankle"):
         key = n if n == "head" else f"l_{n}"
@@ -407,9 +411,75 @@ def test_photron_mraw_recording_gives_the_capture_rate_and_tracks(tmp_path):
                              info_dict={"Record Rate(fps)": 500})
     cih = next(f for f in files if f.endswith((".cih", ".cihx")))
     info = probe(cih)
-    assert (info.kind, info.fps, info.fps_source, info.n_frames) == ("photron", 500.0, "metadata", 20)
+    assert (info.kind, info.fps, info.time_source, info.n_frames) == ("photron", 500.0, "metadata", 20)
     tr = track_points(frames(cih), {"m": (640.3, 300.7)})
     assert np.sqrt(np.mean(np.sum((tr.pos[:, 0] - truth) ** 2, axis=1))) < 0.1
     (tmp_path / "lonely.mraw").write_bytes(b"\0" * 16)
     with pytest.raises(VideoError, match="needs its .cih"):
         probe(tmp_path / "lonely.mraw")
+
+
+TRACKING_MODULES = ("retarget.cli.track", "retarget.tracking.readers", "retarget.tracking.trackers",
+                    "retarget.tracking.calibration", "retarget.tracking.smoothing", "retarget.tracking.track",
+                    "retarget.tracking.pipeline", "retarget.tracking.markers", "retarget.reports.track_report")
+
+
+def test_tracking_modules_import_neither_simulator():
+    import subprocess
+    import sys
+
+    code = (f"import sys\nimport {', '.join(TRACKING_MODULES)}\n"
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'mujoco', 'pinocchio'}))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip() == "[]"
+
+
+def test_track_command_run_loads_neither_simulator(tmp_path):
+    """The whole `retarget track` run (tracking, calibration, smoothing, CSV, JSON and plot) imports neither MuJoCo
+    nor Pinocchio: every module it loads is listed by -X importtime."""
+    import subprocess
+    import sys
+
+    frames_, _ = render(20)
+    folder = write_png_folder(frames_, tmp_path / "frames")
+    res = subprocess.run([sys.executable, "-X", "importtime", "-m", "retarget.cli", "track", str(folder), "--fps",
+                          "500", "--point", "m=640.3,300.7", "--scale-bar", "0,0,1000,0,1.0", "-o",
+                          str(tmp_path / "out")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    loaded = {line.split("|")[-1].strip() for line in res.stderr.splitlines() if line.startswith("import time:")}
+    assert "retarget.tracking.smoothing" in loaded and "retarget.reports.track_report" in loaded
+    assert not {m for m in loaded if m.split(".")[0] in ("mujoco", "pinocchio")}
+    assert (tmp_path / "out" / "speed_acceleration.png").is_file()
+
+
+def test_calibrations_are_typed_and_round_trip_through_track_json_content():
+    import json
+
+    from retarget.tracking.calibration import calibration_from_dict
+
+    bar = ScaleBar((10.0, 20.0), (13.0, 24.0), 0.5)
+    assert bar.as_dict() == {"kind": "scale_bar", "points_px": [[10.0, 20.0], [13.0, 24.0]], "length_m": 0.5,
+                             "m_per_px": 0.1}
+    px = np.array([[[10.0, 20.0], [np.nan, np.nan]]])  # (T, P, 2)
+    np.testing.assert_allclose(bar.to_metres(px), [[[1.0, -2.0], [np.nan, np.nan]]])
+    hom = Homography.fit([[0, 0], [100, 0], [100, 100], [0, 100]], [[0, 0], [1, 0], [1, 1], [0, 1]])
+    for cal in (bar, hom):
+        assert calibration_from_dict(json.loads(json.dumps(cal.as_dict()))) == cal
+    with pytest.raises(TrackingError, match="two different points"):
+        ScaleBar((1.0, 1.0), (1.0, 1.0), 1.0)
+    with pytest.raises(TrackingError, match="unknown calibration kind 'lens'"):
+        calibration_from_dict({"kind": "lens"})
+
+
+def test_one_reader_per_format_picked_by_extension(tmp_path):
+    from retarget.tracking.readers import ImageFolderReader, OpenCVReader, PhotronReader, VideoReader, reader_class
+
+    exts = [e for r in VideoReader.registry for e in r.EXTS if not r.FOLDER]
+    assert len(exts) == len(set(exts))  # no extension claimed twice
+    (tmp_path / "a.cihx").write_text("")
+    (tmp_path / "b.MP4").write_text("")
+    (tmp_path / "c.unknown").write_text("")
+    assert reader_class(tmp_path) is ImageFolderReader
+    assert reader_class(tmp_path / "a.cihx") is PhotronReader
+    assert reader_class(tmp_path / "b.MP4") is OpenCVReader and reader_class(tmp_path / "c.unknown") is OpenCVReader

@@ -15,7 +15,8 @@ from retarget.errors import RetargetError
 
 @cli.command()
 @click.argument("video", type=click.Path())
-@click.option("--fps", type=float, default=None, help="Capture rate (frames/s); overrides the file's.")
+@click.option("--fps", type=float, default=None,
+              help="Capture rate (frames/s): overrides the file's time stamps or rate; needed where it has neither.")
 @click.option("--point", "points", multiple=True, help="A point to track: NAME=X,Y (pixels in the first frame).")
 @click.option("--points", "points_file", type=click.Path(dir_okay=False), default=None,
               help='JSON file {"name": [x, y], ...} of points to track.')
@@ -26,8 +27,13 @@ from retarget.errors import RetargetError
 @click.option("--aruco-dict", default="4X4_50", show_default=True, help="ArUco dictionary.")
 @click.option("--detect-round", type=int, default=None, help="Find this many bright round markers in the first frame.")
 @click.option("--tracker", type=click.Choice(["template", "lk", "aruco"]), default=None,
-              help="template (default: fixed key-frame template matching, sub-pixel), lk (Lucas-Kanade from the key "
-                   "frame), aruco (markers' sub-pixel corners; the default with --aruco-id).")
+              help="template (default: fixed key-frame template matching, sub-pixel, marker-centred on round "
+                   "markers), lk (Lucas-Kanade from the key frame), aruco (markers' sub-pixel corners; the default "
+                   "with --aruco-id).")
+@click.option("--marker", type=click.Choice(["auto", "round", "none"]), default="auto", show_default=True,
+              help="Template tracker: marker-centred refinement where the point is a round marker (auto), for every "
+                   "point (round), or never (none).")
+@click.option("--marker-radius", type=float, default=None, help="The round markers' radius (px); else measured.")
 @click.option("--smoother", type=click.Choice(["rts", "butterworth", "savgol"]), default="rts", show_default=True,
               help="Smoother for speed, acceleration and jerk (rts keeps impact peaks).")
 @click.option("--template", type=int, default=12, show_default=True, help="Template half-size (px).")
@@ -37,16 +43,16 @@ from retarget.errors import RetargetError
               help="Lens calibration (from retarget calibrate-camera): positions are undistorted first.")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/track", show_default=True)
 def track(video, fps, points, points_file, scale_bar, homography_file, aruco_ids, aruco_dict, detect_round, tracker,
-          smoother, template, min_quality, annotate, camera_file, output):
+          marker, marker_radius, smoother, template, min_quality, annotate, camera_file, output):
     """Track points in a (high-speed) video: positions, and with --scale-bar speed, acceleration and jerk."""
+    import warnings
+
     from tqdm import tqdm
 
     from retarget.reports.track_report import write_track
-    from retarget.tracking.calibration import scale_bar as make_scale_bar
-    from retarget.tracking.calibration import to_metres
-    from retarget.tracking.readers import frames, probe
-    from retarget.tracking.smoothing import kinematics
-    from retarget.tracking.trackers import track_points
+    from retarget.tracking.calibration import calibration_from_options, to_metres
+    from retarget.tracking.pipeline import track_video
+    from retarget.tracking.smoothing import derivatives
 
     pts = {}
     if points_file:
@@ -58,70 +64,41 @@ def track(video, fps, points, points_file, scale_bar, homography_file, aruco_ids
             raise RetargetError(f"--point {p!r}: write NAME=X,Y")
         name, xy = p.split("=", 1)
         pts[name] = tuple(pair(xy, f"--point {name}", 2))
-    tracker = tracker or ("aruco" if aruco_ids else "template")
-    if tracker == "aruco" and not aruco_ids:
-        raise RetargetError("--tracker aruco needs --aruco-id ID (repeat for several)")
-    if detect_round:
-        from retarget.tracking.trackers import find_round_markers
+    cal = calibration_from_options(tuple(pair(scale_bar, "--scale-bar", 5)) if scale_bar else None, homography_file)
+    with warnings.catch_warnings(record=True) as caught, tqdm(unit="frame", disable=None) as bar:
+        warnings.simplefilter("always")
 
-        pts.update(find_round_markers(next(iter(frames(video, fps)))[2], detect_round))
-        click.echo("round markers: " + ", ".join(f"{n}=({x:.1f}, {y:.1f})" for n, (x, y) in pts.items()))
-    if not pts and tracker != "aruco":
-        raise RetargetError("no point to track", fix="give --point NAME=X,Y, --points FILE.json, --detect-round N "
-                                                     "or --aruco-id ID")
-    info = probe(video, fps)
-    if info.fps_source == "container":
-        click.echo(f"note: using the container's frame rate {info.fps:g} fps; high-speed exports often carry the "
-                   "playback rate: give the capture rate with --fps")
-    with tqdm(total=info.n_frames or None, unit="frame", disable=None) as bar:
-        def stream():
-            for item in frames(video, fps):
-                bar.update(1)
-                yield item
+        def progress(done: int, total: int) -> None:
+            bar.total = total or None
+            bar.update(done - bar.n)
 
-        if tracker == "aruco":
-            from retarget.tracking.trackers import track_aruco
-
-            tr = track_aruco(stream(), list(aruco_ids), aruco_dict)
-        elif tracker == "lk":
-            from retarget.tracking.trackers import track_lk
-
-            tr = track_lk(stream(), pts)
-        else:
-            tr = track_points(stream(), pts, template_half=template, min_quality=min_quality)
-    if camera_file:
-        from retarget.io import read_json
-        from retarget.tracking.calibration import undistort
-
-        tr = undistort(tr, read_json(camera_file, "camera calibration"))
-    kin = None
-    if scale_bar and homography_file:
-        raise RetargetError("give either --scale-bar or --homography")
-    if scale_bar:
-        x1, y1, x2, y2, length = pair(scale_bar, "--scale-bar", 5)
-        tr.calibration = make_scale_bar((x1, y1), (x2, y2), length)
-    elif homography_file:
-        from retarget.io import read_json
-        from retarget.tracking.calibration import homography
-
-        h = read_json(homography_file, "homography points")
-        if not isinstance(h, dict) or "image_px" not in h or "world_m" not in h:
-            raise RetargetError("needs image_px and world_m lists", file=homography_file)
-        tr.calibration = homography(h["image_px"], h["world_m"])
-    if tr.calibration:
-        kin = kinematics(to_metres(tr, tr.calibration), tr.times, smoother)
-    summary = write_track(tr, kin, output, inputs={"video": video} if Path(video).is_file() else {})
+        tr = track_video(video, pts, fps=fps, tracker=tracker, aruco_ids=aruco_ids, aruco_dict=aruco_dict,
+                         detect_round=detect_round, template_half=template, min_quality=min_quality, marker=marker,
+                         marker_radius=marker_radius, camera=camera_file, calibration=cal, progress=progress)
+    for w in caught:
+        click.echo(f"warning: {w.message}", err=True)
+    click.echo("first frame: " + ", ".join(f"{n}=({x:.2f}, {y:.2f})" for n, (x, y) in zip(tr.names, tr.pos[0]))
+               + (f"; round markers: {', '.join(tr.meta['markers'])}" if tr.meta.get("markers") else ""))
+    v = tr.video
+    click.echo(f"{v['frames']} frames {v['width']} x {v['height']} px, {v['bit_depth']} bit, {v['real_fps']:.6g} "
+               f"frames/s; times from {v['time_source']}")
+    if v["time_source"] == "container":
+        click.echo(f"note: using the container's frame rate {v['real_fps']:g} fps; high-speed exports often carry "
+                   "the playback rate: give the capture rate with --fps")
+    deriv = derivatives(to_metres(tr, tr.calibration), tr.times, smoother) if tr.calibration else None
+    summary = write_track(tr, deriv, output, inputs={"video": video} if Path(video).is_file() else {})
     if annotate:
         from retarget.reports.track_report import write_annotated
+        from retarget.tracking.readers import frames
 
         click.echo(f"wrote {write_annotated(frames(video, fps), tr, Path(output) / 'annotated.avi')}")
     for n, bad in summary["invalid_frames"].items():
         click.echo(f"{n}: {len(tr.times) - len(bad)} of {len(tr.times)} frames valid")
-    if kin:
+    if deriv:
         for n, pk in summary["kinematics"]["peak"].items():
             click.echo(f"{n}: peak speed {pk['speed_m_s']:.3f} m/s, peak acceleration {pk['acceleration_m_s2']:.1f} "
                        f"m/s² at {pk['time_of_peak_acceleration_s']:.4f} s")
-    click.echo(f"wrote {output}/ (CSV per point, track.json{', speed_acceleration.png' if kin else ''})")
+    click.echo(f"wrote {output}/ (CSV per point, track.json{', speed_acceleration.png' if deriv else ''})")
 
 
 @cli.command("track-compare")
@@ -138,17 +115,17 @@ def track_compare(track_dir, point, fall, robot_name, scenario_name, link, offse
     simulated fall: speed, acceleration and jerk, aligned at impact."""
     from retarget.damage.evaluate import evaluate_named
     from retarget.io import provenance, write_json_atomic
-    from retarget.reports.track_report import read_kinematics
+    from retarget.reports.track_report import read_derivatives
     from retarget.robots.model import load_robot
-    from retarget.sim.result import simulated_point
+    from retarget.sim.result import body_point_path
     from retarget.tracking.impact import compare
 
     path = Path(track_dir) / f"{point}.csv"
-    tracked = read_kinematics(track_dir, point)
+    tracked = read_derivatives(track_dir, point)
     robot = load_robot(robot_name)
     scen = make_scenario(scenario_name, None, None, None)
     sim = evaluate_named(robot, scen, load_fall(fall, robot)).result
-    c = compare(tracked, simulated_point(sim, link, tuple(pair(offset, "--offset", 3))))
+    c = compare(tracked, body_point_path(sim, link, tuple(pair(offset, "--offset", 3))))
     c["provenance"] = provenance({"track": path}, fall=fall, robot=robot.name, scenario=scen.as_dict(), link=link)
     write_json_atomic(Path(output) / "compare.json", c)
     from retarget.reports.track_report import plot_comparison
@@ -195,7 +172,7 @@ def calibrate_camera_cmd(images, board, square, marker, aruco_dict, output):
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default="out/two_falls.png", show_default=True)
 def track_plot(a, b, point, labels, output):
     """Speed and acceleration of the contact point of two tracked falls side by side (the paper's Figs. 9-10)."""
-    from retarget.reports.track_report import plot_two_falls, read_kinematics
+    from retarget.reports.track_report import plot_two_falls, read_derivatives
 
     names = tuple((labels.split(",") + ["B"])[:2])
-    click.echo(f"wrote {plot_two_falls(read_kinematics(a, point), read_kinematics(b, point), names, output)}")
+    click.echo(f"wrote {plot_two_falls(read_derivatives(a, point), read_derivatives(b, point), names, output)}")

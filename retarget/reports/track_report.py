@@ -13,52 +13,55 @@ from retarget.tracking.impact import impact_measures
 from retarget.tracking.track import Track
 
 
-def write_track(track: Track, kin: dict | None, out: str | Path, *, inputs: dict | None = None) -> dict:
-    """Write <point>.csv (pixels, validity, quality, and metres/kinematics when calibrated), track.json and
-    speed_acceleration.png into `out`; returns the summary."""
+def write_track(track: Track, deriv: dict | None, out: str | Path, *, inputs: dict | None = None) -> dict:
+    """Write <point>.csv (capture time s, pixels, validity, quality, and with `deriv` (from
+    `retarget.tracking.smoothing.derivatives`) metres, velocity, acceleration, jerk), track.json (the recording's
+    description under "video", how it was tracked, the calibration, invalid frames, and the derivatives' noise
+    floors, peaks and impact measures) and speed_acceleration.png into `out`; returns the summary."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     summary = {"format": "retarget-track/1", "points": list(track.names), "frames": len(track.times),
                "fps": float(1 / np.median(np.diff(track.times))) if len(track.times) > 1 else None,
-               "tracking": track.meta, "calibration": track.calibration,
+               "video": track.video, "tracking": track.meta,
+               "calibration": track.calibration.as_dict() if track.calibration else None,
                "invalid_frames": {n: np.nonzero(~track.valid[:, p])[0].tolist() for p, n in enumerate(track.names)},
                "provenance": provenance(inputs or {})}
     for p, name in enumerate(track.names):
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         head = ["time_s", "x_px", "y_px", "valid", "quality"]
-        if kin:
+        if deriv:
             head += ["x_m", "y_m", "vx_m_s", "vy_m_s", "speed_m_s", "ax_m_s2", "ay_m_s2", "jx_m_s3", "jy_m_s3"]
         w.writerow(head)
         for k, t in enumerate(track.times):
-            row = [f"{t:.6f}", f"{track.pos[k, p, 0]:.4f}", f"{track.pos[k, p, 1]:.4f}", int(track.valid[k, p]),
+            row = [f"{t:.9f}", f"{track.pos[k, p, 0]:.4f}", f"{track.pos[k, p, 1]:.4f}", int(track.valid[k, p]),
                    f"{track.quality[k, p]:.4f}"]
-            if kin:
-                row += [f"{v:.6g}" for v in (*kin["position"][k, p], *kin["velocity"][k, p], kin["speed"][k, p],
-                                             *kin["acceleration"][k, p], *kin["jerk"][k, p])]
+            if deriv:
+                row += [f"{v:.6g}" for v in (*deriv["position"][k, p], *deriv["velocity"][k, p], deriv["speed"][k, p],
+                                             *deriv["acceleration"][k, p], *deriv["jerk"][k, p])]
             w.writerow(row)
         write_text_atomic(out / f"{name}.csv", buf.getvalue())
-    if kin:
-        acc = np.linalg.norm(kin["acceleration"], axis=-1)
+    if deriv:
+        acc = np.linalg.norm(deriv["acceleration"], axis=-1)
+        floor = deriv["noise_floor"]
         summary["kinematics"] = {
-            "method": kin["method"],
-            "noise_floor": {n: {"position_m": kin["noise_floor"][p, :, 0].tolist(),
-                                "velocity_m_s": kin["noise_floor"][p, :, 1].tolist(),
-                                "acceleration_m_s2": kin["noise_floor"][p, :, 2].tolist(),
-                                "jerk_m_s3": kin["noise_floor"][p, :, 3].tolist()} for p, n in enumerate(track.names)},
-            "peak": {n: {"speed_m_s": float(kin["speed"][:, p].max()), "acceleration_m_s2": float(acc[:, p].max()),
+            "method": deriv["method"],
+            "noise_floor": {n: {"position_m": floor[p, :, 0].tolist(), "velocity_m_s": floor[p, :, 1].tolist(),
+                                "acceleration_m_s2": floor[p, :, 2].tolist(), "jerk_m_s3": floor[p, :, 3].tolist()}
+                            for p, n in enumerate(track.names)},
+            "peak": {n: {"speed_m_s": float(deriv["speed"][:, p].max()), "acceleration_m_s2": float(acc[:, p].max()),
                          "time_of_peak_acceleration_s": float(track.times[int(np.argmax(acc[:, p]))]),
-                         "jerk_m_s3": float(np.linalg.norm(kin["jerk"][:, p], axis=-1).max())}
+                         "jerk_m_s3": float(np.linalg.norm(deriv["jerk"][:, p], axis=-1).max())}
                      for p, n in enumerate(track.names)},
-            "impact_frames": {track.names[int(p)]: sorted(set(v)) for p, v in kin.get("impact_frames", {}).items()},
-            "impact": {n: impact_measures(track.times, kin["velocity"][:, p], kin["acceleration"][:, p],
-                                          kin["jerk"][:, p]) for p, n in enumerate(track.names)}}
-        write_bytes_atomic(out / "speed_acceleration.png", _plot(track, kin, acc))
+            "impact_frames": {track.names[int(p)]: sorted(set(v)) for p, v in deriv.get("impact_frames", {}).items()},
+            "impact": {n: impact_measures(track.times, deriv["velocity"][:, p], deriv["acceleration"][:, p],
+                                          deriv["jerk"][:, p]) for p, n in enumerate(track.names)}}
+        write_bytes_atomic(out / "speed_acceleration.png", _plot(track, deriv, acc))
     write_json_atomic(out / "track.json", summary)
     return summary
 
 
-def _plot(track: Track, kin: dict, acc: np.ndarray) -> bytes:
+def _plot(track: Track, deriv: dict, acc: np.ndarray) -> bytes:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -66,22 +69,22 @@ def _plot(track: Track, kin: dict, acc: np.ndarray) -> bytes:
 
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for p, n in enumerate(track.names):
-        axes[0].plot(track.times, kin["speed"][:, p], label=n)
+        axes[0].plot(track.times, deriv["speed"][:, p], label=n)
         axes[1].plot(track.times, acc[:, p], label=n)
     axes[0].set_ylabel("speed (m/s)")
     axes[1].set_ylabel("acceleration (m/s²)")
     axes[1].set_xlabel("time (s)")
     axes[0].legend()
-    axes[0].set_title(f"tracked points ({kin['method']} smoother)")
+    axes[0].set_title(f"tracked points ({deriv['method']} smoother)")
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
     plt.close(fig)
     return buf.getvalue()
 
 
-def read_kinematics(folder: str | Path, point: str) -> dict:
-    """A calibrated tracked point from its CSV: times (T,), velocity, acceleration, jerk (T, 2), speed (T,) and
-    acceleration magnitude `acc` (T,)."""
+def read_derivatives(folder: str | Path, point: str) -> dict:
+    """A calibrated tracked point's derivatives from its CSV: times (T,) s, velocity (T, 2) m/s, acceleration
+    (T, 2) m/s², jerk (T, 2) m/s³, speed (T,) m/s and acceleration magnitude `acc` (T,) m/s²."""
     from retarget.errors import RetargetError
 
     path = Path(folder) / f"{point}.csv"
@@ -90,7 +93,8 @@ def read_kinematics(folder: str | Path, point: str) -> dict:
     with open(path) as f:
         rows = list(csv.DictReader(f))
     if not rows or "speed_m_s" not in rows[0]:
-        raise RetargetError("the track has no kinematics", file=path, fix="track with --scale-bar to calibrate it")
+        raise RetargetError("the track has no speed or acceleration (not calibrated)", file=path,
+                            fix="track with --scale-bar or --homography to calibrate it")
     col = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
     acc = np.stack([col["ax_m_s2"], col["ay_m_s2"]], 1)
     return {"times": col["time_s"], "velocity": np.stack([col["vx_m_s"], col["vy_m_s"]], 1), "acceleration": acc,
@@ -122,7 +126,7 @@ def plot_two_falls(a: dict, b: dict, labels: tuple[str, str], out: str | Path) -
 
 
 def plot_comparison(c: dict, out: str | Path) -> Path:
-    """A tracked point's speed beside the simulated one, aligned at impact (from `retarget.validate.compare`)."""
+    """A tracked point's speed beside the simulated one, aligned at impact (from `retarget.tracking.impact.compare`)."""
     import matplotlib
 
     matplotlib.use("Agg")

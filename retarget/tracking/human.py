@@ -13,8 +13,9 @@ HALF_WIDTH_M = {"shoulder": 0.18, "elbow": 0.2, "wrist": 0.2, "hip": 0.1, "knee"
 def motion_from_track(track: Track, positions_m: np.ndarray, *, facing: str = "right", source: str = ""):
     """A planar human motion from a side view: points named as `SIDE_POINTS` (the visible side), positions
     (T, P, 2) m (x right, y up). Both sides of the body take the visible side's path, apart by a typical half
-    width; the floor goes to z = 0 (lowest ankle/toe, 5th percentile). Frames where a point is invalid are
-    bridged linearly. Returns a `retarget.motion.Motion` for the retargeter."""
+    width; the floor goes to z = 0 (lowest ankle/toe, 5th percentile). The motion is sampled evenly at the track's
+    median frame interval from its first frame time (the track's times may be uneven); frames where a point is
+    invalid are bridged linearly in time. Returns a `retarget.mocap.motion.Motion` for the retargeter."""
     from retarget.mocap.motion import Motion, floor_height
 
     missing = [p for p in SIDE_POINTS if p not in track.names and p != "toe"]
@@ -22,15 +23,16 @@ def motion_from_track(track: Track, positions_m: np.ndarray, *, facing: str = "r
         raise TrackingError(f"a human seed needs the points {', '.join(SIDE_POINTS)} (toe optional); missing: "
                             f"{', '.join(missing)}", fix="track them with --point NAME=X,Y")
     sign = 1.0 if facing == "right" else -1.0
-    T = len(track.times)
-    idx = np.arange(T)
+    dt = float(np.median(np.diff(track.times)))
+    T = int(round((track.times[-1] - track.times[0]) / dt)) + 1
+    grid = track.times[0] + np.arange(T) * dt
 
     def path(name: str) -> np.ndarray:
         p = positions_m[:, track.names.index(name)]
         out = np.empty((T, 3))
         for d, src in ((0, 0), (2, 1)):
             ok = np.isfinite(p[:, src])
-            out[:, d] = np.interp(idx, idx[ok], p[ok, src]) * (sign if d == 0 else 1.0)
+            out[:, d] = np.interp(grid, track.times[ok], p[ok, src]) * (sign if d == 0 else 1.0)
         out[:, 1] = 0.0
         return out
 
@@ -52,6 +54,6 @@ def motion_from_track(track: Track, positions_m: np.ndarray, *, facing: str = "r
     kps = {n: i for i, n in enumerate(names)}
     pos[..., 2] -= floor_height(pos, kps)
     parents = np.full(len(names), -1)
-    return Motion(tuple(names), parents, float(np.median(np.diff(track.times))), pos, kps,
+    return Motion(tuple(names), parents, dt, pos, kps,
                   {"file": source, "format": "video-track", "units": "m", "up_axis": "image", "facing": facing,
                    "first_frame": 0, "mapping": {n: n for n in names}})

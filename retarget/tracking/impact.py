@@ -11,14 +11,15 @@ IMPACT_WINDOW_S = 0.02  # s either side of the impact
 def impact_measures(times: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, jerk: np.ndarray,
                     up: int = 1) -> dict:
     """Impact = peak acceleration magnitude. Measures over ±IMPACT_WINDOW_S: the vertical acceleration impulse
-    (m/s, ∫ a_up dt), the peak acceleration (m/s²), the peak jerk (m/s³), and the speed just before the impact.
-    velocity, acceleration, jerk: (T, D) with axis `up` vertical (positive up)."""
+    (m/s, ∫ a_up dt over the frames' own intervals), the peak acceleration (m/s²), the peak jerk (m/s³), and the
+    speed just before the impact. times (T,) s, even or not; velocity, acceleration, jerk: (T, D) with axis `up`
+    vertical (positive up)."""
     acc = np.linalg.norm(acceleration, axis=1)
     k = int(np.nanargmax(acc))
     w = (times >= times[k] - IMPACT_WINDOW_S) & (times <= times[k] + IMPACT_WINDOW_S)
-    dt = float(np.median(np.diff(times)))
+    dt = np.gradient(times)  # (T,) s: each sample's share of the time axis
     before = max(0, int(np.searchsorted(times, times[k] - IMPACT_WINDOW_S)) - 1)
-    return {"time_s": float(times[k]), "vertical_acceleration_impulse_m_s": float(np.sum(acceleration[w, up]) * dt),
+    return {"time_s": float(times[k]), "vertical_acceleration_impulse_m_s": float(np.sum(acceleration[w, up] * dt[w])),
             "peak_acceleration_m_s2": float(acc[k]), "peak_jerk_m_s3": float(np.linalg.norm(jerk[w], axis=1).max()),
             "speed_before_m_s": float(np.linalg.norm(velocity[before]))}
 

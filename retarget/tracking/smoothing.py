@@ -6,6 +6,10 @@
 - `butterworth`: zero-lag 2nd-order Butterworth (filtfilt), cutoff by Winter's residual analysis.
 - `savgol`: Savitzky-Golay polynomial fits, derivatives analytic.
 
+All three work on the real capture time of every frame, which may be uneven (dropped frames, a camera's own time
+stamps): the RTS model steps by each frame's interval, Savitzky-Golay fits its polynomials on the times, and the
+Butterworth filter runs on an even grid at the median interval and is read back at the times.
+
 Noise floors: the standard deviation each estimate would have from measurement noise alone (the measurement
 noise is estimated from the data: MAD of second differences).
 """
@@ -28,37 +32,50 @@ def measurement_noise(x: np.ndarray) -> float:
     return float(np.median(np.abs(d2 - np.median(d2))) / 0.6745 / np.sqrt(6.0))
 
 
-def _fill(x: np.ndarray) -> np.ndarray:
+def _fill(x: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """x (T,) with its NaN samples bridged linearly in time."""
     ok = np.isfinite(x)
     if ok.all():
         return x
     if ok.sum() < 2:
-        raise RetargetError("too few valid samples to differentiate")
-    idx = np.arange(len(x))
-    return np.interp(idx, idx[ok], x[ok])
+        raise RetargetError("too few valid samples to differentiate", fix="track more frames of the point")
+    return np.interp(times, times[ok], x[ok])
 
 
-def savgol(x: np.ndarray, dt: float, window: int = 15, order: int = 4) -> tuple[np.ndarray, np.ndarray]:
-    """(4, T) position and its first three derivatives, and (4,) noise floors."""
-    xf = _fill(x)
-    sigma = measurement_noise(x)
-    out, floors = [], []
-    for k in range(4):
-        out.append(signal.savgol_filter(xf, window, order, deriv=k, delta=dt))
-        c = signal.savgol_coeffs(window, order, deriv=k, delta=dt)
-        floors.append(sigma * float(np.sqrt(np.sum(c * c))))
-    return np.array(out), np.array(floors)
+def _median_step(times: np.ndarray) -> float:
+    """The typical frame interval (s) of capture times (T,)."""
+    return float(np.median(np.diff(times)))
+
+
+def savgol(x: np.ndarray, times: np.ndarray, window: int = 15, order: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """Savitzky-Golay on the real times: at each sample a least-squares polynomial of `order` through the `window`
+    samples around it (at the ends, the first or last window), its derivatives analytic. x (T,) m, times (T,) s
+    (even or not; for even times this is scipy's savgol_filter, mode "interp"). Returns (4, T) position and its
+    first three derivatives, and (4,) noise floors (median over the samples)."""
+    T = len(x)
+    if T < window:
+        raise RetargetError(f"the Savitzky-Golay smoother needs at least {window} samples, the track has {T}",
+                            fix="track more frames, or use --smoother rts")
+    xf = _fill(x, times)
+    idx = np.clip(np.arange(T) - window // 2, 0, T - window)[:, None] + np.arange(window)  # (T, window)
+    scale = _median_step(times) * (window // 2)  # s: keeps the polynomial basis well conditioned
+    V = ((times[idx] - times[:, None]) / scale)[..., None] ** np.arange(order + 1)  # (T, window, order + 1)
+    rows = np.linalg.pinv(V)[:, :4]  # (T, 4, window): coefficient k of the fit from the window's samples
+    fact = np.array([1.0, 1.0, 2.0, 6.0]) / scale ** np.arange(4)  # d^k/dt^k of (t / scale)^k at 0
+    est = np.einsum("tkw,tw->kt", rows, xf[idx]) * fact[:, None]
+    floors = measurement_noise(x) * np.median(np.sqrt((rows ** 2).sum(axis=2)), axis=0) * fact
+    return est, floors
 
 
 def residual_cutoff(x: np.ndarray, dt: float) -> float:
-    """Winter's residual analysis: the cutoff (Hz) where the residual meets the line fitted to its noise tail."""
+    """Winter's residual analysis on evenly sampled x (T,) (dt s): the cutoff (Hz) where the residual meets the
+    line fitted to its noise tail."""
     fs = 1.0 / dt
-    xf = _fill(x)
     fcs = np.linspace(0.5, 0.45 * fs * 0.5, 60)
     res = []
     for fc in fcs:
         b, a = signal.butter(2, fc / (fs / 2))
-        res.append(np.sqrt(np.mean((xf - signal.filtfilt(b, a, xf)) ** 2)))
+        res.append(np.sqrt(np.mean((x - signal.filtfilt(b, a, x)) ** 2)))
     res = np.array(res)
     tail = fcs > 0.6 * fcs[-1]
     slope, icpt = np.polyfit(fcs[tail], res[tail], 1)
@@ -66,27 +83,44 @@ def residual_cutoff(x: np.ndarray, dt: float) -> float:
     return float(fcs[above[0]] if len(above) else fcs[-1])
 
 
-def butterworth(x: np.ndarray, dt: float, cutoff: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
-    """(4, T) filtered position and finite-difference derivatives, (4,) noise floors, and the cutoff (Hz)."""
+def butterworth(x: np.ndarray, times: np.ndarray, cutoff: float | None = None
+                ) -> tuple[np.ndarray, np.ndarray, float]:
+    """Zero-lag 2nd-order Butterworth (filtfilt) on an even grid at the median frame interval over the real times
+    (x interpolated onto it; for even times the grid is the times), derivatives by finite differences, all
+    interpolated back to the times. x (T,) m, times (T,) s. Returns (4, T) filtered position and derivatives,
+    (4,) noise floors, and the cutoff (Hz; by Winter's residual analysis unless given)."""
+    dt = _median_step(times)
+    grid = times[0] + np.arange(int(round((times[-1] - times[0]) / dt)) + 1) * dt
+    ok = np.isfinite(x)
+    xg = np.interp(grid, times[ok], x[ok]) if ok.sum() >= 2 else _fill(x, times)
     fs = 1.0 / dt
-    fc = residual_cutoff(x, dt) if cutoff is None else cutoff
+    fc = residual_cutoff(xg, dt) if cutoff is None else cutoff
     b, a = signal.butter(2, fc / (fs / 2))
-    out = [signal.filtfilt(b, a, _fill(x))]
+    out = [signal.filtfilt(b, a, xg)]
     for _ in range(3):
         out.append(np.gradient(out[-1], dt))
     # noise floors from the filter's response: white noise through |H|^4 (filtfilt) and k differentiations
     w, h = signal.freqz(b, a, worN=2048, fs=fs)
     sigma = measurement_noise(x)
     floors = [sigma * float(np.sqrt(np.mean(np.abs(h) ** 4 * (2 * np.pi * w) ** (2 * k)))) for k in range(4)]
-    return np.array(out), np.array(floors), fc
+    return np.array([np.interp(times, grid, o) for o in out]), np.array(floors), fc
 
 
-def _kalman(z: np.ndarray, dt: float, r: float, q: np.ndarray):
-    """Forward constant-jerk Kalman filter; q (T,) snap spectral densities per step. Returns filtered states,
-    covariances, predictions and the log-likelihood."""
-    F = np.array([[1, dt, dt ** 2 / 2, dt ** 3 / 6], [0, 1, dt, dt ** 2 / 2], [0, 0, 1, dt], [0, 0, 0, 1]])
-    G = np.array([dt ** 4 / 24, dt ** 3 / 6, dt ** 2 / 2, dt])
-    Q0 = np.outer(G, G) / dt  # white snap of unit density over one step
+def _steps(dts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Constant-jerk transitions F (T, 4, 4) and unit white-snap process noise Q0 (T, 4, 4) over steps dts (T,) s."""
+    T = len(dts)
+    F = np.zeros((T, 4, 4))
+    for i in range(4):
+        for j in range(i, 4):
+            F[:, i, j] = dts ** (j - i) / np.array([1.0, 1.0, 2.0, 6.0])[j - i]
+    G = np.stack([dts ** 4 / 24, dts ** 3 / 6, dts ** 2 / 2, dts], axis=1)
+    return F, G[:, :, None] * G[:, None, :] / np.where(dts > 0, dts, 1.0)[:, None, None]
+
+
+def _kalman(z: np.ndarray, F: np.ndarray, Q0: np.ndarray, r: float, q: np.ndarray):
+    """Forward constant-jerk Kalman filter over z (T,) with transitions F and unit noises Q0 (T, 4, 4) into each
+    sample; q (T,) snap spectral densities per step. Returns filtered states, covariances, predictions and the
+    log-likelihood."""
     T = len(z)
     x = np.array([z[np.isfinite(z)][0], 0, 0, 0], float)
     P = np.diag([r, 1e2, 1e6, 1e10])
@@ -94,7 +128,7 @@ def _kalman(z: np.ndarray, dt: float, r: float, q: np.ndarray):
     ll = 0.0
     for k in range(T):
         if k:
-            x, P = F @ x, F @ P @ F.T + q[k] * Q0
+            x, P = F[k] @ x, F[k] @ P @ F[k].T + q[k] * Q0[k]
         xp[k], Pp[k] = x, P
         if np.isfinite(z[k]):
             s = P[0, 0] + r
@@ -104,47 +138,51 @@ def _kalman(z: np.ndarray, dt: float, r: float, q: np.ndarray):
             P = P - np.outer(K, P[0, :])
             ll += -0.5 * (np.log(2 * np.pi * s) + innov * innov / s)
         xs[k], Ps[k] = x, P
-    return F, xs, Ps, xp, Pp, ll
+    return xs, Ps, xp, Pp, ll
 
 
 def _rts(F, xs, Ps, xp, Pp):
     out, cov = xs.copy(), Ps.copy()
     for k in range(len(xs) - 2, -1, -1):
-        C = Ps[k] @ F.T @ np.linalg.inv(Pp[k + 1])
+        C = Ps[k] @ F[k + 1].T @ np.linalg.inv(Pp[k + 1])
         out[k] = xs[k] + C @ (out[k + 1] - xp[k + 1])
         cov[k] = Ps[k] + C @ (cov[k + 1] - Pp[k + 1]) @ C.T
     return out, cov
 
 
-def rts(x: np.ndarray, dt: float, impact_gain: float = 1e5) -> tuple[np.ndarray, np.ndarray, list[int]]:
-    """(4, T) smoothed position, velocity, acceleration, jerk; (4,) median noise floors; impact frames."""
+def rts(x: np.ndarray, times: np.ndarray, impact_gain: float = 1e5) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """Impact-aware RTS smoother on the real times: x (T,) m (NaN: missing), times (T,) s, even or not. Returns
+    (4, T) smoothed position, velocity, acceleration, jerk; (4,) median noise floors; impact frames."""
     sigma = max(measurement_noise(x), 1e-9)
     r = sigma * sigma
     T = len(x)
+    dt = _median_step(times)
+    F, Q0 = _steps(np.diff(times, prepend=times[0]))
     best = None
     for q in np.logspace(-2, 8, 21) * r / dt ** 7 * 1e-6:
-        res = _kalman(x, dt, r, np.full(T, q))
+        res = _kalman(x, F, Q0, r, np.full(T, q))
         if best is None or res[-1] > best[1]:
             best = (q, res[-1], res)
-    q, _, (F, xs, Ps, xp, Pp, _) = best
+    q, _, (xs, Ps, xp, Pp, _) = best
     innov = np.where(np.isfinite(x), (x - xp[:, 0]) / np.sqrt(Pp[:, 0, 0] + r), 0.0)
     innov[:8] = 0.0  # the filter's start-up transient is no impact
     impacts = [int(k) for k in np.nonzero(np.abs(innov) > 5.0)[0]]
     qs = np.full(T, q)
     for k in impacts:
         qs[max(0, k - 1):k + 2] = q * impact_gain
-    F, xs, Ps, xp, Pp, _ = _kalman(x, dt, r, qs)
+    xs, Ps, xp, Pp, _ = _kalman(x, F, Q0, r, qs)
     sm, cov = _rts(F, xs, Ps, xp, Pp)
     floors = np.sqrt(np.median(np.stack([cov[:, i, i] for i in range(4)]), axis=1))
     return sm.T, floors, impacts
 
 
-def kinematics(pos: np.ndarray, times: np.ndarray, method: str = "rts") -> dict:
-    """Per point: positions (T, P, D) m → smoothed position, velocity, acceleration, jerk (T, P, D), speed
-    (T, P) and per-axis noise floors (P, D, 4)."""
+def derivatives(pos: np.ndarray, times: np.ndarray, method: str = "rts") -> dict:
+    """Per point, on the frames' real capture times (T,) s (even or not): positions (T, P, D) m → smoothed
+    position, velocity, acceleration, jerk (T, P, D), speed (T, P), per-axis noise floors (P, D, 4), and per method
+    the impact frames (rts) or cutoffs (butterworth)."""
     if method not in METHODS:
         raise RetargetError(f"unknown smoother {method!r}", fix=f"use one of {', '.join(METHODS)}")
-    dt = float(np.median(np.diff(times)))
+    times = np.asarray(times, float)
     T, P, D = pos.shape
     out = np.zeros((4, T, P, D))
     floors = np.zeros((P, D, 4))
@@ -152,14 +190,15 @@ def kinematics(pos: np.ndarray, times: np.ndarray, method: str = "rts") -> dict:
     for p in range(P):
         for d in range(D):
             if method == "rts":
-                est, fl, imp = rts(pos[:, p, d], dt)
+                est, fl, imp = rts(pos[:, p, d], times)
                 extra["impact_frames"].setdefault(p, []).extend(imp)
             elif method == "butterworth":
-                est, fl, fc = butterworth(pos[:, p, d], dt)
+                est, fl, fc = butterworth(pos[:, p, d], times)
                 extra["cutoff_hz"][f"{p}:{d}"] = fc
             else:
-                est, fl = savgol(pos[:, p, d], dt)
+                est, fl = savgol(pos[:, p, d], times)
             out[:, :, p, d] = est
             floors[p, d] = fl
-    return {"method": method, "dt": dt, "position": out[0], "velocity": out[1], "acceleration": out[2],
-            "jerk": out[3], "speed": np.linalg.norm(out[1], axis=-1), "noise_floor": floors, **extra}
+    return {"method": method, "dt": _median_step(times), "position": out[0], "velocity": out[1],
+            "acceleration": out[2], "jerk": out[3], "speed": np.linalg.norm(out[1], axis=-1), "noise_floor": floors,
+            **extra}

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from retarget.errors import RetargetError
+
+if TYPE_CHECKING:
+    from retarget.tracking.calibration import Calibration
 
 
 class TrackingError(RetargetError):
@@ -15,8 +19,9 @@ class TrackingError(RetargetError):
 
 @dataclass
 class Track:
-    """Tracked points: times (T,) s; pos (T, P, 2) px (x right, y down), NaN where invalid; quality (T, P) in
-    [-1, 1]; valid (T, P) bool. `calibration` maps pixels to metres once set."""
+    """Tracked points: times (T,) s, the capture time of each frame (possibly uneven); pos (T, P, 2) px (x right,
+    y down), NaN where invalid; quality (T, P) in [-1, 1]; valid (T, P) bool; meta: how they were tracked;
+    `calibration` maps pixels to metres once set; video: the recording's description (`VideoInfo.as_dict()`)."""
 
     names: tuple[str, ...]
     times: np.ndarray
@@ -24,7 +29,8 @@ class Track:
     quality: np.ndarray
     valid: np.ndarray
     meta: dict = field(default_factory=dict)
-    calibration: dict | None = None
+    calibration: Calibration | None = None
+    video: dict = field(default_factory=dict)
 
 
 def read_track_dir(folder) -> tuple[Track, np.ndarray]:
@@ -34,6 +40,7 @@ def read_track_dir(folder) -> tuple[Track, np.ndarray]:
     from pathlib import Path
 
     from retarget.io import read_json
+    from retarget.tracking.calibration import calibration_from_dict
 
     folder = Path(folder)
     summary = read_json(folder / "track.json", "track summary")
@@ -52,4 +59,6 @@ def read_track_dir(folder) -> tuple[Track, np.ndarray]:
     m = np.array([[[float(r["x_m"]), float(r["y_m"])] for r in rows] for rows in cols]).transpose(1, 0, 2)
     m[~valid] = np.nan
     q = np.array([[float(r["quality"]) for r in rows] for rows in cols]).T
-    return Track(names, times, px, q, valid, summary.get("tracking", {}), summary.get("calibration")), m
+    cal = summary.get("calibration")
+    return Track(names, times, px, q, valid, summary.get("tracking", {}), cal and calibration_from_dict(cal),
+                 summary.get("video", {})), m

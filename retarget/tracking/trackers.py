@@ -1,22 +1,32 @@
-"""Track points in video for measurement: fixed key-frame template matching with sub-pixel peak fitting.
+"""Track points in video for measurement: fixed key-frame template matching with sub-pixel peak fitting, and for
+round markers marker-centred refinement; also ArUco markers and Lucas-Kanade.
 
 Each point's template is cut from the key frame (the first) around its given pixel position; in every frame it
-is searched for in a window around the predicted position (last position plus last velocity), with normalised
-cross-correlation (`cv2.matchTemplate`, TM_CCOEFF_NORMED) and a parabolic fit through the peak and its neighbours
-in x and y. The peak value is the frame's match quality; below `min_quality`, or on the window's edge, the frame
-is marked invalid and no position is invented (NaN). After a loss the search window grows (re-acquisition) until
-the point is found again.
+is searched for in a window around the predicted position (last position plus last velocity times the frame's own
+interval), with normalised cross-correlation (`cv2.matchTemplate`, TM_CCOEFF_NORMED) and a parabolic fit through
+the peak and its neighbours in x and y. The peak value is the frame's match quality; below `min_quality`, or on
+the window's edge, the frame is marked invalid and no position is invented (NaN). After a loss the search window
+grows (re-acquisition) until the point is found again.
+
+Where the point is a round marker (`retarget.tracking.markers`), the template is masked to the marker, the match
+is refined by a disk fit inside the matched window, and while locked the search stays within the marker's radius
++ 2 px + its last motion: unbiased by a textured background. A frame where the fit fails (the marker covered or
+lost) is invalid like a poor match.
 """
 
 from __future__ import annotations
 
 import warnings
 from collections.abc import Iterable
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
+from retarget.tracking.markers import MarkerModel, find_marker, marker_template, refine_disk
 from retarget.tracking.track import Track, TrackingError
+
+MARKER_MODES = ("auto", "round", "none")
 
 
 def _subpixel(r: np.ndarray, i: int, j: int) -> tuple[float, float]:
@@ -28,56 +38,108 @@ def _subpixel(r: np.ndarray, i: int, j: int) -> tuple[float, float]:
     return fit(r[i - 1, j], r[i, j], r[i + 1, j]), fit(r[i, j - 1], r[i, j], r[i, j + 1])
 
 
+@dataclass
+class _Point:
+    """One tracked point's state: its key-frame template (n, n) and mask (None: the whole template), the point's
+    offset (2,) px from the template's centre pixel, its marker (None: a plain template), and the last position
+    and velocity (2,) px, px/s, with the count of frames lost since."""
+
+    template: np.ndarray
+    mask: np.ndarray | None
+    offset: np.ndarray
+    marker: MarkerModel | None
+    last: np.ndarray
+    vel: np.ndarray
+    lost: int = 0
+
+    @property
+    def half(self) -> int:
+        return self.template.shape[0] // 2
+
+
+def _start(key: np.ndarray, name: str, xy: tuple[float, float], th: int, marker: str,
+           radius: float | None) -> _Point:
+    """A point's state from the key frame (H, W): a marker (masked template, snapped to the marker's centre) where
+    `marker` is "round", or "auto" and a round marker is found there; else the (2 th + 1)^2 template."""
+    H, W = key.shape
+    x, y = xy
+    if not (th + 1 <= x < W - th - 1 and th + 1 <= y < H - th - 1):
+        raise TrackingError(f"point {name!r} at ({x}, {y}) px is outside the image or too close to its edge "
+                            f"({W} x {H} px, template half-size {th} px)",
+                            fix="give a position inside the image, at least the template half-size from the edge")
+    model = None
+    if marker != "none":
+        try:
+            model = find_marker(key, (x, y), radius)
+        except TrackingError as exc:
+            if marker == "round":
+                raise TrackingError(f"point {name!r}: {exc.what}", fix=exc.fix) from None
+    if model is not None:
+        template, mask, offset = marker_template(key, model)
+        return _Point(template, mask, offset, model, np.array(model.centre), np.zeros(2))
+    xi, yi = int(round(x)), int(round(y))
+    return _Point(np.ascontiguousarray(key[yi - th:yi + th + 1, xi - th:xi + th + 1]), None,
+                  np.array([x - xi, y - yi]), None, np.array([float(x), float(y)]), np.zeros(2))
+
+
+def _locate(img: np.ndarray, pt: _Point, dt: float, search_half: int, min_quality: float, reacquire: bool
+            ) -> tuple[np.ndarray | None, float]:
+    """The point's position (2,) px in `img` (None: lost this frame) and the match quality."""
+    H, W = img.shape
+    hp = pt.half
+    sh = search_half * (min(4, 1 + pt.lost) if reacquire and pt.lost else 1)
+    if pt.marker is not None and not pt.lost:  # locked: only near the prediction (no look-alike takes it)
+        sh = min(sh, int(np.ceil(pt.marker.radius + 2.0 + float(np.hypot(*pt.vel)) * dt)))
+    guess = pt.last + pt.vel * dt * (1 + pt.lost)
+    cx, cy = int(round(guess[0])), int(round(guess[1]))
+    x0, x1 = max(0, cx - sh - hp), min(W, cx + sh + hp + 1)
+    y0, y1 = max(0, cy - sh - hp), min(H, cy + sh + hp + 1)
+    if x1 - x0 < 2 * hp + 3 or y1 - y0 < 2 * hp + 3:
+        return None, 0.0
+    r = cv2.matchTemplate(img[y0:y1, x0:x1], pt.template, cv2.TM_CCOEFF_NORMED, mask=pt.mask)
+    r[~np.isfinite(r)] = -1.0  # a flat window gives NaN with a mask
+    i, j = np.unravel_index(int(np.argmax(r)), r.shape)
+    q = float(r[i, j])
+    if q < min_quality or not (0 < i < r.shape[0] - 1 and 0 < j < r.shape[1] - 1):
+        return None, q
+    dy, dx = _subpixel(r, i, j)
+    new = np.array([x0 + j + dx + hp, y0 + i + dy + hp]) + pt.offset
+    if pt.marker is None:
+        return new, q
+    ref = refine_disk(img, (float(new[0]), float(new[1])), pt.marker)
+    return (None if ref is None else np.array(ref.xy)), q
+
+
 def track_points(frames: Iterable[tuple[int, float, np.ndarray]], points: dict[str, tuple[float, float]], *,
                  template_half: int = 12, search_half: int = 30, min_quality: float = 0.7,
-                 reacquire: bool = True) -> Track:
-    """Track `points` (name → (x, y) px in the first frame) through `frames` (index, time s, grey image)."""
+                 reacquire: bool = True, marker: str = "auto", marker_radius: float | None = None) -> Track:
+    """Track `points` (name → (x, y) px in the first frame) through `frames` (index, capture time s, (H, W) grey
+    image). marker: "auto" (marker-centred where the point is on a round marker, found by its contrast against
+    its surroundings; a plain template elsewhere), "round" (every point is a round marker: an error if one is not
+    found) or "none" (plain templates); marker_radius (px) skips measuring the markers' radius. A marker point's
+    first position is its marker's centre in the key frame."""
+    if marker not in MARKER_MODES:
+        raise TrackingError(f"unknown marker mode {marker!r}", fix=f"use one of {', '.join(MARKER_MODES)}")
     it = iter(frames)
     try:
         _, t0, key = next(it)
     except StopIteration:
         raise TrackingError("the recording holds no frames") from None
-    H, W = key.shape
     names = tuple(points)
-    th = template_half
-    templates, offsets, last, vel = [], [], [], []
-    for n in names:
-        x, y = points[n]
-        if not (th + 1 <= x < W - th - 1 and th + 1 <= y < H - th - 1):
-            raise TrackingError(f"point {n!r} at ({x}, {y}) px is outside the image or too close to its edge "
-                                f"({W} x {H} px, template half-size {th} px)",
-                                fix="give a position inside the image, at least the template half-size from the edge")
-        xi, yi = int(round(x)), int(round(y))
-        templates.append(np.ascontiguousarray(key[yi - th:yi + th + 1, xi - th:xi + th + 1]))
-        offsets.append(np.array([x - xi, y - yi]))  # the point inside its template, from the template centre
-        last.append(np.array([float(x), float(y)]))
-        vel.append(np.zeros(2))
-    times, pos, qual = [t0], [np.array(last)], [np.ones(len(names))]
-    lost = np.zeros(len(names), dtype=int)
+    pts = [_start(key, n, points[n], template_half, marker, marker_radius) for n in names]
+    times, pos, qual = [t0], [np.array([p.last for p in pts])], [np.ones(len(names))]
     prev_t = t0
     for _, t, img in it:
         row, q = np.full((len(names), 2), np.nan), np.zeros(len(names))
         dt = t - prev_t
-        for p in range(len(names)):
-            grow = min(4, 1 + lost[p]) if reacquire and lost[p] else 1
-            sh = search_half * grow
-            guess = last[p] + vel[p] * dt * (1 + lost[p])
-            cx, cy = int(round(guess[0])), int(round(guess[1]))
-            x0, x1 = max(0, cx - sh - th), min(W, cx + sh + th + 1)
-            y0, y1 = max(0, cy - sh - th), min(H, cy + sh + th + 1)
-            if x1 - x0 < 2 * th + 3 or y1 - y0 < 2 * th + 3:
-                lost[p] += 1
+        for p, pt in enumerate(pts):
+            new, q[p] = _locate(img, pt, dt, search_half, min_quality, reacquire)
+            if new is None:
+                pt.lost += 1
                 continue
-            r = cv2.matchTemplate(img[y0:y1, x0:x1], templates[p], cv2.TM_CCOEFF_NORMED)
-            i, j = np.unravel_index(int(np.argmax(r)), r.shape)
-            q[p] = float(r[i, j])
-            if q[p] < min_quality or not (0 < i < r.shape[0] - 1 and 0 < j < r.shape[1] - 1):
-                lost[p] += 1
-                continue
-            dy, dx = _subpixel(r, i, j)
-            new = np.array([x0 + j + dx + th, y0 + i + dy + th]) + offsets[p]
-            vel[p] = (new - last[p]) / (dt * (1 + lost[p])) if dt > 0 else vel[p]
-            last[p], lost[p] = new, 0
+            if dt > 0:
+                pt.vel = (new - pt.last) / (dt * (1 + pt.lost))
+            pt.last, pt.lost = new, 0
             row[p] = new
         times.append(t)
         pos.append(row)
@@ -90,9 +152,11 @@ def track_points(frames: Iterable[tuple[int, float, np.ndarray]], points: dict[s
         if bad:
             warnings.warn(f"point {n!r}: {bad} of {len(times)} frames invalid (match quality below {min_quality} "
                           "or lost): they are marked, not filled in", stacklevel=2)
-    return Track(names, np.array(times), pos_a, np.array(qual), valid,
-                 {"method": "template", "template_half_px": th, "search_half_px": search_half,
-                  "min_quality": min_quality, "reacquire": reacquire, "key_frame": 0})
+    meta = {"method": "template", "template_half_px": template_half, "search_half_px": search_half,
+            "min_quality": min_quality, "reacquire": reacquire, "key_frame": 0, "marker": marker,
+            "markers": {n: {"radius_px": pt.marker.radius, "polarity": pt.marker.polarity,
+                            "contrast": pt.marker.contrast} for n, pt in zip(names, pts) if pt.marker}}
+    return Track(names, np.array(times), pos_a, np.array(qual), valid, meta)
 
 
 def _u8(img: np.ndarray) -> np.ndarray:
