@@ -483,3 +483,68 @@ def test_one_reader_per_format_picked_by_extension(tmp_path):
     assert reader_class(tmp_path) is ImageFolderReader
     assert reader_class(tmp_path / "a.cihx") is PhotronReader
     assert reader_class(tmp_path / "b.MP4") is OpenCVReader and reader_class(tmp_path / "c.unknown") is OpenCVReader
+
+
+@pytest.mark.parametrize("method", ["rts", "butterworth", "savgol"])
+def test_uneven_frame_times_give_the_same_speed(fall_video, method):
+    """A frame dropped every 50: the smoothers work on the real times, so the speed at the frames kept is the
+    even track's within 1 % (outside the impact and the occluded stretch); read as evenly spaced it would not be."""
+    track, _ = fall_video
+    pos = to_metres(track, ScaleBar((0.0, 0.0), (1000.0, 0.0), 1.0))
+    t = track.times
+    keep = np.arange(len(t)) % 50 != 49
+    even = derivatives(pos, t, method)["speed"][keep, 0]
+    uneven = derivatives(pos[keep], t[keep], method)["speed"][:, 0]
+    naive = derivatives(pos[keep], np.arange(keep.sum()) / FPS, method)["speed"][:, 0]
+    tk = t[keep]
+    away = (np.abs(tk - 0.205) > 0.025) & (tk > 0.02) & (tk < tk[-1] - 0.02) & (even > 0.2)
+    away &= (tk < OCCLUDED[0] / FPS - 0.02) | (tk > OCCLUDED[1] / FPS + 0.02)
+    assert np.abs(uneven[away] / even[away] - 1).max() < 0.01
+    assert np.abs(naive[away] / even[away] - 1).max() > 0.05
+
+
+def test_image_folder_times_csv(tmp_path):
+    frames_, _ = render(6, noise=0.0)
+    folder = write_png_folder(frames_, tmp_path / "f")
+    times = np.array([0.0, 0.002, 0.004, 0.008, 0.010, 0.0121])  # frame 3 dropped, then a slower stamp
+    (folder / "times.csv").write_text("file,time_s\n" + "".join(f"f{k:04d}.png,{t}\n" for k, t in
+                                                               reversed(list(enumerate(times)))))
+    info = probe(folder)
+    assert info.time_source == "times.csv" and info.meta["stamp_scatter_s"] is None
+    np.testing.assert_array_equal(info.times, times)
+    assert [t for _, t, _ in frames(folder)] == times.tolist()
+    with pytest.warns(UserWarning, match=r"--fps 500 overrides the file's per-frame time stamps"):
+        assert probe(folder, fps=500).time_source == "override"
+    (folder / "times.csv").write_text("time_s\n0\n0.002\nabc\n")
+    with pytest.raises(VideoError, match="3 times for 6 images"):
+        probe(folder)
+    (folder / "times.csv").write_text("time_s\n" + "0\n" * 2 + "abc\n" + "0\n" * 3)
+    with pytest.raises(VideoError, match=r"times.csv: line 4: time_s 'abc' is not a number"):
+        probe(folder)
+    (folder / "times.csv").write_text("time_s\n" + "".join(f"{t}\n" for t in times[::-1]))
+    with pytest.raises(VideoError, match="do not increase"):
+        probe(folder)
+
+
+def test_marker_centred_tracking_is_unbiased_over_texture():
+    """A small round marker (radius 5 px) thrown over a static textured background, motion-blurred (up to 2.4 px
+    per 1 ms exposure) with sensor noise: the plain key-frame template drifts with the texture; the default
+    (marker-centred: masked template, disk fit) keeps the bias (mean error) under 0.05 px and the jitter (RMS about
+    the mean error) under 0.1 px, even from a point clicked half a pixel off the marker's centre."""
+    from video_fixtures import render_marker_on_texture
+
+    frames_, truth = render_marker_on_texture()
+
+    def errors(track):
+        assert track.valid.all()
+        e = track.pos[:, 0] - truth
+        return np.linalg.norm(e, axis=1).mean(), np.sqrt(((e - e.mean(0)) ** 2).sum(1).mean())
+
+    plain_bias, _ = errors(track_points(frames_, {"m": tuple(truth[0])}, marker="none"))
+    assert plain_bias > 0.06
+    tr = track_points(frames_, {"m": (truth[0, 0] + 0.4, truth[0, 1] - 0.3)})
+    assert tr.meta["markers"]["m"]["radius_px"] == pytest.approx(5.0, abs=0.3)
+    bias, jitter = errors(tr)
+    assert bias < 0.05 and jitter < 0.1
+    with pytest.raises(TrackingError, match="point 'm'.*no round marker"):
+        track_points(frames_, {"m": (200.0, 200.0)}, marker="round")  # texture only there

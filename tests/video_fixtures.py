@@ -121,3 +121,43 @@ def render_human(fps: float = 100.0, duration: float = 1.4, *, width: int = 900,
         img += rng.normal(0, noise, img.shape).astype(np.float32)
         frames.append((k, t[k], img))
     return frames, truth, px
+
+
+def textured_background(shape: tuple[int, int], *, level: float = 0.35, contrast: float = 0.08,
+                        scale_px: float = 6.0, seed: int = 0) -> np.ndarray:
+    """A static textured background (H, W) float32: Gaussian noise smoothed over `scale_px` px, mean `level`,
+    standard deviation `contrast`."""
+    import cv2
+
+    z = cv2.GaussianBlur(np.random.default_rng(seed).standard_normal(shape).astype(np.float32), (0, 0), scale_px,
+                         borderType=cv2.BORDER_REFLECT)
+    return np.clip(level + contrast * (z - z.mean()) / z.std(), 0, 1).astype(np.float32)
+
+
+def render_marker_on_texture(n_frames: int = 150, *, size: tuple[int, int] = (256, 256), fps: float = 500.0,
+                             radius: float = 5.0, level: float = 0.9, exposure: float = 0.001, subframes: int = 9,
+                             supersample: int = 8, noise: float = 0.01, seed: int = 0):
+    """A small round marker (radius px, grey `level`) thrown across a static textured background: x = 60 + 150 t,
+    y = 50 - 300 t + g t² / 2 px (2 mm per px, up to 2.4 px per frame), box exposure of `exposure` s (motion blur:
+    `subframes` positions, each pixel sampled supersample² times), Gaussian sensor noise. Returns the frames (index,
+    time s, (H, W) float32) and the true exposure-averaged centres (T, 2) px."""
+    H, W = size
+    rng = np.random.default_rng(seed)
+    bg = textured_background(size, seed=seed + 1)
+    sub = ((np.arange(subframes) + 0.5) / subframes - 0.5) * exposure
+    t = (np.arange(n_frames) / fps)[:, None] + sub[None, :]  # (T, subframes) s
+    centres = np.stack([60 + 150 * t, 50 - 300 * t + 0.5 * (G / 0.002) * t ** 2], -1)  # (T, subframes, 2) px
+    off = (np.arange(supersample) + 0.5) / supersample - 0.5
+    half = int(np.ceil(radius + 4))
+    frames = []
+    for k in range(n_frames):
+        img = bg.copy()
+        cx, cy = (int(round(v)) for v in centres[k].mean(axis=0))
+        xs = (cx - half + np.arange(2 * half + 1)[:, None] + off).ravel()  # sample points across the patch
+        ys = (cy - half + np.arange(2 * half + 1)[:, None] + off).ravel()
+        cover = np.mean([(ys[:, None] - y) ** 2 + (xs[None, :] - x) ** 2 <= radius ** 2 for x, y in centres[k]], 0)
+        cover = cover.reshape(2 * half + 1, supersample, 2 * half + 1, supersample).mean(axis=(1, 3))
+        patch = img[cy - half:cy + half + 1, cx - half:cx + half + 1]
+        img[cy - half:cy + half + 1, cx - half:cx + half + 1] = patch * (1 - cover) + level * cover
+        frames.append((k, k / fps, (img + rng.normal(0, noise, img.shape)).astype(np.float32)))
+    return frames, centres.mean(axis=1)

@@ -20,10 +20,12 @@ from __future__ import annotations
 
 import csv
 import re
+import struct
 import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import ClassVar
 
@@ -33,6 +35,7 @@ import numpy as np
 from retarget.errors import RetargetError
 
 RATE_TOLERANCE = 0.01  # stamps and header rate further apart than this (relative) get a warning
+CLOCK_SCATTER = 0.02  # stamps within this fraction of a frame interval of an even clock are read as that clock
 TIMES_FILE = "times.csv"
 STAMPS = ("cine-stamps", TIMES_FILE)  # time sources that are per-frame stamps, not a rate
 
@@ -93,6 +96,22 @@ def _rate(times: np.ndarray) -> float:
     return float((len(times) - 1) / (times[-1] - times[0])) if len(times) > 1 else float("nan")
 
 
+def _even_clock(times: np.ndarray) -> tuple[np.ndarray, float | None]:
+    """Stamps (N,) s read as the even clock they come from, where they do: frame numbers n = round((t - t0) / the
+    median interval) (a dropped frame skips a number), the least-squares line t = a + b n; where every stamp lies
+    within CLOCK_SCATTER b of it, the scatter is the stamps' read-out resolution (older CINE files keep whole
+    microseconds: 28 or 29 us steps at 35,087 frames/s) and the line's times are returned, with the largest
+    scatter (s). Elsewhere (too few stamps, or a clock that really varies) the stamps and None."""
+    if len(times) < 3:
+        return times, None
+    n = np.round((times - times[0]) / np.median(np.diff(times)))
+    b, a = np.polyfit(n, times, 1)
+    scatter = float(np.abs(times - (a + b * n)).max())
+    if len(np.unique(n)) < len(n) or scatter > CLOCK_SCATTER * b:
+        return times, None
+    return a + b * n, scatter
+
+
 def _resolve(path: Path, kind: str, head: Header, fps: float | None) -> VideoInfo:
     """The frames' times from the override, the stamps or the header rate, in that order."""
     if fps is not None and not fps > 0:
@@ -116,6 +135,9 @@ def _resolve(path: Path, kind: str, head: Header, fps: float | None) -> VideoInf
             k = int(np.argmin(np.diff(times) > 0))
             raise VideoError(f"the frame times do not increase (frame {k + 1}: {times[k + 1]} s after {times[k]} s)",
                              file=path, fix="check the time stamps, or give the capture rate with --fps")
+        if stamped:
+            times, scatter = _even_clock(times)
+            meta["stamp_scatter_s"] = scatter
         rate = _rate(times) if stamped else float(head.header_fps)
         if stamped and head.header_fps and abs(rate - head.header_fps) > RATE_TOLERANCE * head.header_fps:
             warnings.warn(f"{path}: the header's frame rate {head.header_fps:.6g} frames/s and the time stamps' "
@@ -272,6 +294,139 @@ class PhotronReader(VideoReader):
     def raw(self) -> Iterator[np.ndarray]:
         for k in range(self.info.n_frames):
             yield np.asarray(self.video[k])
+
+
+class UnsupportedCineError(VideoError):
+    """A CINE file in a layout the reader does not decode (colour, compressed or packed pixels)."""
+
+
+_TICKS = 2 ** 32  # TIME64 fractions per second
+_FLAG_BITS = 0b11  # the low two bits of a TIME64 fraction are IRIG/event flags, not time
+# SETUP fields after those PIMS reads (offsets from SETUP's start, from PIMS's last field on), per the Vision Research
+# file format; a file has them where SETUP.Length reaches them (newer software versions)
+_SETUP_TAIL = (("fGainR", "f"), ("fGainG", "f"), ("fGainB", "f"), ("cmCalib", "9f"), ("fWBTemp", "f"),
+               ("fWBCc", "f"), ("CalibrationInfo", "1024s"), ("OpticalFilter", "1024s"), ("GpsInfo", "256s"),
+               ("Uuid", "256s"), ("CreatedBy", "256s"), ("RecBPP", "I"), ("LowestFormatBPP", "H"),
+               ("LowestFormatQ", "H"), ("fToe", "f"), ("LogMode", "I"), ("CameraModel", "256s"), ("WBType", "I"),
+               ("fDecimation", "f"), ("MagSerial", "I"), ("CSSerial", "I"), ("dFrameRate", "d"))
+
+
+def _pims_cine():
+    """PIMS's CINE reader (optional extra), made to open files without a time (1002) or exposure (1003) block:
+    PIMS 0.7 looks them up unconditionally; this module reads those blocks itself."""
+    try:
+        from pims.cine import SETUP_FIELDS, Cine
+    except ImportError:
+        return None, 0
+
+    class _Cine(Cine):
+        def _read_tagged_blocks(self):
+            blocks = super()._read_tagged_blocks() or {}
+            blocks.setdefault("image_time_only", [])
+            blocks.setdefault("exposure_only", [])
+            return blocks
+
+    return _Cine, sum(struct.calcsize("<" + f) for _, f in SETUP_FIELDS)
+
+
+class CineReader(VideoReader):
+    """Phantom CINE (the older and the current layout), monochrome 8 or 16-bit words holding 8 to 16 significant
+    bits, through PIMS (`pims.cine.Cine`: headers, image offsets, pixels). The tagged blocks after SETUP are read
+    here from PIMS's header offsets: type 1002 gives each saved image's TIME64 capture time (32.32 fixed-point
+    seconds, exact to the trigger's), 1003 its exposure (2^-32 s); the SETUP fields after those PIMS reads give the
+    camera model, the decimation and the exact header rate. Colour (Bayer or RGB), compressed and packed 10/12-bit
+    files are refused (`UnsupportedCineError`) rather than read with pixels nobody checked."""
+
+    EXTS = (".cine",)
+    KIND = "cine"
+
+    def _header(self) -> Header:
+        cine_class, setup_read = _pims_cine()
+        if cine_class is None:
+            raise VideoError("Phantom CINE needs the optional reader", file=self.path,
+                             fix="pip install 'retarget[highspeed]' (PIMS)")
+        try:
+            self.cine = cine_class(str(self.path))
+        except Exception as exc:  # PIMS raises plain exceptions (struct.error, ValueError) for malformed files
+            raise VideoError(f"cannot read the CINE file: {exc!r}", file=self.path) from None
+        hd, bi, su = self.cine.header_dict, self.cine.bitmapinfo_dict, self.cine.setup_fields_dict
+        self._check_supported(hd, bi, su)
+        n = int(hd["image_count"])
+        with open(self.path, "rb") as f:
+            blocks = self._tagged_blocks(f, hd["off_setup"], int(su["length"]), hd["off_image_offsets"])
+            tail = self._setup_tail(f, hd["off_setup"], int(su["length"]), setup_read)
+        trig = int(hd["trigger_time"])
+        trig_ticks = (trig >> 32) * _TICKS + (trig & 0xFFFFFFFF & ~_FLAG_BITS)
+        rate = float(tail.get("dFrameRate") or su["frame_rate"])
+        decimation = float(tail.get("fDecimation") or 1.0)
+        stamps = blocks.get(1002)
+        if stamps is not None and len(stamps) == 8 * n:
+            raw = np.frombuffer(stamps, "<u8").astype(np.int64)  # seconds < 2^31 until 2038: fits
+            times, source = ((raw >> 32) * _TICKS + (raw & 0xFFFFFFFF & ~_FLAG_BITS) - trig_ticks) / _TICKS, \
+                "cine-stamps"
+        else:  # no time block: the header's saved-image rate from the first image number
+            times, source = (hd["first_image_no"] + np.arange(n)) * decimation / rate, "metadata"
+        exposures = blocks.get(1003)
+        shutter = su.get("shutter_ns")
+        trigger = datetime.fromtimestamp(trig >> 32, tz=UTC) + timedelta(
+            microseconds=round((trig & 0xFFFFFFFF & ~_FLAG_BITS) * 1e6 / _TICKS))
+        meta = {"camera": tail.get("CameraModel") or None, "camera_serial": int(su["serial"]),
+                "software_version": int(su["software_version"]), "record_fps": rate, "decimation": decimation,
+                "first_image": int(hd["first_image_no"]), "trigger_time": trigger.isoformat(),
+                "exposure_s": shutter / 1e9 if shutter else None,
+                "frame_exposure_s": float(np.median(np.frombuffer(exposures, "<u4")) / _TICKS)
+                if exposures is not None and len(exposures) == 4 * n else None,
+                "word_bits": int(bi["bi_bit_count"])}
+        return Header(n, int(bi["bi_width"]), int(bi["bi_height"]), int(su.get("real_bpp") or bi["bi_bit_count"]),
+                      times, source, rate / decimation, meta)
+
+    def _check_supported(self, hd: dict, bi: dict, su: dict) -> None:
+        """Refuse what is not read here (colour, compressed, packed), saying what it is and what to do."""
+        fix = "save the recording as 8 or 16-bit monochrome CINE in PCC, or export it as 16-bit TIFF images"
+        if hd["compression"] == 1:
+            raise UnsupportedCineError("JPEG-compressed CINE is not supported", file=self.path, fix=fix)
+        if hd["compression"] == 2 or su.get("cfa", 0) & 0xFF or bi["bi_bit_count"] in (24, 48):
+            raise UnsupportedCineError(f"colour CINE (CFA code {su.get('cfa')}, {bi['bi_bit_count']} bits per pixel, "
+                                       f"compression {hd['compression']}) is not supported: only monochrome is read",
+                                       file=self.path, fix=fix)
+        packed = bi["bi_image_size"] * 8 // max(1, bi["bi_width"] * bi["bi_height"])
+        if bi["bi_compression"] != 0 or packed in (10, 12) or bi["bi_bit_count"] not in (8, 16):
+            raise UnsupportedCineError(f"packed pixels (biCompression {bi['bi_compression']}, {packed} bits per "
+                                       "pixel) are not supported", file=self.path, fix=fix)
+
+    @staticmethod
+    def _tagged_blocks(f, off_setup: int, setup_length: int, off_image_offsets: int) -> dict[int, bytes]:
+        """{block type: payload} of the tagged blocks from SETUP's end to the image offsets, each
+        `uint32 size, uint16 type, uint16 reserved` then size - 8 bytes."""
+        blocks: dict[int, bytes] = {}
+        pos = off_setup + setup_length
+        while pos + 8 <= off_image_offsets:
+            f.seek(pos)
+            size, kind, _ = struct.unpack("<IHH", f.read(8))
+            if size < 8 or pos + size > off_image_offsets:
+                break  # a malformed tail: keep what was read
+            blocks.setdefault(kind, f.read(size - 8))
+            pos += size
+        return blocks
+
+    @staticmethod
+    def _setup_tail(f, off_setup: int, setup_length: int, start: int) -> dict:
+        """The `_SETUP_TAIL` fields the file's SETUP holds (up to SETUP.Length)."""
+        out: dict = {}
+        off = start
+        for name, fmt in _SETUP_TAIL:
+            size = struct.calcsize("<" + fmt)
+            if off + size > setup_length:
+                break
+            f.seek(off_setup + off)
+            val = struct.unpack("<" + fmt, f.read(size))
+            out[name] = val[0].split(b"\0", 1)[0].decode("ascii", "replace") if fmt.endswith("s") else val[0]
+            off += size
+        return out
+
+    def raw(self) -> Iterator[np.ndarray]:
+        for j in range(self.info.n_frames):
+            yield np.ascontiguousarray(self.cine._get_frame(j))  # PIMS flips the bottom-up rows: top row first
 
 
 class OpenCVReader(VideoReader):
