@@ -1,14 +1,14 @@
 """Reports of scored falls: the per-joint table in the layout of the paper's Tables 2-3 (Markdown, CSV), plots
-in the spirit of its Figs. 5-6 (PNG), the comparison of two falls with ratios, and one self-contained HTML page.
+in the spirit of its Figs. 5-6 (PNG), the comparison of two falls with ratios, the falls as pictures (an animation
+and a body map, `retarget.reports.pictures`), and one self-contained HTML page (`retarget.reports.report_page`).
 Every file is written atomically; the JSON summary records versions, parameters and inputs.
 """
 
 from __future__ import annotations
 
-import base64
 import csv
-import html
 import io
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +18,11 @@ from retarget.damage.measures import MEASURES
 from retarget.damage.report import DamageReport
 from retarget.damage.score import load_magnitudes
 from retarget.io import write_bytes_atomic, write_json_atomic, write_text_atomic
+from retarget.reports import report_page
+from retarget.reports.pictures import DAMAGE_CMAP, FallPictures, draw_pictures
+from retarget.reports.report_page import check_spread
 from retarget.robots.model import LOADS, Robot
+from retarget.sim.render import RenderUnavailable
 
 LOAD_LABELS = {"axial": "axial force (N s)", "radial": "radial force (N s)",
                "rotational": "rotational torque (N m s)", "radial_torque": "radial torque (N m s)"}
@@ -28,10 +32,15 @@ def _joint_ids(robot: Robot, joints: tuple[str, ...]) -> list[str]:
     return [robot.paper_joint_id(j) for j in joints]
 
 
+def table_joints(robot: Robot, falls: list[ScoredFall]) -> list[str]:
+    """The tables' joint order: the objective's joints first (the paper's ID order), then the others."""
+    first = falls[0].damage.objective_joints
+    return list(first) + [j for j in robot.joint_names if j not in first]
+
+
 def table_rows(robot: Robot, falls: list[ScoredFall]) -> tuple[list[str], list[list[str]]]:
     """Header and rows: ID, joint, then the four impulses of each fall (paper joints first, in ID order)."""
-    joints = list(falls[0].damage.objective_joints) + [j for j in robot.joint_names
-                                                       if j not in falls[0].damage.objective_joints]
+    joints = table_joints(robot, falls)
     header = ["ID", "joint"] + [f"{f.label} {k}" for f in falls for k in LOADS]
     rows = []
     for jid, j in zip(_joint_ids(robot, tuple(joints)), joints):
@@ -174,9 +183,46 @@ def plot_contact(robot: Robot, falls: list[ScoredFall]) -> bytes:
     return _png(fig)
 
 
-def write_report(robot: Robot, falls: list[ScoredFall], out: str | Path, *, provenance: dict | None = None) -> dict:
-    """Write table.md, table.csv, impulses.png, contact.png, damage.json, report.html into `out`.
-    With two falls, the comparison (ratios of the first over the second) is included."""
+def plot_bodymap(pictures: FallPictures) -> bytes:
+    """The body maps of the falls side by side on their shared colour scale (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(pictures.labels)
+    fig, axes = plt.subplots(1, n, figsize=(2.3 * n + 1.4, 3.6), squeeze=False)
+    for ax, label, image in zip(axes[0], pictures.labels, pictures.bodymaps):
+        ax.imshow(image)
+        ax.set_title(label, fontsize=10)
+        ax.axis("off")
+    scale = matplotlib.cm.ScalarMappable(matplotlib.colors.Normalize(0.0, pictures.damage_max or 1.0),
+                                         matplotlib.colormaps[DAMAGE_CMAP])
+    fig.colorbar(scale, ax=axes[0].tolist(), shrink=0.85, label="joint damage β Σ$_k$ α$_k$ J$_k$ (α-weighted N s)")
+    fig.text(0.01, 0.01, "front view: the robot's right on the left", fontsize=7, color="#555")
+    return _png(fig)
+
+
+def _pictures(robot: Robot, falls: list[ScoredFall], wanted: bool) -> tuple[FallPictures | None, str | None]:
+    """The falls' pictures, or None and why not."""
+    if not wanted:
+        return None, "pictures were not asked for"
+    if not any(f.damage.status == "ok" for f in falls):
+        return None, "no fall was scored"
+    try:
+        return draw_pictures(robot, falls), None
+    except RenderUnavailable as exc:
+        return None, f"no offscreen renderer on this machine ({exc})"
+
+
+def write_report(robot: Robot, falls: list[ScoredFall], out: str | Path, *, provenance: dict | None = None,
+                 pictures: bool = True, spread: Mapping[str, Mapping[str, float]] | None = None) -> dict:
+    """Write table.md, table.csv, impulses.png, contact.png, damage.json, report.html into `out`, and with
+    `pictures` (where a renderer works) fall.gif (the falls side by side) and bodymap.png; the page embeds
+    every image. With two falls, the comparison (ratios of the first over the second) is included. `spread`: per
+    fall label, the spread of its ratio f(first fall) / f over repeated runs or scenarios ({"min", "median",
+    "max"}, optionally "n"), shown beside the ratio."""
+    check_spread(falls, spread)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     md = table_markdown(robot, falls)
@@ -186,53 +232,25 @@ def write_report(robot: Robot, falls: list[ScoredFall], out: str | Path, *, prov
     png_con = plot_contact(robot, falls)
     write_bytes_atomic(out / "impulses.png", png_imp)
     write_bytes_atomic(out / "contact.png", png_con)
+    pics, missing = _pictures(robot, falls, pictures)
+    bodymap = None
+    if pics is not None:
+        bodymap = plot_bodymap(pics)
+        write_bytes_atomic(out / "fall.gif", pics.animation)
+        write_bytes_atomic(out / "bodymap.png", bodymap)
     summary = {"format": "retarget-damage/1", "robot": robot.name,
                "falls": [{"label": f.label, "reaction": f.result.reaction, "scenario": f.result.scenario,
                           "trigger_time_s": f.result.trigger_time, "start_time_s": f.result.start_time,
                           "simulation": f.result.meta, "damage": f.damage.as_dict()} for f in falls],
-               "provenance": provenance or {}}
+               "provenance": provenance or {},
+               "pictures": ({"files": ["fall.gif", "bodymap.png"], "falls": pics.labels} if pics is not None
+                            else {"files": [], "missing": missing})}
     if len(falls) == 2:
         summary["comparison"] = comparison(falls[0].damage, falls[1].damage)
     write_json_atomic(out / "damage.json", summary)
-    write_text_atomic(out / "report.html", _html(robot, falls, png_imp, png_con, summary))
+    page = report_page.page(robot, falls, summary, joints=table_joints(robot, falls),
+                            plots={"Joint impulses after the impacts": png_imp,
+                                   "Around the first contact": png_con},
+                            pictures=pics, bodymap_png=bodymap, missing=missing, spread=spread)
+    write_text_atomic(out / "report.html", page)
     return summary
-
-
-def _fmt(v: float | None) -> str:
-    return "n/a" if v is None else f"{v:.4g}"
-
-
-def _html(robot: Robot, falls: list[ScoredFall], png_imp: bytes, png_con: bytes, summary: dict) -> str:
-    def img(b: bytes) -> str:
-        return f'<img src="data:image/png;base64,{base64.b64encode(b).decode()}" style="max-width:100%">'
-
-    header, rows = table_rows(robot, falls)
-    measures = "<table><tr><th>measure</th>" + "".join(f"<th>{html.escape(f.label)}</th>" for f in falls) + "</tr>"
-    measures += "".join(
-        f"<tr><td title='{html.escape(m.description)}'>{html.escape(m.name)} ({html.escape(m.unit)})</td>"
-        + "".join(f"<td>{_fmt(f.damage.measures.get(m.name))}</td>" for f in falls) + "</tr>"
-        for m in MEASURES.values()) + "</table>"
-    table = "<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>" + "".join(
-        "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows) + "</table>"
-    items = []
-    for f in falls:
-        d = f.damage
-        flags = "".join(f"<li>{html.escape(v)}</li>" for v in d.messages) or "<li>none</li>"
-        touched = ", ".join(f"{c.part} at {c.vertical_speed:.2f} m/s" for c in d.valuable_contacts) or "none"
-        f_txt = f"{d.objective:.3f}" if d.objective is not None else "n/a"
-        speed = f"{d.impact_speed:.2f} m/s" if d.impact_speed is not None else "n/a"
-        items.append(f"<h3>{html.escape(f.label)}</h3><p>status <b>{d.status}</b>; objective f = <b>{f_txt}</b>; "
-                     f"first contact {html.escape(str(d.first_contact))} at {speed}; valuable parts touching the "
-                     f"ground: {html.escape(touched)}</p><p>thresholds and constraints crossed:</p><ul>{flags}</ul>")
-    comp = ""
-    if "comparison" in summary:
-        c = summary["comparison"]
-        r = c["objective"]["ratio_a_over_b"]
-        comp = (f"<h2>Comparison</h2><p>f({html.escape(falls[0].label)}) / f({html.escape(falls[1].label)}) = "
-                f"<b>{r:.3f}</b></p>" if r is not None else "")
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;font-size:12px}"
-             "td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}")
-    return (f"<!doctype html><html><head><meta charset='utf-8'><title>ScoredFall damage: {robot.name}</title>"
-            f"<style>{style}</style></head><body><h1>ScoredFall damage report: {robot.name}</h1>{''.join(items)}{comp}"
-            f"<h2>Damage measures</h2>{measures}"
-            f"<h2>Joint impulses</h2>{table}{img(png_imp)}<h2>First contact</h2>{img(png_con)}</body></html>\n")

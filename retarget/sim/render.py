@@ -1,10 +1,18 @@
-"""Render a simulated fall offscreen (MuJoCo's renderer; set MUJOCO_GL=egl on a machine without a display), from
-a side camera, optionally with a bright marker on a link: for videos of falls and for validating the tracker
-against the simulator. The recorded states are replayed, not simulated again; the marker is visual only.
+"""Render a simulated fall offscreen with MuJoCo's renderer: from a side camera, optionally with a bright marker on a
+link, for videos of falls and for validating the tracker against the simulator; and from an orbit camera fitted
+around the falls, for the report's pictures. The recorded states are replayed, not simulated again; the marker is
+visual only.
+
+No display is needed: the OpenGL backend is MUJOCO_GL where it is set (egl, osmesa or glfw), else a display's
+(glfw) where there is one, else EGL, else OSMesa where EGL's library is missing. Where none works, making a renderer
+raises `RenderUnavailable`, whose message says why.
 """
 
 from __future__ import annotations
 
+import ctypes.util
+import importlib
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -14,6 +22,101 @@ import numpy as np
 from retarget.robots.model import Robot
 from retarget.robots.mujoco_model import build_spec
 from retarget.sim.result import SimResult
+
+# MUJOCO_GL values -> the mujoco module that makes that kind of OpenGL context
+_BACKENDS = {"egl": "egl", "osmesa": "osmesa", "glfw": "glfw", "glx": "glfw"}
+_HEADLESS_LIBRARIES = (("egl", "EGL"), ("osmesa", "OSMesa"))
+
+
+class RenderUnavailable(RuntimeError):
+    """No OpenGL context can be made for offscreen rendering on this machine (the message says why)."""
+
+
+def gl_backend() -> str:
+    """The OpenGL backend to render with (module doc): "egl", "osmesa" or "glfw"."""
+    chosen = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if chosen:
+        if chosen not in _BACKENDS:
+            raise RenderUnavailable(f"MUJOCO_GL={chosen} is not one of {', '.join(_BACKENDS)}")
+        return _BACKENDS[chosen]
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return "glfw"
+    for backend, library in _HEADLESS_LIBRARIES:
+        if ctypes.util.find_library(library):
+            return backend
+    raise RenderUnavailable("no display, and neither libEGL nor libOSMesa is installed "
+                            "(apt-get install libegl1 libgl1-mesa-dri, or libosmesa6)")
+
+
+class OffscreenRenderer:
+    """MuJoCo's offscreen renderer of `model` on the backend `gl_backend` picks, frames of width × height pixels
+    (at most the model's visual/global offwidth × offheight). A context manager; `shadows` and `reflection` are
+    MuJoCo's scene flags (both cost time on a software renderer)."""
+
+    def __init__(self, model: mujoco.MjModel, width: int, height: int, *, shadows: bool = True,
+                 reflection: bool = True) -> None:
+        if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
+            raise ValueError(f"{width}×{height} exceeds the model's offscreen buffer "
+                             f"{model.vis.global_.offwidth}×{model.vis.global_.offheight}")
+        backend = gl_backend()
+        try:
+            self._gl = importlib.import_module(f"mujoco.{backend}").GLContext(width, height)
+            self._gl.make_current()
+            self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        except Exception as exc:  # a missing library, no device, a refused context: all mean "cannot render here"
+            raise RenderUnavailable(f"OpenGL backend {backend} failed: {type(exc).__name__}: {exc}") from exc
+        self.backend = backend
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        self.model = model
+        self.scene = mujoco.MjvScene(model, maxgeom=10000)
+        self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
+        self.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = reflection
+        self.option = mujoco.MjvOption()
+        self._perturb = mujoco.MjvPerturb()
+        self.size = (width, height)
+
+    def render(self, data: mujoco.MjData, camera: mujoco.MjvCamera, size: tuple[int, int] | None = None
+               ) -> np.ndarray:
+        """(height, width, 3) uint8 RGB frame of `data` (its kinematics computed), top row first; `size`
+        (width, height) pixels, at most the renderer's (its default)."""
+        width, height = size or self.size
+        if width > self.size[0] or height > self.size[1]:
+            raise ValueError(f"a {width}×{height} frame exceeds the renderer's {self.size[0]}×{self.size[1]}")
+        rect = mujoco.MjrRect(0, 0, width, height)
+        rgb = np.empty((height, width, 3), np.uint8)
+        self._gl.make_current()
+        mujoco.mjv_updateScene(self.model, data, self.option, self._perturb, camera, mujoco.mjtCatBit.mjCAT_ALL,
+                               self.scene)
+        mujoco.mjr_render(rect, self.scene, self._context)
+        mujoco.mjr_readPixels(rgb, None, rect, self._context)
+        return np.ascontiguousarray(rgb[::-1])
+
+    def close(self) -> None:
+        """Free the OpenGL context (the renderer cannot be used after)."""
+        if self._gl is not None:
+            self._gl.make_current()
+            self._context.free()
+            self._gl.free()
+            self._gl = None
+
+    def __enter__(self) -> OffscreenRenderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def render_spec(robot: Robot, timestep: float, width: int, height: int, *,
+                robot_rgba: tuple[float, float, float, float] = (0.45, 0.45, 0.5, 1.0),
+                floor_rgba: tuple[float, float, float, float] = (0.15, 0.15, 0.15, 1.0)) -> mujoco.MjSpec:
+    """The robot's simulation model (`build_spec`) for rendering: every shape one colour, the floor another, an
+    offscreen buffer of width × height pixels; visual-only geoms added afterwards are kept."""
+    spec = build_spec(robot, timestep=timestep)
+    spec.compiler.discardvisual = False  # keep visual-only geoms (the URDF import discards such geoms)
+    for g in spec.geoms:
+        g.rgba = list(floor_rgba if g.name == "floor" else robot_rgba)
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = width, height
+    return spec
 
 
 @dataclass(frozen=True)
@@ -36,30 +139,72 @@ class SideCamera:
         return 2 * (depth_y - self.pos[1]) * np.tan(np.radians(self.fovy_deg) / 2) / self.height
 
 
+@dataclass(frozen=True)
+class OrbitCamera:
+    """A camera looking at `lookat` (3,) m from `distance` m, turned `azimuth_deg` about the vertical (0: looking
+    along +x, 90: along +y) and tilted `elevation_deg` (negative: looking down); its vertical field of view is the
+    model's (visual/global fovy)."""
+
+    lookat: tuple[float, float, float]
+    distance: float
+    azimuth_deg: float
+    elevation_deg: float
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Unit vectors (3,) forward (the viewing direction), right and up of the image, world frame."""
+        return orbit_axes(self.azimuth_deg, self.elevation_deg)
+
+    def mjv(self) -> mujoco.MjvCamera:
+        """The camera as MuJoCo's free camera."""
+        cam = mujoco.MjvCamera()
+        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        cam.lookat[:], cam.distance = self.lookat, self.distance
+        cam.azimuth, cam.elevation = self.azimuth_deg, self.elevation_deg
+        return cam
+
+    @staticmethod
+    def fit(centres: np.ndarray, radii: np.ndarray, azimuth_deg: float, elevation_deg: float, fovy_deg: float,
+            aspect: float, margin: float = 1.05) -> OrbitCamera:
+        """The closest camera from this direction that sees every sphere (centres (N, 3) m, radii (N,) m) inside
+        a frame of `aspect` = width / height, with `margin` (≥ 1) around them."""
+        forward, right, up = orbit_axes(azimuth_deg, elevation_deg)
+        centres = np.asarray(centres, dtype=float).reshape(-1, 3)
+        lookat = (centres.min(axis=0) + centres.max(axis=0)) / 2
+        q = centres - lookat
+        tan_v = np.tan(np.radians(fovy_deg) / 2)
+        # a sphere at depth d beyond `lookat`, offset x to the right, is inside when |x| + r <= (distance + d) tan
+        need = np.maximum((np.abs(q @ right) + radii) * margin / (aspect * tan_v),
+                          (np.abs(q @ up) + radii) * margin / tan_v) - q @ forward
+        return OrbitCamera(tuple(map(float, lookat)), float(need.max()), float(azimuth_deg), float(elevation_deg))
+
+
+def orbit_axes(azimuth_deg: float, elevation_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Forward, right and up unit vectors (3,) of MuJoCo's free camera at this azimuth and elevation (deg)."""
+    a, e = np.radians(azimuth_deg), np.radians(elevation_deg)
+    forward = np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+    right = np.array([np.sin(a), -np.cos(a), 0.0])
+    return forward, right, np.cross(right, forward)
+
+
 def render_fall(robot: Robot, result: SimResult, camera: SideCamera = SideCamera(), *, marker_link: str | None = None,
                 marker_offset: tuple[float, float, float] = (0.0, 0.0, 0.0), marker_radius: float = 0.012,
                 rows: range | None = None) -> Iterator[tuple[int, float, np.ndarray, np.ndarray | None]]:
     """Yield (row, time s, grey float32 frame (H, W), marker world position (3,) or None) for recorded rows."""
-    spec = build_spec(robot, timestep=result.meta["timestep_s"])
-    spec.compiler.discardvisual = False  # keep the visual-only marker (the URDF import discards such geoms)
+    spec = render_spec(robot, result.meta["timestep_s"], camera.width, camera.height)
     if marker_link:
         spec.body(marker_link).add_geom(name="marker", type=mujoco.mjtGeom.mjGEOM_SPHERE,
                                         size=[marker_radius, 0, 0], pos=list(marker_offset), rgba=[1, 1, 1, 1],
                                         contype=0, conaffinity=0, mass=0.0)
-    for g in spec.geoms:
-        if g.name == "floor":
-            g.rgba = [0.15, 0.15, 0.15, 1]
-        elif g.name != "marker":
-            g.rgba = [0.45, 0.45, 0.5, 1]
     spec.worldbody.add_camera(name="side", pos=list(camera.pos), xyaxes=[1, 0, 0, 0, 0, 1], fovy=camera.fovy_deg)
     model = spec.compile()
     data = mujoco.MjData(model)
     gid = model.geom("marker").id if marker_link else None
-    with mujoco.Renderer(model, camera.height, camera.width) as renderer:
+    side = mujoco.MjvCamera()
+    side.type, side.fixedcamid = mujoco.mjtCamera.mjCAMERA_FIXED, model.camera("side").id
+    with OffscreenRenderer(model, camera.width, camera.height) as renderer:
         for k in rows if rows is not None else range(len(result.times)):
             data.qpos[:] = result.state_qpos[k]
             mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera="side")
-            rgb = renderer.render()
+            rgb = renderer.render(data, side)
             grey = (rgb.astype(np.float32) @ np.array([0.299, 0.587, 0.114], np.float32)) / 255.0
             yield k, float(result.times[k]), grey, (data.geom_xpos[gid].copy() if gid is not None else None)

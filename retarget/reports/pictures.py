@@ -1,0 +1,287 @@
+"""The falls of a report as pictures, rendered offscreen from the recorded states (no new simulation):
+
+- a filmstrip per fall: one frame at the trigger, at every impact (the impacting link highlighted) and at rest;
+- one looping animation (GIF) of the falls side by side, in step, the links touching the floor highlighted
+  (the feet excepted);
+- a body map per fall: the robot in its standing pose seen from the front (its right side on the image's left),
+  each shaped link coloured by the damage of the joints that carry it (`link_damage`), on one colour scale for all
+  falls.
+
+Filmstrips and animation share one camera, fitted around every pose they show, looking across the first fall's
+direction of travel, so the falls line up. `draw_pictures` raises `retarget.sim.render.RenderUnavailable` where no
+OpenGL backend works.
+"""
+
+from __future__ import annotations
+
+import io
+import time
+from dataclasses import dataclass
+
+import matplotlib
+import mujoco
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+from retarget.damage.evaluate import ScoredFall
+from retarget.damage.impacts import foot_links
+from retarget.damage.report import DamageReport
+from retarget.robots.model import Robot
+from retarget.robots.mujoco_model import shaped_links, standing_state
+from retarget.robots.pinocchio_model import standing_base_height
+from retarget.sim.render import OffscreenRenderer, OrbitCamera, render_spec
+from retarget.sim.result import SimResult, contact_found, energies
+
+ROBOT_RGBA = (0.62, 0.66, 0.74, 1.0)  # links, and body-map links that carry no objective joint
+HIGHLIGHT_RGBA = (0.95, 0.3, 0.05, 1.0)  # the impacting link, links touching the floor
+DAMAGE_CMAP = "YlOrRd"  # body-map colours, 0 (pale yellow) to the largest link damage of the report (dark red)
+FRAME_SIZE = (320, 240)  # filmstrip frames and animation tiles, pixels (width, height)
+BODYMAP_SIZE = (240, 320)  # one body map, pixels
+BODYMAP_VIEW = (180.0, -10.0)  # body-map camera azimuth and elevation (deg): from the front (the robot faces +x)
+TILE_GAP = 4  # pixels between the animation's tiles
+FALL_VIEW = (30.0, -20.0)  # filmstrip camera: turned this far (deg) from side-on toward the fall, tilted down
+REST_FRACTION = 0.01  # at rest: the kinetic energy stays below this fraction of its peak after the trigger
+MAX_IMPACTS = 8  # impacts drawn per filmstrip (the first ones)
+ANIMATION_FPS, ANIMATION_SLOWDOWN = 20.0, 2.0  # frames per simulated second; playback this many times slower
+
+
+@dataclass(frozen=True)
+class KeyFrame:
+    """One filmstrip frame: its recorded row, the time (s), what happens ("trigger", "impact", "rest", or "end"
+    where the fall never came to rest), and for an impact its link and speed (m/s)."""
+
+    row: int
+    time: float
+    kind: str
+    link: str | None = None
+    speed: float | None = None
+
+    @property
+    def caption(self) -> str:
+        if self.kind == "impact":
+            return f"{self.time:.3f} s: {self.link} hits at {self.speed:.2f} m/s"
+        return {"trigger": f"{self.time:.3f} s: trigger", "rest": f"{self.time:.3f} s: at rest",
+                "end": f"{self.time:.3f} s: end (still moving)"}[self.kind]
+
+
+@dataclass(frozen=True)
+class FallPictures:
+    """The pictures of a report's scored falls (`labels`, report order). strips: per fall its key frames and their
+    JPEG images; animation: GIF bytes of the falls side by side; bodymaps: per fall an RGB image (H, W, 3) uint8
+    on the scale 0..damage_max of `joint_damage` (DAMAGE_CMAP); the filmstrip camera, the OpenGL backend and the
+    time it all took (s)."""
+
+    labels: list[str]
+    strips: list[list[tuple[KeyFrame, bytes]]]
+    animation: bytes
+    bodymaps: list[np.ndarray]
+    damage_max: float
+    camera: OrbitCamera
+    backend: str
+    seconds: float
+
+
+def joint_damage(robot: Robot, damage: DamageReport) -> np.ndarray:
+    """(n,) per joint (robot order) its α-weighted impulse summed over the four loads, β_i Σ_k α_k J_ik, the way
+    the objective's mean term weighs it (that term is their sum over the objective joints / n); NaN for joints
+    outside the objective."""
+    alpha = np.asarray(damage.params.get("alpha", (np.nan,) * 4), dtype=float)
+    d = robot.weights() * (np.asarray(damage.impulses) @ alpha)
+    inside = np.isin(robot.joint_names, damage.objective_joints)
+    return np.where(inside, d, np.nan)
+
+
+def link_joints(robot: Robot) -> dict[str, tuple[str, ...]]:
+    """Per shaped link, the revolute joints that carry it: those between it and its nearest shaped ancestor."""
+    parent = {j.child: j for j in robot.joints + robot.fixed_joints}
+    out = {}
+    for link in shaped_links(robot):
+        joints, ln = [], link
+        while ln in parent:
+            j = parent[ln]
+            if j.kind == "revolute":
+                joints.append(j.name)
+            ln = j.parent
+            if robot.links[ln][1]:
+                break
+        out[link] = tuple(joints)
+    return out
+
+
+def link_damage(robot: Robot, damage: DamageReport) -> dict[str, float]:
+    """Per shaped link that carries objective joints, the largest `joint_damage` among them."""
+    d = dict(zip(robot.joint_names, joint_damage(robot, damage)))
+    vals = {link: [d[j] for j in joints if not np.isnan(d[j])] for link, joints in link_joints(robot).items()}
+    return {link: float(max(v)) for link, v in vals.items() if v}
+
+
+def rest_row(result: SimResult, damage: DamageReport) -> int | None:
+    """The first row after the last impact from which the kinetic energy stays below REST_FRACTION of its peak
+    after the trigger; None where the fall never comes to rest."""
+    ke = damage.series["kinetic"] if "kinetic" in damage.series else energies(result)[0]
+    rows = np.arange(len(ke))
+    after = result.times >= result.trigger_time
+    last = result.times[-1] if not damage.impacts else damage.impacts[-1].time
+    tail_max = np.maximum.accumulate(ke[::-1])[::-1]  # max of ke[k:]
+    still = np.nonzero((tail_max < REST_FRACTION * ke[after].max()) & (result.times >= last))[0]
+    return int(rows[still[0]]) if len(still) else None
+
+
+def key_frames(fall: ScoredFall, max_impacts: int = MAX_IMPACTS) -> list[KeyFrame]:
+    """The filmstrip of a scored fall: the trigger, its first `max_impacts` impacts, at rest (or the end)."""
+    r, d = fall.result, fall.damage
+
+    def row(t: float) -> int:
+        return min(int(np.searchsorted(r.times, t - 1e-9)), len(r.times) - 1)
+
+    frames = [KeyFrame(row(r.trigger_time), r.trigger_time, "trigger")]
+    frames += [KeyFrame(row(i.time), i.time, "impact", i.link, i.speed) for i in d.impacts[:max_impacts]]
+    rest = rest_row(r, d)
+    last = len(r.times) - 1 if rest is None else rest
+    frames.append(KeyFrame(last, float(r.times[last]), "end" if rest is None else "rest"))
+    return frames
+
+
+class _Scene:
+    """The robot's render model (checker floor, light background), its scratch data and the geoms of each link."""
+
+    def __init__(self, robot: Robot, timestep: float) -> None:
+        width = max(FRAME_SIZE[0], BODYMAP_SIZE[0])
+        height = max(FRAME_SIZE[1], BODYMAP_SIZE[1])
+        spec = render_spec(robot, timestep, width, height, robot_rgba=ROBOT_RGBA)
+        square = 0.25 * standing_base_height(robot)  # checker square, m
+        spec.add_texture(name="checker", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                         builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, rgb1=[0.86, 0.86, 0.86],
+                         rgb2=[0.76, 0.76, 0.76], width=64, height=64)
+        spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+                         builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, rgb1=[1.0, 1.0, 1.0],
+                         rgb2=[0.82, 0.86, 0.92], width=32, height=32)
+        mat = spec.add_material(name="checker", texuniform=True, texrepeat=[0.5 / square] * 2)
+        mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "checker"
+        floor = next(g for g in spec.geoms if g.name == "floor")
+        floor.material, floor.rgba = "checker", [1, 1, 1, 1]
+        spec.visual.headlight.ambient = [0.45] * 3
+        spec.visual.headlight.diffuse = [0.5] * 3
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.robot_geoms = np.nonzero(self.model.geom_bodyid > 0)[0]
+        self.geoms = {link: np.nonzero(self.model.geom_bodyid == self.model.body(link).id)[0]
+                      for link in shaped_links(robot)}
+
+    def pose(self, qpos: np.ndarray) -> None:
+        self.data.qpos[:] = qpos
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
+
+    def colour(self, rgba: dict[str, tuple[float, ...]]) -> None:
+        """Every link ROBOT_RGBA, except those named."""
+        self.model.geom_rgba[self.robot_geoms] = ROBOT_RGBA
+        for link, c in rgba.items():
+            self.model.geom_rgba[self.geoms[link]] = c
+
+    def spheres(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounding spheres of the robot's geoms in the current pose: centres (G, 3) m, radii (G,) m."""
+        return self.data.geom_xpos[self.robot_geoms].copy(), self.model.geom_rbound[self.robot_geoms]
+
+
+def _animation_rows(falls: list[ScoredFall], rests: list[float]) -> list[np.ndarray]:
+    """Per fall, the rows of the animation's frames: from 0.1 s before the first trigger to 0.3 s after the last
+    rest, ANIMATION_FPS frames per simulated second, the same instants for every fall."""
+    t0 = min(f.result.trigger_time for f in falls) - 0.1
+    t1 = max(rests) + 0.3
+    times = np.arange(t0, t1, 1.0 / ANIMATION_FPS)
+    return [np.minimum(np.searchsorted(f.result.times, times), len(f.result.times) - 1) for f in falls]
+
+
+def _fall_camera(scene: _Scene, falls: list[ScoredFall], rows: list[np.ndarray]) -> OrbitCamera:
+    """The camera for every fall: side-on to the first fall's travel (root, trigger to end), turned FALL_VIEW
+    toward it, fitted around all poses shown."""
+    r = falls[0].result
+    travel = r.base[-1, :2] - r.base[int(np.searchsorted(r.times, r.trigger_time)), :2]
+    heading = np.degrees(np.arctan2(travel[1], travel[0])) if np.linalg.norm(travel) > 0.01 else 0.0
+    centres, radii = [], []
+    for f, rws in zip(falls, rows):
+        for k in rws:
+            scene.pose(f.result.state_qpos[k])
+            c, rad = scene.spheres()
+            centres.append(c)
+            radii.append(rad)
+    return OrbitCamera.fit(np.concatenate(centres), np.concatenate(radii), heading + 90.0 + FALL_VIEW[0],
+                           FALL_VIEW[1], scene.model.vis.global_.fovy, FRAME_SIZE[0] / FRAME_SIZE[1])
+
+
+def _jpeg(rgb: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    Image.fromarray(rgb).save(buf, format="JPEG", quality=88)
+    return buf.getvalue()
+
+
+def _gif(frames: list[Image.Image], frame_s: float) -> bytes:
+    """A looping GIF of RGB frames, `frame_s` seconds each, holding the last one for a second. One palette for
+    all frames, undithered: what stays still is encoded once (a third of the size of per-frame palettes)."""
+    w, h = frames[0].width // 4, frames[0].height // 4
+    montage = Image.new("RGB", (w, h * len(frames)))
+    for i, f in enumerate(frames):
+        montage.paste(f.resize((w, h)), (0, i * h))
+    palette = montage.quantize(colors=96)
+    indexed = [f.quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
+    buf = io.BytesIO()
+    durations = [round(1000 * frame_s)] * (len(frames) - 1) + [1000]
+    indexed[0].save(buf, format="GIF", save_all=True, append_images=indexed[1:], duration=durations, loop=0)
+    return buf.getvalue()
+
+
+def draw_pictures(robot: Robot, falls: list[ScoredFall]) -> FallPictures:
+    """Filmstrips, animation and body maps of the scored falls among `falls` (module doc); at least one must be
+    scored."""
+    t_start = time.perf_counter()
+    falls = [f for f in falls if f.damage.status == "ok"]
+    if not falls:
+        raise ValueError("no scored fall to draw")
+    scene = _Scene(robot, falls[0].result.meta["timestep_s"])
+    keys = [key_frames(f) for f in falls]
+    rows = _animation_rows(falls, [k[-1].time for k in keys])
+    camera = _fall_camera(scene, falls, [np.concatenate([[kf.row for kf in k], r]) for k, r in zip(keys, rows)])
+    cam = camera.mjv()
+    feet = foot_links(robot)
+    touching = [contact_found(f.result, list(scene.geoms)) > 0 for f in falls]
+    font = ImageFont.load_default(size=14)
+    with OffscreenRenderer(scene.model, scene.model.vis.global_.offwidth, scene.model.vis.global_.offheight,
+                           reflection=False) as renderer:
+        def shot(qpos: np.ndarray, rgba: dict[str, tuple[float, ...]], camera: mujoco.MjvCamera,
+                 size: tuple[int, int] = FRAME_SIZE) -> np.ndarray:
+            scene.pose(qpos)
+            scene.colour(rgba)
+            return renderer.render(scene.data, camera, size)
+
+        strips = [[(kf, _jpeg(shot(f.result.state_qpos[kf.row], {kf.link: HIGHLIGHT_RGBA} if kf.link else {}, cam)))
+                   for kf in k] for f, k in zip(falls, keys)]
+        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False  # the animation's many frames: faster
+        frames = []
+        for n in range(len(rows[0])):
+            tiles = []
+            for f, rws, touch in zip(falls, rows, touching):
+                k = rws[n]
+                lit = {ln: HIGHLIGHT_RGBA for ln, on in zip(scene.geoms, touch[k]) if on and ln not in feet}
+                tile = Image.fromarray(shot(f.result.state_qpos[k], lit, cam))
+                ImageDraw.Draw(tile).text((8, 6), f"{f.label}  {f.result.times[k]:.2f} s", fill=(20, 20, 20),
+                                          font=font)
+                tiles.append(tile)
+            frame = Image.new("RGB", ((FRAME_SIZE[0] + TILE_GAP) * len(tiles) - TILE_GAP, FRAME_SIZE[1]), "white")
+            for i, tile in enumerate(tiles):
+                frame.paste(tile, (i * (FRAME_SIZE[0] + TILE_GAP), 0))
+            frames.append(frame)
+        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = True
+        damages = [link_damage(robot, f.damage) for f in falls]
+        vmax = max([v for d in damages for v in d.values()], default=0.0)
+        cmap = matplotlib.colormaps[DAMAGE_CMAP]
+        standing = standing_state(scene.model, robot).qpos.copy()
+        scene.pose(standing)
+        centres, radii = scene.spheres()
+        front = OrbitCamera.fit(centres, radii, *BODYMAP_VIEW, scene.model.vis.global_.fovy,
+                                BODYMAP_SIZE[0] / BODYMAP_SIZE[1]).mjv()
+        bodymaps = [shot(standing, {ln: tuple(cmap(v / vmax if vmax > 0 else 0.0)) for ln, v in d.items()}, front,
+                         BODYMAP_SIZE) for d in damages]
+        backend = renderer.backend
+    return FallPictures([f.label for f in falls], strips, _gif(frames, ANIMATION_SLOWDOWN / ANIMATION_FPS),
+                        bodymaps, vmax, camera, backend, time.perf_counter() - t_start)
