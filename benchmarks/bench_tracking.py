@@ -1,6 +1,7 @@
 """Benchmark: decoding and tracking at 1280 x 1024 (synthetic 500 fps fall video): frames per second for decoding
-(PNG folder, MJPG AVI) and for tracking one and several points on one core.
-Run `python benchmarks/bench_tracking.py`."""
+(PNG folder, MJPG AVI) and for tracking one and several points on one core; and a small round marker (radius 5 px)
+over a textured background, tracked with the plain template and marker-centred: frames per second, bias (mean
+error) and jitter (RMS about the mean error), px. Run `python benchmarks/bench_tracking.py`."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from video_fixtures import render  # noqa: E402
+from video_fixtures import render, render_marker_on_texture  # noqa: E402
 
 from retarget.tracking.readers import frames  # noqa: E402
 from retarget.tracking.trackers import track_points  # noqa: E402
@@ -30,6 +31,15 @@ def main() -> None:
         el = time.perf_counter() - t
         print(f"tracking {n_points} point(s), 1280 x 1024, one core: {len(clip) / el:.0f} frames/s "
               f"({len(clip) * n_points / el:.0f} point-frames/s; target 500 frames/s for one point)")
+    clip, truth = render_marker_on_texture(100, size=(1024, 1280))
+    for mode in ("none", "auto"):
+        t = time.perf_counter()
+        tr = track_points(clip, {"m": tuple(truth[0])}, marker=mode)
+        el = time.perf_counter() - t
+        e = tr.pos[:, 0] - truth
+        print(f"small marker over texture, 1280 x 1024, {'marker-centred' if mode == 'auto' else 'plain template'}: "
+              f"{len(clip) / el:.0f} frames/s, bias {np.linalg.norm(e, axis=1).mean():.3f} px, jitter "
+              f"{np.sqrt(((e - e.mean(0)) ** 2).sum(1).mean()):.3f} px")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / "png"
         folder.mkdir()

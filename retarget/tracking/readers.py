@@ -13,7 +13,8 @@ Capture times: a camera file's per-frame time stamps where it has them (CINE; an
 its header's record rate (Photron: from its start frame and skip), else a video container's rate, which is usually
 the playback rate of an export, not the capture rate. `fps=` (the CLI's --fps) overrides all of them and is needed
 where a recording gives no rate at all. Where a file states a rate and also carries time stamps that disagree with it
-by more than 1 %, a warning names both (the stamps are used).
+by more than 1 %, a warning names both (the stamps are used). Stamps that scatter by less than 2 % of a frame
+interval about an even clock (older CINE files keep whole microseconds) are read as that clock (`_even_clock`).
 """
 
 from __future__ import annotations
@@ -152,7 +153,7 @@ def to_gray_float(frame: np.ndarray, bit_depth: int | None = None) -> np.ndarray
     if frame.ndim == 3:
         frame = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
     bits = bit_depth or (16 if frame.dtype == np.uint16 else 8)
-    return frame.astype(np.float32) * np.float32(1.0 / (2 ** bits - 1))
+    return np.multiply(frame, np.float32(1.0 / (2 ** bits - 1)), dtype=np.float32)
 
 
 class VideoReader(ABC):
