@@ -25,7 +25,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from retarget.damage.evaluate import ScoredFall
 from retarget.damage.impacts import foot_links
-from retarget.damage.report import DamageReport
+from retarget.damage.report import DamageReport, Impact
 from retarget.robots.model import Robot
 from retarget.robots.mujoco_model import shaped_links, standing_state
 from retarget.robots.pinocchio_model import standing_base_height
@@ -35,11 +35,11 @@ from retarget.sim.result import SimResult, contact_found, energies
 ROBOT_RGBA = (0.62, 0.66, 0.74, 1.0)  # links, and body-map links that carry no objective joint
 HIGHLIGHT_RGBA = (0.95, 0.3, 0.05, 1.0)  # the impacting link, links touching the floor
 DAMAGE_CMAP = "YlOrRd"  # body-map colours, 0 (pale yellow) to the largest link damage of the report (dark red)
-FRAME_SIZE = (320, 240)  # filmstrip frames and animation tiles, pixels (width, height)
+FRAME_SIZE = (400, 225)  # filmstrip frames and animation tiles, pixels (width, height)
 BODYMAP_SIZE = (240, 320)  # one body map, pixels
 BODYMAP_VIEW = (180.0, -10.0)  # body-map camera azimuth and elevation (deg): from the front (the robot faces +x)
 TILE_GAP = 4  # pixels between the animation's tiles
-FALL_VIEW = (30.0, -20.0)  # filmstrip camera: turned this far (deg) from side-on toward the fall, tilted down
+FALL_VIEW = (20.0, -20.0)  # filmstrip camera: turned this far (deg) from side-on toward the fall, tilted down
 REST_FRACTION = 0.01  # at rest: the kinetic energy stays below this fraction of its peak after the trigger
 MAX_IMPACTS = 8  # impacts drawn per filmstrip (the first ones)
 ANIMATION_FPS, ANIMATION_SLOWDOWN = 20.0, 2.0  # frames per simulated second; playback this many times slower
@@ -48,18 +48,17 @@ ANIMATION_FPS, ANIMATION_SLOWDOWN = 20.0, 2.0  # frames per simulated second; pl
 @dataclass(frozen=True)
 class KeyFrame:
     """One filmstrip frame: its recorded row, the time (s), what happens ("trigger", "impact", "rest", or "end"
-    where the fall never came to rest), and for an impact its link and speed (m/s)."""
+    where the fall never came to rest), and for "impact" the impacts that start at this row."""
 
     row: int
     time: float
     kind: str
-    link: str | None = None
-    speed: float | None = None
+    impacts: tuple[Impact, ...] = ()
 
     @property
     def caption(self) -> str:
         if self.kind == "impact":
-            return f"{self.time:.3f} s: {self.link} hits at {self.speed:.2f} m/s"
+            return f"{self.time:.3f} s: " + ", ".join(f"{i.link} hits at {i.speed:.2f} m/s" for i in self.impacts)
         return {"trigger": f"{self.time:.3f} s: trigger", "rest": f"{self.time:.3f} s: at rest",
                 "end": f"{self.time:.3f} s: end (still moving)"}[self.kind]
 
@@ -128,14 +127,18 @@ def rest_row(result: SimResult, damage: DamageReport) -> int | None:
 
 
 def key_frames(fall: ScoredFall, max_impacts: int = MAX_IMPACTS) -> list[KeyFrame]:
-    """The filmstrip of a scored fall: the trigger, its first `max_impacts` impacts, at rest (or the end)."""
+    """The filmstrip of a scored fall: the trigger, its first `max_impacts` impacts (one frame for those that start
+    at the same row), at rest (or the end)."""
     r, d = fall.result, fall.damage
 
     def row(t: float) -> int:
         return min(int(np.searchsorted(r.times, t - 1e-9)), len(r.times) - 1)
 
+    at: dict[int, list[Impact]] = {}
+    for i in d.impacts[:max_impacts]:
+        at.setdefault(row(i.time), []).append(i)
     frames = [KeyFrame(row(r.trigger_time), r.trigger_time, "trigger")]
-    frames += [KeyFrame(row(i.time), i.time, "impact", i.link, i.speed) for i in d.impacts[:max_impacts]]
+    frames += [KeyFrame(k, imps[0].time, "impact", tuple(imps)) for k, imps in at.items()]
     rest = rest_row(r, d)
     last = len(r.times) - 1 if rest is None else rest
     frames.append(KeyFrame(last, float(r.times[last]), "end" if rest is None else "rest"))
@@ -254,7 +257,7 @@ def draw_pictures(robot: Robot, falls: list[ScoredFall]) -> FallPictures:
             scene.colour(rgba)
             return renderer.render(scene.data, camera, size)
 
-        strips = [[(kf, _jpeg(shot(f.result.state_qpos[kf.row], {kf.link: HIGHLIGHT_RGBA} if kf.link else {}, cam)))
+        strips = [[(kf, _jpeg(shot(f.result.state_qpos[kf.row], {i.link: HIGHLIGHT_RGBA for i in kf.impacts}, cam)))
                    for kf in k] for f, k in zip(falls, keys)]
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False  # the animation's many frames: faster
         frames = []

@@ -51,7 +51,7 @@ font-size:12px;margin-left:6px}.delta{color:#666;font-size:.85em;margin-left:6px
 details{margin:8px 0}summary{cursor:pointer;font-weight:600}
 .row{display:flex;gap:16px;flex-wrap:wrap;align-items:flex-start}.row>*{flex:1 1 300px}
 .strip{display:flex;gap:6px;overflow-x:auto;padding-bottom:6px}
-figure{margin:0}figcaption{font-size:12px;color:#444;max-width:320px}.strip img{width:240px}
+figure{margin:0}figcaption{font-size:12px;color:#444}.strip figcaption{max-width:400px}
 .note{color:#666;font-size:13px}.missing{background:#fff6e5;border-left:5px solid #d69e2e;padding:8px 12px}
 #joints td.hot{font-weight:700}
 """
@@ -175,7 +175,7 @@ def headline(robot: Robot, falls: list[ScoredFall], spread: Mapping[str, Mapping
             s = (spread or {}).get(f.label) if key == "objective" else None
             extra = ('<span class="spread">spread: ' + " · ".join(f"{k} {s[k]:.3f}" for k in SPREAD_KEYS)
                      + (f" (n = {int(s['n'])})" if "n" in s else "") + "</span>") if s else ""
-            return ("ratio" if key == "objective" else f"ratio:{key}"), r, _fmt(r) + extra
+            return ("ratio" if key == "objective" else f"ratio:{key}"), r, ("n/a" if r is None else f"{r:.3f}") + extra
         name = OBJECTIVE_NAMES[key][0] if key in OBJECTIVE_NAMES else key.replace("_", " ")
         rows.append(_row(html.escape(name), falls, best, value_cell, cls="big" if key == "objective" else ""))
         rows.append(_row(f"{sym}({html.escape(ref.label)}) / {sym} (&gt; 1: less damage)", falls, best, ratio_cell,
@@ -252,7 +252,7 @@ def pictures_section(falls: list[ScoredFall], pictures: FallPictures | None, bod
     strips = []
     for label, strip in zip(pictures.labels, pictures.strips):
         n = next(len(f.damage.impacts) for f in falls if f.label == label)
-        shown = sum(kf.kind == "impact" for kf, _ in strip)
+        shown = sum(len(kf.impacts) for kf, _ in strip)
         more = f" (the first {shown} of {n} impacts)" if shown < n else ""
         figs = "".join(f'<figure data-kind="{kf.kind}">{_img(jpg, "jpeg", kf.caption, "")}'
                        f"<figcaption>{html.escape(kf.caption)}</figcaption></figure>" for kf, jpg in strip)

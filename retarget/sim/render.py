@@ -169,7 +169,10 @@ class OrbitCamera:
         a frame of `aspect` = width / height, with `margin` (≥ 1) around them."""
         forward, right, up = orbit_axes(azimuth_deg, elevation_deg)
         centres = np.asarray(centres, dtype=float).reshape(-1, 3)
-        lookat = (centres.min(axis=0) + centres.max(axis=0)) / 2
+        # look at the middle of the spheres' extents across and up the image, so the frame is evenly filled
+        x, y = centres @ right, centres @ up
+        lookat = (right * ((x + radii).max() + (x - radii).min()) / 2 + up * ((y + radii).max() + (y - radii).min())
+                  / 2 + forward * (centres @ forward).mean())
         q = centres - lookat
         tan_v = np.tan(np.radians(fovy_deg) / 2)
         # a sphere at depth d beyond `lookat`, offset x to the right, is inside when |x| + r <= (distance + d) tan
