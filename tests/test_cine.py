@@ -74,9 +74,8 @@ def test_cine_pixels_are_the_files_own(path):
     raw = np.array(list(open_video(path).raw()))
     assert raw.dtype == np.uint16
     np.testing.assert_array_equal(raw, plain_decode(path))
-    if path == CINE_781:  # PIMS itself opens only files with time and exposure blocks it can look up
-        ref = Cine(str(path))
-        np.testing.assert_array_equal(raw, np.array([np.asarray(ref[k]) for k in range(len(ref))]))
+    ref = Cine(str(path))  # the reference library, through its public interface
+    np.testing.assert_array_equal(raw, np.array([np.asarray(ref[k]) for k in range(len(ref))]))
     first = next(open_video(path).frames())[2]  # grey in [0, 1] over the significant bits
     np.testing.assert_allclose(first, raw[0] / (2 ** probe(path).bit_depth - 1), rtol=1e-6)
 

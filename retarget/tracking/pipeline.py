@@ -40,7 +40,9 @@ def track_video(video: str | Path, points: dict[str, tuple[float, float]] | None
     reader = open_video(video, fps)
     pts = dict(points or {})
     if detect_round:
-        pts.update(find_round_markers(next(reader.frames())[2], detect_round))
+        first = reader.frames()
+        pts.update(find_round_markers(next(first)[2], detect_round))
+        first.close()
     if not pts and tracker != "aruco":
         raise TrackingError("no point to track", fix="give --point NAME=X,Y, --points FILE.json, --detect-round N "
                                                      "or --aruco-id ID")

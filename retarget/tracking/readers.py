@@ -184,8 +184,8 @@ class VideoReader(ABC):
     def frames(self) -> Iterator[tuple[int, float, np.ndarray]]:
         """(index, capture time s, (H, W) float32 grey frame in [0, 1]) for every frame."""
         times, n = self.info.times, self.info.n_frames
-        for k, img in enumerate(self.raw()):  # a container's frame count is an estimate: go on past it
-            t = times[k] if k < n else times[-1] + (k - n + 1) / self.info.fps
+        for k, img in enumerate(self.raw()):  # a container's frame count is an estimate: go on past it at its rate
+            t = times[k] if k < n else (times[0] if n else 0.0) + k / self.info.fps
             yield k, float(t), to_gray_float(img, self.info.bit_depth)
 
 
