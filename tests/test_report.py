@@ -194,6 +194,18 @@ def test_a_failing_backend_is_reported_not_raised(nao, falls, tmp_path, monkeypa
     assert not (tmp_path / "fall.gif").exists()
 
 
+def test_a_fall_that_was_not_scored_is_left_out_of_the_pictures(nao, falls, pictures, tmp_path):
+    still = evaluate_named(nao, scenario("push-front", speed=0.05, max_wait=0.5), "hold", "pushed gently")
+    assert still.damage.status == "no_fall"
+    write_report(nao, [still], tmp_path / "alone")
+    page = (tmp_path / "alone" / "report.html").read_text()
+    assert "No pictures in this report: no fall was scored." in page and "was not scored: no_fall" in page
+    summary = write_report(nao, [falls[0], still], tmp_path / "mixed")
+    assert summary["pictures"]["falls"] == ["no reaction"]
+    c = cells((tmp_path / "mixed" / "report.html").read_text())
+    assert c[1, "objective"] == "" and c[1, "ratio"] == "" and c[1, "violations"] == ""
+
+
 def test_gl_backend_choice(monkeypatch):
     found = {"EGL": "libEGL.so.1", "OSMesa": "libOSMesa.so.8"}
     monkeypatch.setattr(render.ctypes.util, "find_library", lambda name: found.get(name))

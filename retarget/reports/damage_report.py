@@ -162,13 +162,13 @@ def plot_contact(robot: Robot, falls: list[ScoredFall]) -> bytes:
             ax2.plot(t, L[:, 3], "k:", lw=0.8, label="radial torque (N m)")
             ax2.legend(fontsize=7, loc="upper right")
             ax.set_title(f"{f.label}: joint {j} (first contact {d.first_contact})", fontsize=9)
-        ax.legend(fontsize=7, loc="upper left")
+            ax.legend(fontsize=7, loc="upper left")
         ax = axes[1, c]
         if "contact_speed" in s:
             ax.plot(t, s["contact_speed"], label="first contact point speed (m/s)")
+            ax.legend(fontsize=7)
         for imp in d.impacts:
             ax.axvline(imp.time, color="r", alpha=0.3, lw=0.8)
-        ax.legend(fontsize=7)
         ax = axes[2, c]
         if not s:  # a fall that was not scored (diverged, or the robot did not fall) has no series
             ax.set_title(f"{f.label}: {d.status}, not scored", fontsize=9)
@@ -184,7 +184,8 @@ def plot_contact(robot: Robot, falls: list[ScoredFall]) -> bytes:
 
 
 def plot_bodymap(pictures: FallPictures) -> bytes:
-    """The body maps of the falls side by side on their shared colour scale (PNG)."""
+    """The body maps of the falls side by side on their shared colour scale (PNG; front views, the robot's right
+    on the image's left)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -198,8 +199,8 @@ def plot_bodymap(pictures: FallPictures) -> bytes:
         ax.axis("off")
     scale = matplotlib.cm.ScalarMappable(matplotlib.colors.Normalize(0.0, pictures.damage_max or 1.0),
                                          matplotlib.colormaps[DAMAGE_CMAP])
-    fig.colorbar(scale, ax=axes[0].tolist(), shrink=0.85, label="joint damage β Σ$_k$ α$_k$ J$_k$ (α-weighted N s)")
-    fig.text(0.01, 0.01, "front view: the robot's right on the left", fontsize=7, color="#555")
+    fig.colorbar(scale, ax=axes[0].tolist(), shrink=0.85,
+                 label="joint damage β Σ$_k$ α$_k$ J$_k$ (α-weighted N s, N m s)")
     return _png(fig)
 
 

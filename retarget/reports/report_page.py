@@ -49,7 +49,7 @@ table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;paddin
 font-size:12px;margin-left:6px}.delta{color:#666;font-size:.85em;margin-left:6px}.bad{color:#b02a2a}
 .spread{display:block;color:#666;font-size:.8em}
 details{margin:8px 0}summary{cursor:pointer;font-weight:600}
-.row{display:flex;gap:16px;flex-wrap:wrap;align-items:flex-start}.row>*{flex:1 1 300px}
+.row{display:flex;gap:16px;flex-wrap:wrap;align-items:flex-start}.row>*{flex:1 1 300px}#animation{flex:3 1 480px}
 .strip{display:flex;gap:6px;overflow-x:auto;padding-bottom:6px}
 figure{margin:0}figcaption{font-size:12px;color:#444}.strip figcaption{max-width:400px}
 .note{color:#666;font-size:13px}.missing{background:#fff6e5;border-left:5px solid #d69e2e;padding:8px 12px}
@@ -257,18 +257,18 @@ def pictures_section(falls: list[ScoredFall], pictures: FallPictures | None, bod
         figs = "".join(f'<figure data-kind="{kf.kind}">{_img(jpg, "jpeg", kf.caption, "")}'
                        f"<figcaption>{html.escape(kf.caption)}</figcaption></figure>" for kf, jpg in strip)
         strips.append(f'<h3>{html.escape(label)}{more}</h3><div class="strip">{figs}</div>')
-    return (f'<section id="pictures"><h2>The falls</h2>'
+    return (f'<section id="pictures"><h2>The falls, and where they hurt</h2><div class="row">'
             f'<figure id="animation">{_img(pictures.animation, "gif", "the falls side by side")}<figcaption>'
             f"The falls side by side, in step, at half speed; links touching the floor (the feet excepted) in "
             f"orange.</figcaption></figure>"
-            f'<h2>Filmstrips</h2><p class="note">At the trigger, at every impact (the impacting link in orange), '
-            f"at rest; one camera for every fall.</p>{''.join(strips)}"
-            f'<h2>Where it hurts</h2><figure id="bodymap">{_img(bodymap_png, "png", "body maps")}<figcaption>'
+            f'<figure id="bodymap">{_img(bodymap_png, "png", "body maps")}<figcaption>'
             f"Each link coloured by the largest damage β Σ<sub>k</sub> α<sub>k</sub> J<sub>k</sub> (summed over "
             f"the four loads, weighted as the objective weighs them) of the joints that carry it, one scale for "
-            f"all falls; grey: links carrying no joint of the objective.</figcaption></figure>"
-            f'<p class="note">Pictures drawn in {pictures.seconds:.1f} s ({html.escape(pictures.backend)}).</p>'
-            "</section>")
+            f"all falls; grey: links carrying no joint of the objective. Front view: the robot's right side on "
+            f"the left.</figcaption></figure></div>"
+            f'<h2>Filmstrips</h2><p class="note">At the trigger, at every impact (the impacting link in orange), '
+            f"at rest; one camera for every fall. Pictures drawn in {pictures.seconds:.1f} s "
+            f"({html.escape(pictures.backend)}).</p>{''.join(strips)}</section>")
 
 
 def _heat(ratio: float) -> str:

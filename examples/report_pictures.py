@@ -1,0 +1,26 @@
+"""The falls as pictures: score no reaction and servos off (limp) after a push from behind, write the report with
+the spread of their ratio over three push speeds, and list what the filmstrips show. Open
+out/example_pictures/report.html; fall.gif and bodymap.png lie beside it."""
+
+import statistics
+
+from retarget.damage.evaluate import evaluate_named
+from retarget.reports.damage_report import write_report
+from retarget.reports.pictures import key_frames
+from retarget.robots.model import load_robot
+from retarget.sim.scenarios import scenario
+
+nao = load_robot("nao")
+falls = [evaluate_named(nao, scenario("push-front"), what) for what in ("hold", "limp")]
+# the ratio f(no reaction) / f(limp) at other push speeds: its spread goes beside the ratio in the headline card
+ratios = []
+for speed in (0.8, 1.0, 1.2):
+    hold, limp = (evaluate_named(nao, scenario("push-front", speed=speed), what).damage for what in ("hold", "limp"))
+    ratios.append(hold.objective / limp.objective)
+spread = {"limp": {"min": min(ratios), "median": statistics.median(ratios), "max": max(ratios), "n": len(ratios)}}
+summary = write_report(nao, falls, "out/example_pictures", spread=spread)
+for f in falls:
+    print(f"{f.label}: " + "; ".join(k.caption for k in key_frames(f)))
+pictures = summary["pictures"]
+print("pictures: " + (", ".join(pictures["files"]) if pictures["files"] else f"none ({pictures['missing']})"))
+print("report: out/example_pictures/report.html")

@@ -1,0 +1,98 @@
+"""The demo's report in a real headless Chromium (Debian's chromium and chromium-driver, driven by Selenium): the
+headline card shows damage.json's numbers, the best fall is marked, the thresholds are collapsed, every picture
+decodes from the page itself, and nothing is fetched from elsewhere. A screenshot is kept in
+test-artifacts/report.png (the README's docs/report.png is a copy)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from retarget.cli import cli
+
+CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
+ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
+try:
+    from selenium import webdriver
+except ImportError:
+    webdriver = None
+MISSING = [name for name, found in (("chromium", CHROMIUM), ("chromedriver", DRIVER), ("selenium", webdriver))
+           if not found]
+if os.environ.get("CI") and MISSING:
+    raise RuntimeError(f"CI must run the browser tests, but {', '.join(MISSING)} is missing: .ci/run installs "
+                       "chromium and chromium-driver, the test extra selenium")
+pytestmark = pytest.mark.skipif(bool(MISSING), reason=f"needs {', '.join(MISSING)} (apt-get install chromium "
+                                                      "chromium-driver; pip install -e '.[test]')")
+
+
+@pytest.fixture
+def browser(tmp_path):
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 "--disable-dev-shm-usage", f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1400,1500"):
+        opts.add_argument(flag)
+    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
+    driver.set_page_load_timeout(60)
+    yield driver
+    driver.quit()
+
+
+def test_demo_report_in_a_browser(browser, tmp_path):
+    from selenium.webdriver.common.by import By
+
+    out = tmp_path / "demo"
+    res = CliRunner().invoke(cli, ["demo", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    saved = json.loads((out / "damage.json").read_text())
+    assert saved["pictures"]["files"] == ["fall.gif", "bodymap.png"], saved["pictures"]
+    browser.get((out / "report.html").as_uri())
+    assert browser.title == f"Damage report: {saved['robot']}"
+
+    def cell(i: int, key: str):
+        return browser.find_element(By.CSS_SELECTOR, f'#headline td[data-fall="{i}"][data-key="{key}"]')
+
+    falls = [f["damage"] for f in saved["falls"]]
+    f0 = falls[0]["objective"]
+    for i, d in enumerate(falls):
+        assert float(cell(i, "objective").get_attribute("data-value")) == d["objective"]
+        assert cell(i, "objective").text == f"{d['objective']:.4g}"
+        ratio = f0 / d["objective"]
+        assert float(cell(i, "ratio").get_attribute("data-value")) == pytest.approx(ratio, rel=1e-12)
+        assert cell(i, "ratio").text == f"{ratio:.3f}"
+        assert float(cell(i, "objective_unit_free").get_attribute("data-value")) == d["objective_unit_free"]
+        assert cell(i, "first_contact").text == f"{d['first_contact']} at {d['impact_speed']:.2f} m/s"
+        touched = [c["part"] for c in d["valuable_contacts"]]
+        assert cell(i, "valuable_parts").get_attribute("data-value") == ",".join(touched)
+        force = d["measures"]["peak_floor_force"]["value"]
+        assert float(cell(i, "measure:peak_floor_force").get_attribute("data-value")) == force
+        assert int(cell(i, "violations").get_attribute("data-value")) == len(d["violations"])
+    if len(falls) == 2:
+        assert saved["comparison"]["objective"]["ratio_a_over_b"] == pytest.approx(f0 / falls[1]["objective"])
+    best = min(range(len(falls)), key=lambda i: falls[i]["objective"])
+    badge = browser.find_element(By.CSS_SELECTOR, "#headline th.best .badge")
+    assert badge.text == "least damage" and saved["falls"][best]["label"] in badge.find_element(By.XPATH, "..").text
+    assert saved["falls"][best]["label"] in browser.find_element(By.ID, "answer").text
+    # the answer is on screen without scrolling; the thresholds wait, collapsed
+    assert browser.find_element(By.ID, "headline").location["y"] < 600
+    details = browser.find_elements(By.CSS_SELECTOR, "details.violations")
+    assert len(details) == len(falls) and not any(d.get_attribute("open") for d in details)
+    assert not browser.find_element(By.CSS_SELECTOR, "details.violations table").is_displayed()
+    # every image decodes from the page's own data; no resource came from anywhere else
+    images = browser.find_elements(By.TAG_NAME, "img")
+    assert len(images) >= 2 + 3 * len(falls)  # animation, body map, >= 3 frames per fall (+ the two plots)
+    for img in images:
+        assert img.get_attribute("src").startswith("data:image/")
+        assert browser.execute_script("return arguments[0].complete && arguments[0].naturalWidth > 0", img)
+    fetched = browser.execute_script("return performance.getEntriesByType('resource').map(e => e.name)")
+    assert all(name.startswith("data:") for name in fetched), fetched
+    ARTIFACTS.mkdir(exist_ok=True)
+    browser.save_screenshot(str(ARTIFACTS / "report.png"))
