@@ -80,7 +80,7 @@ def main() -> None:
     # overhead: bare rollout vs the full model's rollout plus scoring, same start state and controls
     full = pre.model
     bare = bare_model(nao)
-    controls = reaction_controls(nao, full, scen, [seq], pre.ctrl)
+    controls = reaction_controls(nao, full, scen, [seq], pre.target0)
     n = controls.shape[1]
     state0, warm = pre.state[None], pre.warmstart[None]
 

@@ -39,7 +39,7 @@ def child(variant: str, jacobian: str, seq_path: str) -> None:
             spec.delete(s)
     spec.option.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE if jacobian == "sparse" else mujoco.mjtJacobian.mjJAC_AUTO
     model = spec.compile()
-    controls = reaction_controls(nao, pre.model, scen, [load_sequence(seq_path)], pre.ctrl)
+    controls = reaction_controls(nao, pre.model, scen, [load_sequence(seq_path)], pre.target0)
     mujoco.rollout.rollout(model, [mujoco.MjData(model)], pre.state[None], controls, nstep=controls.shape[1],
                            initial_warmstart=pre.warmstart[None])
 

@@ -41,3 +41,24 @@ def test_damage_scales_are_the_robots_toppling_momentum(robot):
     p, L = damage_scales(robot)
     assert p == pytest.approx(robot.mass * np.sqrt(9.81 * h))
     assert L == pytest.approx(p * h)
+
+
+# the convergence study (benchmarks/bench_convergence.py writes the whole table to docs/convergence.md): at the
+# default time step the first-contact speed and the unit-free f* of the hard-floor baselines are within 5 % of the
+# 0.25 ms result (the paper's f too, but for the NAO's limp back fall: 5.2 %). On the carpet the front falls with no
+# reaction are not (f* 7-8 %): see docs/convergence.md.
+CONVERGED = [(r, "hard", d, reaction) for r in ("nao", "h1") for d in ("back", "front")
+             for reaction in ("hold", "limp")]
+
+
+@pytest.mark.parametrize(("robot_name", "floor", "direction", "reaction"), CONVERGED)
+def test_the_default_time_step_is_converged(robot_name, floor, direction, reaction):
+    from retarget.robots.model import load_robot
+    from retarget.robots.mujoco_model import DEFAULT_TIMESTEP
+
+    robot = load_robot(robot_name)
+    coarse, fine = (evaluate_named(robot, scenario(f"push-{direction}", floor=floor, timestep=dt), reaction).damage
+                    for dt in (DEFAULT_TIMESTEP, 0.00025))
+    assert coarse.first_contact == fine.first_contact
+    assert coarse.impact_speed == pytest.approx(fine.impact_speed, rel=0.05)
+    assert coarse.objective_unit_free == pytest.approx(fine.objective_unit_free, rel=0.05)

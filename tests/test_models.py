@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from retarget.errors import RobotFileError
 from retarget.robots.model import load_robot
-from retarget.robots.mujoco_model import MjIndex, mujoco_model, standing_state
+from retarget.robots.mujoco_model import MjIndex, mujoco_model, servo_controls, servo_gains, standing_state
 from retarget.robots.pinocchio_model import pinocchio_model, placo_robot, to_pin_q
 
 
@@ -63,9 +63,9 @@ def test_mujoco_inertias_and_limits_come_from_the_urdf(robot):
     for j, servo in zip(robot.joints, robot.servos):
         jid = model.joint(j.name).id
         assert tuple(model.jnt_range[jid]) == pytest.approx((j.lower, j.upper), abs=1e-12)
-        if j.name in robot.actuated:
-            a = model.actuator(j.name).id
-            assert tuple(model.actuator_forcerange[a]) == (-servo.torque_limit, servo.torque_limit)
+        # the servo's torque limit clamps the sum of the joint's servo actuators (not MuJoCo's URDF effort cap)
+        assert tuple(model.jnt_actfrcrange[jid]) == (-servo.torque_limit, servo.torque_limit)
+        assert model.jnt_actfrclimited[jid]
 
 
 def test_placo_loads_the_same_robot(robot):
@@ -113,10 +113,12 @@ def test_nao_hip_yaw_pitch_is_one_motor(nao):
     assert "RHipYawPitch" not in [model.actuator(i).name for i in range(model.nu)]
     model.opt.gravity[:] = 0.0  # no load on the legs: the servo reaches its command
     data = standing_state(model, nao)
-    data.ctrl[model.actuator("LHipYawPitch").id] = -0.5
-    for _ in range(500):
-        mujoco.mj_step(model, data)
     idx = MjIndex.of(model, nao)
+    targets = nao.standing[idx.motor_joint].copy()
+    targets[list(idx.motor_joint).index(nao.index("LHipYawPitch"))] = -0.5
+    data.ctrl[:] = servo_controls(idx, model.nu, targets, *servo_gains(nao, idx, "fall"))
+    for _ in range(int(round(1.0 / model.opt.timestep))):
+        mujoco.mj_step(model, data)
     ql, qr = data.qpos[idx.qpos[nao.index("LHipYawPitch")]], data.qpos[idx.qpos[nao.index("RHipYawPitch")]]
     assert ql < -0.3
     assert qr == pytest.approx(ql, abs=0.01)
@@ -127,7 +129,9 @@ def test_user_robot_folder_loads_through_the_same_path(tiny_robot_dir):
     assert r.name == "tiny" and r.joint_names == ("hip_l", "knee_l", "hip_r", "knee_r")
     assert r.mass == pytest.approx(3.6)
     model = mujoco_model(r)
-    assert model.nu == 4 and model.sensor("force:knee_l").dim[0] == 3
+    # one servo per motor, as three actuators (command, stiffness, damping)
+    assert len(MjIndex.of(model, r).motor_joint) == 4 and model.nu == 3 * 4
+    assert model.sensor("force:knee_l").dim[0] == 3
     assert set(r.joint_names) <= set(placo_robot(r).joint_names())
 
 

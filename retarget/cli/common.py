@@ -34,13 +34,16 @@ def scenario_options(f):
     f = click.option("--push-speed", type=float, default=None,
                      help="Push strength as the whole-body speed it would give (m/s); default 1.0.")(f)
     f = click.option("--timestep", type=float, default=None, help="Simulation timestep (s), at most 0.002.")(f)
-    return click.option("--friction", type=float, default=None, help="Floor friction coefficient; default 1.0.")(f)
+    f = click.option("--floor", type=click.Choice(["hard", "carpet"]), default="hard", show_default=True,
+                     help="Floor type: hard (lab floor: concrete, tiles) or carpet (artificial turf).")(f)
+    return click.option("--friction", type=float, default=None,
+                        help="Floor friction coefficient; default: the floor type's (hard 0.7, carpet 0.9).")(f)
 
 
-def make_scenario(name: str, push_speed, timestep, friction):
+def make_scenario(name: str, push_speed, timestep, friction, floor="hard"):
     from retarget.sim.scenarios import scenario
 
-    return scenario(name, speed=push_speed, timestep=timestep, friction=friction)
+    return scenario(name, speed=push_speed, timestep=timestep, friction=friction, floor=floor)
 
 
 def load_fall(arg: str, robot):

@@ -18,7 +18,7 @@ from retarget.cli.group import cli
 @click.option("--port", type=int, default=8765, show_default=True, help="Local port (0: any free port).")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/design", show_default=True,
               help="Folder for saved sequences, exports and optimizer runs.")
-def design(fall, robot_name, scenario_name, push_speed, timestep, friction, port, output):
+def design(fall, robot_name, scenario_name, push_speed, timestep, floor, friction, port, output):
     """The interactive fall designer: a local web app (127.0.0.1 only, works offline) to edit the keyframes of
     FALL (a sequence file, or a BVH file whose first fall is retargeted), run the fall and see its damage.
     It answers only its own page: open the address it prints, whose ?token= is new each time."""
@@ -36,7 +36,8 @@ def design(fall, robot_name, scenario_name, push_speed, timestep, friction, port
     else:
         seq = load_sequence(fall)
         robot = load_robot(robot_name or seq.robot)
-    session = designer.new_session(robot, seq, make_scenario(scenario_name, push_speed, timestep, friction), output)
+    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor)
+    session = designer.new_session(robot, seq, scen, output)
     try:
         server = make_server(session, port)
     except OSError as exc:

@@ -25,7 +25,7 @@ from retarget.cli.group import cli
 @click.option("--baseline", type=click.Choice(["hold", "limp", "none"]), default="hold", show_default=True,
               help="Compare with no reaction (hold), servos off (limp), or nothing.")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/score", show_default=True)
-def score(fall, robot_name, scenario_name, push_speed, timestep, friction, baseline, output):
+def score(fall, robot_name, scenario_name, push_speed, timestep, floor, friction, baseline, output):
     """Simulate a fall sequence in a scenario and score its damage (report with tables and plots)."""
     from retarget.damage.evaluate import evaluate_named
     from retarget.io import provenance
@@ -33,7 +33,7 @@ def score(fall, robot_name, scenario_name, push_speed, timestep, friction, basel
     from retarget.robots.model import load_robot
 
     robot = load_robot(robot_name or load_sequence(fall).robot)
-    scen = make_scenario(scenario_name, push_speed, timestep, friction)
+    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor)
     falls = [evaluate_named(robot, scen, load_fall(fall, robot), "sequence")]
     if baseline != "none":
         falls.insert(0, evaluate_named(robot, scen, baseline))
@@ -46,7 +46,7 @@ def score(fall, robot_name, scenario_name, push_speed, timestep, friction, basel
 @click.option("--robot", "robot_name", default="nao", show_default=True)
 @scenario_options
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/compare", show_default=True)
-def compare(a, b, robot_name, scenario_name, push_speed, timestep, friction, output):
+def compare(a, b, robot_name, scenario_name, push_speed, timestep, floor, friction, output):
     """Compare two falls (sequence files, or the baselines hold / limp) side by side, with ratios."""
 
     from retarget.damage.evaluate import evaluate_named
@@ -54,7 +54,7 @@ def compare(a, b, robot_name, scenario_name, push_speed, timestep, friction, out
     from retarget.robots.model import load_robot
 
     robot = load_robot(robot_name)
-    scen = make_scenario(scenario_name, push_speed, timestep, friction)
+    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor)
     falls = [evaluate_named(robot, scen, load_fall(x, robot), Path(x).stem) for x in (a, b)]
     inputs = {k: v for k, v in (("a", a), ("b", b)) if Path(v).is_file()}
     report(robot, falls, output, provenance(inputs, scenario=scen.as_dict()))

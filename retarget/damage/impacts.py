@@ -6,13 +6,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from retarget.damage.report import Impact
+from retarget.damage.report import Impact, SelfImpact
+from retarget.robots import sensors
 from retarget.robots.model import Robot
 from retarget.robots.mujoco_model import shaped_links
-from retarget.sim.result import SimResult, contact_found, contact_point, link_motion_at
+from retarget.sim.result import (
+    SimResult,
+    any_contact_found,
+    contact_found,
+    contact_point,
+    link_motion_at,
+    point_velocity_at,
+    self_contacts_at,
+)
 
 DEBOUNCE_S = 0.01
-IMPACT_MIN_SPEED = 0.2  # m/s: slower new contacts (settling on the floor) are not impacts
+IMPACT_MIN_SPEED = 0.1  # m/s: slower new contacts (settling on the floor) are not impacts
+IMPACT_FULL_SPEED = 0.3  # m/s: from here an impact's window counts whole; between the two it counts in proportion,
+# so a contact at 0.19 or 0.21 m/s cannot switch a whole window of loads on or off (the score stays continuous)
 
 
 def debounce(on: np.ndarray, gap: int) -> np.ndarray:
@@ -62,12 +73,48 @@ def find_impacts(result: SimResult, robot: Robot, after: np.ndarray) -> list[Imp
             for i, (step, b) in enumerate(onsets) if speed[i] >= IMPACT_MIN_SPEED]
 
 
-def window_rows(times: np.ndarray, impacts: list[Impact], window: float) -> np.ndarray:
-    """(R,) the rows inside the union of the windows [t_impact, t_impact + window) (s)."""
-    in_window = np.zeros(len(times), dtype=bool)
+def find_self_impacts(result: SimResult, robot: Robot, after: np.ndarray) -> list[SelfImpact]:
+    """The self-impacts of a fall after the reaction starts: each start of a contact between two of the robot's
+    links (from the any-contact minus the floor-contact sensors; gaps shorter than DEBOUNCE_S joined) whose
+    contact points approached each other at IMPACT_MIN_SPEED or faster (taken one sample before contact); one per
+    pair and instant, in time order. Empty for a model built without self-collisions."""
+    links = shaped_links(robot)
+    if sensors.any_contact(links[0]) not in result.sensors:
+        return []
+    touching = (any_contact_found(result, links) - contact_found(result, links)) > 0
+    touching = debounce(touching, int(round(DEBOUNCE_S / result.meta["timestep_s"])))
+    onset = touching & ~np.vstack([touching[:1], touching[:-1]])
+    onset[0] = False
+    onset &= after[:, None]
+    out = []
+    for step in np.unique(np.nonzero(onset)[0]):
+        starting = {links[k] for k in np.nonzero(onset[step])[0]}
+        reported = set()
+        for a, b, point, _ in sorted(self_contacts_at(result, int(step)), key=lambda c: c[3]):  # deepest first
+            if (a, b) in reported or not {a, b} & starting:
+                continue
+            reported.add((a, b))
+            before = max(int(step) - 1, 0)
+            v = point_velocity_at(result, before, a, point) - point_velocity_at(result, before, b, point)
+            speed = float(np.linalg.norm(v))
+            if speed >= IMPACT_MIN_SPEED:
+                out.append(SelfImpact(float(result.times[step]), a, b, speed))
+    return out
+
+
+def impact_weight(speed: float) -> float:
+    """How much of an impact's window counts (0..1): a linear ramp from IMPACT_MIN_SPEED to IMPACT_FULL_SPEED."""
+    return float(np.clip((speed - IMPACT_MIN_SPEED) / (IMPACT_FULL_SPEED - IMPACT_MIN_SPEED), 0.0, 1.0))
+
+
+def window_weights(times: np.ndarray, impacts: list[Impact | SelfImpact], window: float) -> np.ndarray:
+    """(T,) weight of each row in the impulses: the largest `impact_weight` of the impacts whose window
+    [t_impact, t_impact + window) (s) holds the row (0 outside every window)."""
+    w = np.zeros(len(times))
     for imp in impacts:
-        in_window |= (times >= imp.time - 1e-12) & (times < imp.time + window - 1e-12)
-    return np.nonzero(in_window)[0]
+        inside = (times >= imp.time - 1e-12) & (times < imp.time + window - 1e-12)
+        np.maximum(w, np.where(inside, impact_weight(imp.speed), 0.0), out=w)
+    return w
 
 
 def first_contact(robot: Robot, impacts: list[Impact]) -> Impact | None:

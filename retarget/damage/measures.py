@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from retarget.damage.impacts import DEBOUNCE_S, debounce
 from retarget.robots import sensors
 from retarget.robots.model import Robot
 from retarget.robots.mujoco_model import shaped_links
@@ -93,12 +94,14 @@ def peak_floor_force(ctx: FallContext) -> float | None:
 
 
 @register("valuable_hits", unit="count",
-          description="ground contacts of valuable parts after the reaction starts (each touch counts once)")
+          description="ground contacts of valuable parts after the reaction starts (a touch broken for less than the "
+                      "impact debounce time counts once)")
 def valuable_hits(ctx: FallContext) -> float | None:
     r = ctx.result
     hits = 0
+    gap = int(round(DEBOUNCE_S / r.meta["timestep_s"]))
     for part in ctx.robot.valuable_parts:
         touch = sum(r.sensor(sensors.part_touch(part.name, i))[:, 0] for i in part.shape_index) > 0
-        touch &= ctx.after
+        touch = debounce((touch & ctx.after)[:, None], gap)[:, 0]  # a touch that flickers is one hit
         hits += int(np.count_nonzero(touch[1:] & ~touch[:-1]) + (1 if len(touch) and touch[0] else 0))
     return float(hits)

@@ -21,6 +21,17 @@ class Impact:
 
 
 @dataclass(frozen=True)
+class SelfImpact:
+    """The start of a contact between two of the robot's own links at `time` (s): their relative speed at the
+    contact point just before (m/s)."""
+
+    time: float
+    link: str
+    partner: str
+    speed: float
+
+
+@dataclass(frozen=True)
 class ValuableContact:
     """A valuable part's first touch of the ground after the reaction starts: time (s), vertical speed just
     before (m/s, downward positive), the part's limit (m/s) and the peak touch force (N)."""
@@ -84,6 +95,7 @@ class DamageReport:
     measures: dict = field(default_factory=dict)  # measure name -> value (its unit in the registry)
     problems: list[str] = field(default_factory=list)
     objective_unit_free: float | None = None  # f* (retarget.damage.objective): the one to compare falls with
+    self_impacts: list[SelfImpact] = field(default_factory=list)  # link against link (windows opened like floor's)
 
     @property
     def worst_joint(self) -> dict[str, str]:

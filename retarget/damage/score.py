@@ -13,7 +13,15 @@ from __future__ import annotations
 import numpy as np
 
 from retarget.conventions import shape_lowest_z
-from retarget.damage.impacts import DEBOUNCE_S, IMPACT_MIN_SPEED, find_impacts, first_contact, window_rows
+from retarget.damage.impacts import (
+    DEBOUNCE_S,
+    IMPACT_FULL_SPEED,
+    IMPACT_MIN_SPEED,
+    find_impacts,
+    find_self_impacts,
+    first_contact,
+    window_weights,
+)
 from retarget.damage.measures import FallContext, compute_all
 from retarget.damage.objective import PAPER, UNIT_FREE, ObjectiveParams, objective, unit_free_objective
 from retarget.damage.report import DamageReport, Impact, ValuableContact, Violation
@@ -42,12 +50,13 @@ def part_lowest_point(robot: Robot, part: ValuablePart, pos: np.ndarray, quat_wx
     return low
 
 
-def joint_impulses(result: SimResult, robot: Robot, rows: np.ndarray) -> np.ndarray:
-    """(n, 4) impulses (N s, N m s) of the four load magnitudes per joint, summed over `rows` (R,) with each
-    row's own step length."""
+def joint_impulses(result: SimResult, robot: Robot, weights: np.ndarray) -> np.ndarray:
+    """(n, 4) impulses (N s, N m s) of the four load magnitudes per joint: their integral over the rows, each row
+    weighted by `weights` (T,) (`window_weights`) and its own step length."""
     t = result.times
     dt = np.diff(np.concatenate([[t[0] - result.meta["timestep_s"]], t]))
-    return (load_magnitudes(result, robot, rows) * dt[rows][:, None, None]).sum(axis=0)
+    rows = np.nonzero(weights > 0)[0]
+    return (load_magnitudes(result, robot, rows) * (weights[rows] * dt[rows])[:, None, None]).sum(axis=0)
 
 
 def valuable_contacts(result: SimResult, robot: Robot, after: np.ndarray
@@ -106,15 +115,18 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = PAPER,
     pset = {"alpha": list(params.alpha), "mu": params.mu, "gamma": params.gamma, "window_s": window,
             "unit_free": {"alpha": list(UNIT_FREE.alpha), "mu": UNIT_FREE.mu, "force_scale_N_s": scales[0],
                           "torque_scale_N_m_s": scales[1]},
-            "debounce_s": DEBOUNCE_S, "impact_min_speed": IMPACT_MIN_SPEED, "timestep_s": result.meta.get("timestep_s"),
+            "debounce_s": DEBOUNCE_S, "impact_min_speed": IMPACT_MIN_SPEED,
+            "impact_full_speed": IMPACT_FULL_SPEED, "timestep_s": result.meta.get("timestep_s"),
             "floor_friction": result.meta.get("floor_friction"), "floor_solref": result.meta.get("floor_solref")}
     if result.status != "ok":
         return DamageReport(robot.name, result.status, joints, np.zeros((len(joints), 4)), [], None, None, [], [],
                             None, obj_joints, pset, problems=list(result.problems))
     after = result.times >= result.start_time - 1e-12
     impacts = find_impacts(result, robot, after)
-    rows = window_rows(result.times, impacts, window)
-    impulses = joint_impulses(result, robot, rows)
+    self_impacts = find_self_impacts(result, robot, after)
+    weights = window_weights(result.times, impacts + self_impacts, window)
+    impulses = joint_impulses(result, robot, weights)
+    rows = np.nonzero(weights > 0)[0]
     first = first_contact(robot, impacts)
     contacts, clearance = valuable_contacts(result, robot, after)
     idx = [joints.index(j) for j in obj_joints]
@@ -124,7 +136,7 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = PAPER,
     return DamageReport(robot.name, "ok", joints, impulses, impacts, first.link if first else None,
                         first.speed if first else None, contacts,
                         violations(result, robot, impulses, first, contacts), f, obj_joints, pset,
-                        _series(result, first) if series else {}, clearance, measures, [], f_star)
+                        _series(result, first) if series else {}, clearance, measures, [], f_star, self_impacts)
 
 
 def _series(result: SimResult, first: Impact | None) -> dict:

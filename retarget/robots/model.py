@@ -9,6 +9,7 @@ Pinocchio, PlaCo and MuJoCo models are all built from its URDF (see `retarget.ki
 from __future__ import annotations
 
 import math
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -59,8 +60,10 @@ class Shape:
 
 @dataclass(frozen=True)
 class ServoParams:
-    """Position servo of one joint: kp (N m/rad), kv (N m s/rad), joint damping (N m s/rad),
-    armature (kg m^2), frictionloss (N m); torque limit (N m) and speed limit (rad/s) from the URDF."""
+    """Position servo of one joint: kp (N m/rad), kv (N m s/rad) during the fall (the robot's own controller's
+    gains), joint damping (N m s/rad), armature (kg m^2), frictionloss (N m); torque limit (N m) and speed limit
+    (rad/s) from the URDF unless robot.json sets them; stance_kp, stance_kv the gains that hold the robot standing
+    before the fall starts (robot.json "servo"."stance"; default: the fall gains)."""
 
     kp: float
     kv: float
@@ -69,6 +72,8 @@ class ServoParams:
     frictionloss: float
     torque_limit: float
     speed_limit: float
+    stance_kp: float
+    stance_kv: float
 
 
 @dataclass(frozen=True)
@@ -163,6 +168,22 @@ class Robot:
     def actuated(self) -> tuple[str, ...]:
         """Joints with their own motor (followers of a coupling are driven through their leader)."""
         return tuple(j.name for j in self.joints if not j.mimic)
+
+    def adjacent_shaped_links(self) -> frozenset[tuple[str, str]]:
+        """Pairs (sorted) of links with shapes joined through links without shapes only (the two halves of a 2- or
+        3-axis joint, or parent and child): their shapes touch by construction, so they never count as
+        colliding."""
+        parent = {j.child: j.parent for j in self.joints + self.fixed_joints}
+        shaped = {ln for ln, (_, shapes) in self.links.items() if shapes}
+        pairs = set()
+        for ln in shaped:
+            p = parent.get(ln)
+            while p is not None:
+                if p in shaped:
+                    pairs.add(tuple(sorted((ln, p))))
+                    break
+                p = parent.get(p)
+        return frozenset(pairs)
 
     def index(self, joint: str) -> int:
         """Position of `joint` in `joint_names`."""
@@ -385,8 +406,17 @@ def load_robot(name_or_path: str | Path) -> Robot:
         if bad:
             raise RobotFileError(f"servo of {j.name}: fields {bad} missing or negative", file=meta_path,
                                  where="servo", fix=f"give {', '.join(SERVO_FIELDS)} as numbers >= 0")
-        servos.append(ServoParams(*(float(p[f]) for f in SERVO_FIELDS),
-                                  float(p.get("torque_limit", j.effort)), float(p.get("speed_limit", j.velocity))))
+        stance = {"kp": p["kp"], "kv": p["kv"], **servo.get("stance", {}).get("default", {}),
+                  **servo.get("stance", {}).get("joints", {}).get(j.name, {})}
+        if any(not isinstance(stance.get(f), (int, float)) or stance[f] < 0 for f in ("kp", "kv")):
+            raise RobotFileError(f"stance servo of {j.name}: kp and kv must be numbers >= 0", file=meta_path,
+                                 where="servo.stance")
+        torque = float(p.get("torque_limit", j.effort))
+        if torque > j.effort * (1 + 1e-9):
+            warnings.warn(f"{meta_path}: servo.{j.name}.torque_limit {torque} N m is above the URDF effort "
+                          f"{j.effort} N m; the servo's limit is used", stacklevel=2)
+        servos.append(ServoParams(*(float(p[f]) for f in SERVO_FIELDS), torque,
+                                  float(p.get("speed_limit", j.velocity)), float(stance["kp"]), float(stance["kv"])))
 
     damage = _require(meta, "damage", dict, meta_path, "window_s and default_thresholds")
     thr = damage.get("default_thresholds", {})

@@ -8,8 +8,11 @@ valuable part and the pose of its link (for its clearance above the floor). Only
 is a sensor: link poses and velocities (needed at a few impact instants) and energies follow from the recorded
 qpos/qvel (`retarget.sim.result.link_motion_at`, `energies`), computed only where they are needed.
 
-Collisions: robot shapes collide with the floor only (contype 1 / conaffinity 0 on the robot, 0 / 1 on
-the floor): self-collisions are not simulated.
+Collisions: robot shapes collide with the floor and with each other, except pairs of shapes that touch by
+construction (links joined through shapeless links: `Robot.adjacent_shaped_links`) and pairs that already overlap
+in the standing posture (`standing_overlaps`, found once per robot and recorded with every simulation). Each shaped
+link carries a floor contact sensor and an any-contact sensor: their difference is its self-contact.
+`self_collisions=False` builds the floor-only model (for comparisons and the benchmark).
 """
 
 from __future__ import annotations
@@ -24,16 +27,36 @@ from retarget.robots import sensors
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import standing_base_height
 
-DEFAULT_TIMESTEP = 0.002  # s; damage impulses want <= 2 ms (see README, "Damage measurement")
+DEFAULT_TIMESTEP = 0.0005  # s: the convergence study's choice (benchmarks/bench_convergence.py, docs/convergence.md)
 TOUCH_MARGIN = 0.005  # m by which a valuable part's touch site exceeds its shape
 
 
 @dataclass(frozen=True)
 class FloorParams:
-    """Floor contact: sliding friction (-), MuJoCo solref (time constant s, damping ratio)."""
+    """Floor contact: sliding friction (-), MuJoCo solref (time constant s, damping ratio) and solimp. The floor
+    has priority over the robot's shapes, so these are the contact's parameters (MuJoCo would otherwise mix them
+    with the shapes' own)."""
 
-    friction: float = 1.0
-    solref: tuple[float, float] = (0.02, 1.0)
+    name: str = "hard"
+    friction: float = 0.7
+    solref: tuple[float, float] = (0.004, 1.0)
+    solimp: tuple[float, float, float] = (0.9, 0.95, 0.001)
+
+
+# The floors robots fall on, and what they measure like (benchmarks/bench_floor.py, tests/test_damage_model.py):
+# - hard: a lab floor (concrete, tiles). The contact's time constant, 4 ms, is the stiffest a 2 ms step resolves
+#   (MuJoCo needs time constant >= 2 steps); a NAO's head hitting it at 3 m/s sinks about 4.5 mm (the shell and
+#   floor together), a robot lying on it well under 1 mm. Friction 0.7: hard plastic or rubber on dry concrete or
+#   tiles, 0.5-0.8.
+# - carpet: the RoboCup field's artificial turf on its underlay, taken as about 10-15 mm of pile: the same head
+#   impact sinks about 11 mm into it; the time constant 12 ms with damping ratio 4 (an overdamped pile that does
+#   not bounce) leaves a lying robot about 1 mm deep. Friction 0.9 (turf grips more than a hard floor). The SPL rule
+#   book names the surface but not its pile depth: these figures are plausible values, not a measured carpet.
+FLOORS = {
+    "hard": FloorParams("hard", 0.7, (0.004, 1.0), (0.9, 0.95, 0.001)),
+    "carpet": FloorParams("carpet", 0.9, (0.012, 4.0), (0.9, 0.95, 0.001)),
+}
+SHELL_SOLREF = (0.004, 1.0)  # robot shape against robot shape (self-contact): hard shells
 
 
 GEOM_OF_KIND = {"box": mujoco.mjtGeom.mjGEOM_BOX, "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
@@ -56,13 +79,31 @@ def _site_for_shape(body: mujoco.MjsBody, name: str, shape, margin: float) -> No
                   quat=list(rpy_quat_wxyz(shape.rpy)), group=4)
 
 
+def _add_servo(spec: mujoco.MjSpec, joint: str) -> None:
+    """A position servo whose gains can change at every step, as three actuators on the joint whose forces add
+    up to kp (target - q) - kv q̇ (the joint's actuator-force range clamps the sum at the torque limit):
+    `joint` a motor driven by kp · target (N m), `joint:kp` the force -kp · q with ctrl = kp (N m/rad), `joint:kv`
+    the force -kv · q̇ with ctrl = kv (N m s/rad). `retarget.robots.mujoco_model.servo_controls` writes the three
+    controls."""
+    spec.add_actuator(name=joint, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    for name, gain in ((f"{joint}:kp", [0.0, -1.0, 0.0]), (f"{joint}:kv", [0.0, 0.0, -1.0])):
+        act = spec.add_actuator(name=name, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.gaintype = mujoco.mjtGain.mjGAIN_AFFINE
+        act.gainprm[:3] = gain
+        act.ctrlrange = [0.0, 1e9]
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+
+
 def shaped_links(robot: Robot) -> tuple[str, ...]:
     """Links that have collision shapes (the ones that can touch the floor), URDF order."""
     return tuple(name for name, (_, shapes) in robot.links.items() if shapes)
 
 
-def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: FloorParams = FloorParams()
-               ) -> mujoco.MjSpec:
+FLOOR_BIT, ROBOT_BIT = 1, 2  # contype/conaffinity bits
+
+
+def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: FloorParams = FloorParams(),
+               self_collisions: bool = True) -> mujoco.MjSpec:
     """The robot's MjSpec: its URDF plus floor, servos, sensors (see module doc)."""
     spec = mujoco.MjSpec.from_file(str(robot.urdf_path))
     spec.compiler.fusestatic = False  # keep sole, hand and camera frames as bodies
@@ -83,11 +124,15 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
     root.pos = [0.0, 0.0, standing_base_height(robot)]
 
     for g in spec.geoms:
-        g.contype, g.conaffinity, g.condim = 1, 0, 3
+        g.contype, g.conaffinity, g.condim = ROBOT_BIT, FLOOR_BIT | (ROBOT_BIT if self_collisions else 0), 3
         g.friction = [floor.friction, 0.005, 0.0001]
+        g.solref = list(SHELL_SOLREF)
+    if self_collisions:
+        for a, b in sorted(robot.adjacent_shaped_links() | set(standing_overlaps(robot))):
+            spec.add_exclude(bodyname1=a, bodyname2=b)
     spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
-                            contype=0, conaffinity=1, condim=3, friction=[floor.friction, 0.005, 0.0001],
-                            solref=list(floor.solref))
+                            contype=FLOOR_BIT, conaffinity=0, condim=3, friction=[floor.friction, 0.005, 0.0001],
+                            solref=list(floor.solref), solimp=[*floor.solimp, 0.5, 2.0], priority=1)
     spec.worldbody.add_light(pos=[0, 0, 3], dir=[0, 0, -1])
 
     mimic = dict(robot.couplings)
@@ -102,14 +147,13 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname=sensors.joint_site(j.name))
         spec.add_sensor(name=sensors.joint_torque(j.name), type=mujoco.mjtSensor.mjSENS_TORQUE,
                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname=sensors.joint_site(j.name))
+        # MuJoCo's URDF import caps each joint's actuator force at the URDF effort: the servo's limit rules instead,
+        # on the sum of the joint's three servo actuators
+        mj.actfrcrange = [-servo.torque_limit, servo.torque_limit]
+        mj.actfrclimited = mujoco.mjtLimited.mjLIMITED_TRUE
         if j.name in mimic:
             continue  # driven through its leader by the URDF mimic's equality constraint
-        act = spec.add_actuator(name=j.name, target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_position(kp=servo.kp, kv=servo.kv)
-        act.ctrlrange = [j.lower, j.upper]
-        act.ctrllimited = True
-        act.forcerange = [-servo.torque_limit, servo.torque_limit]
-        act.forcelimited = True
+        _add_servo(spec, j.name)
 
     contact_data = sum(1 << int(f) for f in (mujoco.mjtConDataField.mjCONDATA_FOUND,
                                               mujoco.mjtConDataField.mjCONDATA_FORCE,
@@ -120,6 +164,10 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
                               objtype=mujoco.mjtObj.mjOBJ_BODY, objname=name, reftype=mujoco.mjtObj.mjOBJ_GEOM,
                               refname="floor")
         sen.intprm = [contact_data, 3, 1]  # reduce: net force over the link's contacts
+        if self_collisions:
+            sen = spec.add_sensor(name=sensors.any_contact(name), type=mujoco.mjtSensor.mjSENS_CONTACT,
+                                  objtype=mujoco.mjtObj.mjOBJ_BODY, objname=name)
+            sen.intprm = [contact_data, 3, 1]
 
     imu = spec.body(robot.imu_link)
     imu.add_site(name=sensors.IMU_SITE, pos=[0, 0, 0], group=5)
@@ -141,10 +189,36 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
     return spec
 
 
-def mujoco_model(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: FloorParams = FloorParams()
-                 ) -> mujoco.MjModel:
+_OVERLAPS: dict[tuple, tuple[tuple[str, str], ...]] = {}
+
+
+def standing_overlaps(robot: Robot) -> tuple[tuple[str, str], ...]:
+    """Pairs (sorted) of non-adjacent links whose shapes overlap in the standing posture: excluded from
+    self-collision (a shape model that overlaps at rest would push itself apart). Found once per robot folder."""
+    key = (str(robot.urdf_path), robot.urdf_path.stat().st_mtime_ns, tuple(robot.standing.tolist()))
+    if key not in _OVERLAPS:
+        spec = build_spec(robot, self_collisions=False)
+        for g in spec.geoms:
+            if g.name != "floor":
+                g.conaffinity |= ROBOT_BIT
+        model = spec.compile()
+        data = standing_state(model, robot)
+        mujoco.mj_collision(model, data)
+        adjacent = robot.adjacent_shaped_links()
+        pairs = set()
+        for c in data.contact[: data.ncon]:
+            a, b = (model.body(model.geom_bodyid[g]).name for g in (c.geom1, c.geom2))
+            pair = tuple(sorted((a, b)))
+            if "world" not in pair and pair not in adjacent and c.dist < 0:
+                pairs.add(pair)
+        _OVERLAPS[key] = tuple(sorted(pairs))
+    return _OVERLAPS[key]
+
+
+def mujoco_model(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: FloorParams = FloorParams(),
+                 self_collisions: bool = True) -> mujoco.MjModel:
     """Compiled MuJoCo model of the robot (see `build_spec`)."""
-    return build_spec(robot, timestep=timestep, floor=floor).compile()
+    return build_spec(robot, timestep=timestep, floor=floor, self_collisions=self_collisions).compile()
 
 
 @dataclass(frozen=True)
@@ -152,7 +226,10 @@ class MjIndex:
     """Where each robot quantity sits in a compiled model's arrays (robot joint order)."""
 
     qpos: np.ndarray  # (n,) qpos address of each joint
-    actuator_joint: np.ndarray  # (nu,) robot joint index driven by each actuator
+    motor_joint: np.ndarray  # (m,) robot joint index of each motor (every joint but the coupled followers)
+    act_command: np.ndarray  # (m,) actuator of each motor's kp · target command
+    act_kp: np.ndarray  # (m,) actuator of each motor's stiffness
+    act_kv: np.ndarray  # (m,) actuator of each motor's damping
     sensors: dict  # sensor name (see retarget.robots.sensors) -> slice into sensordata
 
     @staticmethod
@@ -162,21 +239,49 @@ class MjIndex:
         for i in range(model.nsensor):
             s = model.sensor(i)
             sensor_slices[s.name] = slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
+        motors = [j for j in names if j in robot.actuated]
         return MjIndex(
             qpos=np.array([model.jnt_qposadr[model.joint(n).id] for n in names]),
-            actuator_joint=np.array([names.index(model.actuator(a).name) for a in range(model.nu)]),
+            motor_joint=np.array([names.index(j) for j in motors]),
+            act_command=np.array([model.actuator(j).id for j in motors]),
+            act_kp=np.array([model.actuator(f"{j}:kp").id for j in motors]),
+            act_kv=np.array([model.actuator(f"{j}:kv").id for j in motors]),
             sensors=sensor_slices,
         )
 
 
+def servo_gains(robot: Robot, idx: MjIndex, phase: str) -> tuple[np.ndarray, np.ndarray]:
+    """(m,) kp (N m/rad) and kv (N m s/rad) of the motors: "stance" (holding the robot up before the fall) or
+    "fall" (the robot's own controller's gains, from the reaction's start)."""
+    servos = [robot.servos[i] for i in idx.motor_joint]
+    if phase == "stance":
+        return np.array([s.stance_kp for s in servos]), np.array([s.stance_kv for s in servos])
+    return np.array([s.kp for s in servos]), np.array([s.kv for s in servos])
+
+
+def servo_controls(idx: MjIndex, nu: int, targets: np.ndarray, kp: np.ndarray, kv: np.ndarray) -> np.ndarray:
+    """(..., nu) actuator controls of motor targets (..., m) rad with gains kp, kv (..., m) (broadcast)."""
+    targets, kp, kv = np.broadcast_arrays(targets, kp, kv)
+    out = np.empty((*targets.shape[:-1], nu))
+    out[..., idx.act_command] = kp * targets
+    out[..., idx.act_kp] = kp
+    out[..., idx.act_kv] = kv
+    return out
+
+
+def motor_limits(robot: Robot, idx: MjIndex) -> tuple[np.ndarray, np.ndarray]:
+    """(m,) lower and upper joint limits (rad) of the motors: servo targets stay inside."""
+    return robot.lower[idx.motor_joint], robot.upper[idx.motor_joint]
+
+
 def standing_state(model: mujoco.MjModel, robot: Robot) -> mujoco.MjData:
     """MjData with the robot standing upright in its standing posture, feet on the floor, at rest,
-    and servo targets set to that posture."""
+    and the servos holding that posture with their stance gains."""
     data = mujoco.MjData(model)
     idx = MjIndex.of(model, robot)
     data.qpos[:3] = [0.0, 0.0, standing_base_height(robot)]
     data.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
     data.qpos[idx.qpos] = robot.standing
-    data.ctrl[:] = robot.standing[idx.actuator_joint]
+    data.ctrl[:] = servo_controls(idx, model.nu, robot.standing[idx.motor_joint], *servo_gains(robot, idx, "stance"))
     mujoco.mj_forward(model, data)
     return data

@@ -27,13 +27,20 @@ def joint_torque(joint: str) -> str:
 
 
 def floor_contact(link: str) -> str:
-    """(7,): contacts found, net force (3, contact frame, N), mean contact point (3, world, m) of a link on the
-    floor."""
+    """(7,): contacts found, net force (3, world frame, N) on the link, force-weighted contact point (3, world, m)
+    of a link on the floor (MuJoCo's contact sensor, reduced to the net force)."""
     return f"contact:{link}"
 
 
+def any_contact(link: str) -> str:
+    """(7,): like `floor_contact`, over every contact of the link (the floor and the robot's own shapes): the
+    self-contacts are this minus the floor's."""
+    return f"anycontact:{link}"
+
+
 CONTACT_FOUND = 0  # column of a floor_contact sensor holding the number of contacts
-CONTACT_POINT = slice(4, 7)  # columns holding the mean contact point (world, m)
+CONTACT_FORCE = slice(1, 4)  # columns holding the net contact force (world frame, N)
+CONTACT_POINT = slice(4, 7)  # columns holding the force-weighted mean contact point (world, m)
 
 
 def part_position(part: str) -> str:

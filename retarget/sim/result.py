@@ -56,6 +56,12 @@ def contact_point(result: SimResult, rows: np.ndarray, links: Sequence[str]) -> 
     return result.sensordata[np.asarray(rows, dtype=int)[:, None], cols].reshape(-1, 3)
 
 
+def any_contact_found(result: SimResult, links: Sequence[str]) -> np.ndarray:
+    """(T, B) number of contacts of each link with anything (the floor or the robot's own shapes) at each row."""
+    return result.sensordata[:, [result.sensors[sensors.any_contact(ln)].start + sensors.CONTACT_FOUND
+                                 for ln in links]]
+
+
 def contact_found(result: SimResult, links: Sequence[str]) -> np.ndarray:
     """(T, B) number of floor contacts of each link at each row."""
     return result.sensordata[:, [result.sensors[sensors.floor_contact(ln)].start + sensors.CONTACT_FOUND
@@ -130,3 +136,29 @@ def body_point_path(result: SimResult, link: str, offset=(0.0, 0.0, 0.0), plane=
     a = np.gradient(v, t, axis=0)
     j = np.gradient(a, t, axis=0)
     return {"times": t, "position": xy, "velocity": v, "acceleration": a, "jerk": j}
+
+
+def self_contacts_at(result: SimResult, row: int) -> list[tuple[str, str, np.ndarray, float]]:
+    """The robot's self-contacts at the instant sensor row `row` describes: (link a, link b, point (3,) world m,
+    distance m (negative: penetration)) per contact, a and b sorted."""
+    model = result.model
+    data = _scratch(model)
+    j = int(state_row([row])[0])
+    data.qpos[:], data.qvel[:] = result.state_qpos[j], result.state_qvel[j]
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_collision(model, data)
+    out = []
+    for c in data.contact[: data.ncon]:
+        b1, b2 = int(model.geom_bodyid[c.geom1]), int(model.geom_bodyid[c.geom2])
+        if b1 == 0 or b2 == 0:  # the floor belongs to the world body
+            continue
+        a, b = sorted((model.body(b1).name, model.body(b2).name))
+        out.append((a, b, np.array(c.pos), float(c.dist)))
+    return out
+
+
+def point_velocity_at(result: SimResult, row: int, link: str, point: np.ndarray) -> np.ndarray:
+    """(3,) world velocity (m/s) of the point of `link` at world position `point` (3,) m, at the instant sensor
+    row `row` describes."""
+    m = link_motion_at(result, [row], link)
+    return m["linvel"][0] + np.cross(m["angvel"][0], np.asarray(point) - m["pos"][0])

@@ -9,7 +9,6 @@ step) and clipped to the joint range; torques are limited by the actuators' forc
 
 from __future__ import annotations
 
-import copy
 import math
 import os
 import threading
@@ -25,7 +24,14 @@ from retarget.io import versions
 from retarget.retargeting.sequence import FallSequence
 from retarget.robots import sensors
 from retarget.robots.model import Robot
-from retarget.robots.mujoco_model import FloorParams, MjIndex, mujoco_model, standing_state
+from retarget.robots.mujoco_model import (
+    MjIndex,
+    motor_limits,
+    mujoco_model,
+    servo_controls,
+    servo_gains,
+    standing_state,
+)
 from retarget.sim.result import SimResult
 from retarget.sim.scenarios import Scenario
 
@@ -43,18 +49,10 @@ _MODELS: dict[tuple, mujoco.MjModel] = {}
 def scenario_model(robot: Robot, scen: Scenario) -> mujoco.MjModel:
     """The MuJoCo model for a robot under a scenario's timestep and floor (cached per robot folder and
     parameters; treat it as read-only)."""
-    key = (str(robot.folder), robot.urdf_path.stat().st_mtime_ns, scen.timestep, scen.friction)
+    key = (str(robot.folder), robot.urdf_path.stat().st_mtime_ns, scen.timestep, scen.floor_params)
     if key not in _MODELS:
-        _MODELS[key] = mujoco_model(robot, timestep=scen.timestep, floor=FloorParams(friction=scen.friction))
+        _MODELS[key] = mujoco_model(robot, timestep=scen.timestep, floor=scen.floor_params)
     return _MODELS[key]
-
-
-def limp_model(model: mujoco.MjModel) -> mujoco.MjModel:
-    """A copy of `model` whose servos produce no stiffness (kp = 0); their damping stays."""
-    m = copy.deepcopy(model)
-    m.actuator_gainprm[:, 0] = 0.0
-    m.actuator_biasprm[:, 1] = 0.0
-    return m
 
 
 def rate_limit_step(ctrl: np.ndarray, target: np.ndarray, max_step: np.ndarray, lo: np.ndarray,
@@ -102,7 +100,8 @@ class TriggerState:
     sens: np.ndarray  # (T0, nsensordata)
     state: np.ndarray  # (nstate,) FULLPHYSICS
     warmstart: np.ndarray  # (nv,)
-    ctrl: np.ndarray  # (nu,) servo command at the start
+    ctrl: np.ndarray  # (nu,) actuator controls at the start (stance gains)
+    target0: np.ndarray  # (m,) the motors' servo targets at the start, rad
     trigger_time: float | None
     start_time: float | None
     problems: list[str]
@@ -143,7 +142,8 @@ def run_to_trigger(robot: Robot, scen: Scenario) -> TriggerState:
     return TriggerState(model, idx, np.asarray(rec.times), np.asarray(rec.qpos).reshape(-1, model.nq),
                         np.asarray(rec.qvel).reshape(-1, model.nv),
                         np.asarray(rec.sens).reshape(-1, model.nsensordata), state, data.qacc_warmstart.copy(),
-                        data.ctrl.copy(), trigger, start, problems)
+                        data.ctrl.copy(), robot.standing[idx.motor_joint].copy(),
+                        trigger, start, problems)
 
 
 def _warnings(data: mujoco.MjData) -> list[str]:
@@ -151,32 +151,40 @@ def _warnings(data: mujoco.MjData) -> list[str]:
             for i, w in enumerate(data.warning) if w.number > 0]
 
 
+def reaction_gains(robot: Robot, idx: MjIndex, scen: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """(m,) kp, kv of the motors from the reaction's start: the robot's fall gains; "limp" keeps only kv."""
+    kp, kv = servo_gains(robot, idx, "fall")
+    return (np.zeros_like(kp) if scen.reaction == "limp" else kp), kv
+
+
 def reaction_controls(robot: Robot, model: mujoco.MjModel, scen: Scenario, seqs: list[FallSequence | None],
-                      ctrl0: np.ndarray) -> np.ndarray:
-    """(B, N, nu) servo commands after the reaction starts, one row per sequence: the sequence rate-limited
-    to the joint speeds (reaction "sequence"), or the standing command held ("hold", "limp"). The rate
-    limiter runs over all sequences at once."""
+                      target0: np.ndarray) -> np.ndarray:
+    """(B, N, nu) actuator controls after the reaction starts, one row per sequence: the servo targets of the
+    sequence rate-limited to the joint speeds (reaction "sequence"), or the targets `target0` (m,) held ("hold",
+    "limp"), with the reaction's gains (`reaction_gains`). The rate limiter runs over all sequences at once."""
     n_steps = int(round(scen.after / model.opt.timestep))
     B = len(seqs)
-    if scen.reaction != "sequence":
-        return np.broadcast_to(ctrl0, (B, n_steps, model.nu)).copy()
     idx = MjIndex.of(model, robot)
+    kp, kv = reaction_gains(robot, idx, scen)
+    m = len(idx.motor_joint)
+    if scen.reaction != "sequence":
+        return servo_controls(idx, model.nu, np.broadcast_to(target0, (B, n_steps, m)), kp, kv)
     t = np.arange(n_steps) * model.opt.timestep
-    targets = np.empty((B, n_steps, model.nu))
+    targets = np.empty((B, n_steps, m))
     for b, seq in enumerate(seqs):
         if seq is None:
             raise SimulationError("reaction 'sequence' needs a fall sequence")
         if seq.robot != robot.name:
             raise SimulationError(f"the sequence is for robot {seq.robot!r}, not {robot.name!r}",
                                   fix=f"retarget the fall onto {robot.name}")
-        targets[b] = _reorder(seq, robot, seq.sample(t))[:, idx.actuator_joint]
-    max_step = robot.speed_limit[idx.actuator_joint] * model.opt.timestep
-    lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+        targets[b] = _reorder(seq, robot, seq.sample(t))[:, idx.motor_joint]
+    max_step = robot.speed_limit[idx.motor_joint] * model.opt.timestep
+    lo, hi = motor_limits(robot, idx)
     # rate_limit_step over all sequences at once; with targets and start inside [lo, hi] every command stays
     # inside, so the range clip is done once on the targets
     np.clip(targets, lo, hi, out=targets)
     out = np.empty_like(targets)
-    c = np.clip(np.broadcast_to(ctrl0, (B, model.nu)), lo, hi)
+    c = np.clip(np.broadcast_to(target0, (B, m)), lo, hi)
     d = np.empty_like(c)
     neg = -max_step
     for k in range(n_steps):
@@ -185,7 +193,7 @@ def reaction_controls(robot: Robot, model: mujoco.MjModel, scen: Scenario, seqs:
         np.maximum(d, neg, out=d)
         c += d
         out[:, k] = c
-    return out
+    return servo_controls(idx, model.nu, out, kp, kv)
 
 
 def _reorder(seq: FallSequence, robot: Robot, sampled: np.ndarray) -> np.ndarray:
@@ -224,7 +232,7 @@ def _finish(robot: Robot, scen: Scenario, pre: TriggerState, times: np.ndarray, 
     meta = {"timestep_s": model.opt.timestep, "integrator": "implicitfast",
             "jacobian": "sparse" if model.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE else "dense",
             "cone": "elliptic" if model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC else "pyramidal",
-            "impratio": float(model.opt.impratio), "floor_friction": scen.friction,
+            "impratio": float(model.opt.impratio), "floor": scen.floor, "floor_friction": scen.floor_params.friction,
             "floor_solref": [float(x) for x in model.geom_solref[model.geom("floor").id]], "versions": versions()}
     return SimResult(robot.name, scen.as_dict(), scen.reaction, T, Q[:, idx.qpos], Q[:, :7], Q, V, S, idx.sensors,
                      model, pre.trigger_time, pre.start_time, status, problems, meta)
@@ -238,7 +246,7 @@ def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, e
     """One fall. engine "rollout": simulate to the trigger, then `mujoco.rollout` on one thread (fast);
     engine "python": step in Python with the rate limiter live (the reference the batch path is tested
     against). Both give the same numbers."""
-    if engine == "rollout" and scen.reaction != "limp":
+    if engine == "rollout":
         return simulate_batch(robot, scen, [seq], nthread=1)[0]
     if engine not in ("rollout", "python"):
         raise SimulationError(f"unknown engine {engine!r}", fix="use rollout or python")
@@ -246,9 +254,8 @@ def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, e
     model = pre.model
     if pre.start_time is None:
         return _finish(robot, scen, pre, *_empty(model), [])
-    run_model = limp_model(model) if scen.reaction == "limp" else model
-    data = mujoco.MjData(run_model)
-    mujoco.mj_setState(run_model, data, pre.state, STATE_SPEC)
+    data = mujoco.MjData(model)
+    mujoco.mj_setState(model, data, pre.state, STATE_SPEC)
     data.qacc_warmstart[:] = pre.warmstart
     data.xfrc_applied[:] = 0.0
     idx = MjIndex.of(model, robot)
@@ -256,16 +263,17 @@ def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, e
     if scen.reaction == "sequence":
         if seq is None:
             raise SimulationError("reaction 'sequence' needs a fall sequence")
-        targets = _reorder(seq, robot, seq.sample(np.arange(n_steps) * model.opt.timestep))[:, idx.actuator_joint]
-        max_step = robot.speed_limit[idx.actuator_joint] * model.opt.timestep
-    lo, hi = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+        targets = _reorder(seq, robot, seq.sample(np.arange(n_steps) * model.opt.timestep))[:, idx.motor_joint]
+        max_step = robot.speed_limit[idx.motor_joint] * model.opt.timestep
+    lo, hi = motor_limits(robot, idx)
+    kp, kv = reaction_gains(robot, idx, scen)
     rec = _Recorder.new()
-    c = pre.ctrl.copy()
+    c = pre.target0.copy()
     for k in range(n_steps):
         if scen.reaction == "sequence":
             c = rate_limit_step(c, targets[k], max_step, lo, hi)
-        data.ctrl[:] = c
-        mujoco.mj_step(run_model, data)
+        data.ctrl[:] = servo_controls(idx, model.nu, c, kp, kv)
+        mujoco.mj_step(model, data)
         rec.add(data)
     return _finish(robot, scen, pre, np.asarray(rec.times), np.asarray(rec.qpos), np.asarray(rec.qvel),
                    np.asarray(rec.sens), _warnings(data))
@@ -290,14 +298,12 @@ def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None]
     """The batch path: simulate to the trigger once (or reuse `pre`), then roll out every sequence from
     that state with `mujoco.rollout` (multithreaded, no Python in the loop), in groups of candidates whose
     output fits BATCH_BYTES. With reaction "hold" the sequences are ignored (pass [None])."""
-    if scen.reaction == "limp":
-        raise SimulationError("the limp baseline changes the model at detection; use simulate(engine='python')")
     pre = pre or run_to_trigger(robot, scen)
     model = pre.model
     if pre.start_time is None:
         return [_finish(robot, scen, pre, *_empty(model), []) for _ in seqs]
     n_steps = int(round(scen.after / model.opt.timestep))
-    controls = reaction_controls(robot, model, scen, seqs, pre.ctrl)
+    controls = reaction_controls(robot, model, scen, seqs, pre.target0)
     B = len(seqs)
     nthread = max(1, min(nthread or os.cpu_count() or 1, B))
     datas = [mujoco.MjData(model) for _ in range(nthread)]

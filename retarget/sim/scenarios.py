@@ -19,6 +19,7 @@ import numpy as np
 
 from retarget.errors import RetargetError
 from retarget.robots.model import Robot
+from retarget.robots.mujoco_model import DEFAULT_TIMESTEP, FLOORS, FloorParams
 
 
 def _finite(what: str, value) -> None:
@@ -86,14 +87,19 @@ class Scenario:
     reaction: str = "sequence"
     after: float = 2.5
     max_wait: float = 2.0
-    timestep: float = 0.002
-    friction: float = 1.0
+    timestep: float = DEFAULT_TIMESTEP
+    floor: str = "hard"  # a floor type of retarget.robots.mujoco_model.FLOORS
+    friction: float | None = None  # floor friction coefficient; None: the floor type's
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for key in ("after", "max_wait", "timestep", "friction"):
+        for key in ("after", "max_wait", "timestep"):
             _finite(key, getattr(self, key))
-        if self.friction <= 0:
+        if self.floor not in FLOORS:
+            raise RetargetError(f"unknown floor {self.floor!r}", where="floor", fix=f"use one of {', '.join(FLOORS)}")
+        if self.friction is not None:
+            _finite("friction", self.friction)
+        if self.friction is not None and self.friction <= 0:
             raise RetargetError(f"floor friction {self.friction} must be positive", where="friction",
                                 fix="use a friction coefficient such as 0.5 to 1.0")
         if self.after <= 0 or self.max_wait <= 0:
@@ -105,6 +111,12 @@ class Scenario:
         if self.push is not None and self.push.direction not in DIRECTIONS:
             raise RetargetError(f"unknown push direction {self.push.direction!r}",
                                 fix=f"use one of {', '.join(DIRECTIONS)}")
+
+    @property
+    def floor_params(self) -> FloorParams:
+        """The floor's contact parameters, with the scenario's friction where given."""
+        base = FLOORS[self.floor]
+        return base if self.friction is None else replace(base, friction=self.friction)
 
     @property
     def intentional(self) -> bool:
