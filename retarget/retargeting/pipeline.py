@@ -85,7 +85,7 @@ def retarget(motion: Motion, robot: Robot, first: int = 0, last: int | None = No
     lowest = lowest_points(robot, qpins)
     lift = np.maximum(0.0, -lowest)
     p_world_base[:, 2] += lift
-    collisions = self_collisions(robot, p_world_base, quat_world_base, q) if check_self_collisions else None
+    collisions = self_collisions(robot, p_world_base, quat_world_base, q).pairs if check_self_collisions else None
     report = quality_report(robot, errors, q, dt, lift, lowest, ik_seconds, collisions)
     prov = provenance({"motion": motion.source.get("file", "")} if motion.source.get("file") else None,
                       backend=backend, time_scale=ts, frames=[int(first), int(last)], iterations=iterations,

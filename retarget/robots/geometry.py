@@ -1,82 +1,237 @@
-"""Robot geometry checks shared by the retargeter and the simulator: the lowest point of the collision shapes
-over a trajectory, and self-collisions (pairs of shapes overlapping)."""
+"""Robot geometry shared by the retargeter and the simulator: what each kind of collision shape is (the one place
+that knows the kinds), the lowest point of the shapes over a trajectory, the collision model the IK keeps apart,
+and the self-collision check.
+
+A shape's lowest point is the lowest of its floor pieces (`FloorPiece`): points or spheres (box corners, a
+sphere, a capsule's two end spheres) and discs (a cylinder's two end faces), each exact, so the lowest point of
+any shape is exact. A shape resting on a face or a side has several pieces at the floor, which keeps a linearised
+floor constraint from tipping it into the floor about one corner.
+
+Self-collision pairs are those the simulator collides: links with shapes, less pairs joined through shapeless links
+(`Robot.adjacent_shaped_links`) and pairs overlapping in the standing posture (`standing_overlaps`).
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
 
+import coal
 import mujoco
 import numpy as np
 import pinocchio as pin
 
 from retarget.conventions import rpy_matrix
-from retarget.robots.model import Robot
-from retarget.robots.mujoco_model import build_spec
+from retarget.errors import RobotFileError
+from retarget.robots.model import Robot, Shape
+from retarget.robots.mujoco_model import build_spec, standing_overlaps
 from retarget.robots.pinocchio_model import pinocchio_model
 
+DISC_THICKNESS_M = 1e-6  # a cylinder's end face as a collision object (coal has no disc)
 
-def _shape_points(robot: Robot) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """Per link with shapes: (link, local sample points (K, 3), radius per point (K,)) bounding its shapes."""
+
+@dataclass(frozen=True)
+class FloorPiece:
+    """A candidate for a shape's lowest point, in the shape's frame: a sphere of `radius` m (0: a point) centred at
+    `centre` (3,) m, or, with `disc`, a disc of that radius in the plane z = centre z."""
+
+    centre: tuple[float, float, float]
+    radius: float
+    disc: bool = False
+
+
+@dataclass(frozen=True)
+class ShapeKind:
+    """What the geometry code knows of one kind of shape, from its `Shape.size` (m): the floor pieces whose lowest
+    point is the shape's, and the shape as a coal collision object (in the shape's frame)."""
+
+    floor_pieces: Callable[[tuple[float, ...]], tuple[FloorPiece, ...]]
+    collision_geometry: Callable[[tuple[float, ...]], coal.ShapeBase]
+
+
+def _box_pieces(size: tuple[float, ...]) -> tuple[FloorPiece, ...]:
+    """The 8 corners of a box of full sizes (x, y, z) m."""
+    x, y, z = (s / 2 for s in size)
+    return tuple(FloorPiece((i * x, j * y, k * z), 0.0) for i in (-1, 1) for j in (-1, 1) for k in (-1, 1))
+
+
+def _ends(length: float, radius: float, disc: bool) -> tuple[FloorPiece, ...]:
+    """Pieces of `radius` at both ends of a segment of `length` m along z."""
+    return tuple(FloorPiece((0.0, 0.0, k * length / 2), radius, disc) for k in (-1, 1))
+
+
+SHAPE_KINDS: Mapping[str, ShapeKind] = MappingProxyType({
+    # box: full sizes x, y, z
+    "box": ShapeKind(_box_pieces, lambda s: coal.Box(*s)),
+    # sphere: radius
+    "sphere": ShapeKind(lambda s: (FloorPiece((0.0, 0.0, 0.0), s[0]),), lambda s: coal.Sphere(s[0])),
+    # cylinder along z: radius, length
+    "cylinder": ShapeKind(lambda s: _ends(s[1], s[0], True), lambda s: coal.Cylinder(s[0], s[1])),
+    # capsule along z: radius, length of the cylinder between the centres of its hemispherical ends
+    "capsule": ShapeKind(lambda s: _ends(s[1], s[0], False), lambda s: coal.Capsule(s[0], s[1])),
+})
+"""Shape kind → its `ShapeKind`. Adding a kind of shape is one entry here."""
+
+
+def shape_kind(shape: Shape) -> ShapeKind:
+    """The `ShapeKind` of a shape; an unknown kind gets a `RobotFileError`."""
+    try:
+        return SHAPE_KINDS[shape.kind]
+    except KeyError:
+        raise RobotFileError(f"shape kind {shape.kind!r} has no geometry",
+                             fix=f"use one of {', '.join(SHAPE_KINDS)}") from None
+
+
+def piece_geometry(piece: FloorPiece) -> coal.ShapeBase:
+    """A floor piece as a coal collision object, centred on its own frame."""
+    return coal.Cylinder(piece.radius, DISC_THICKNESS_M) if piece.disc else coal.Sphere(piece.radius)
+
+
+@dataclass(frozen=True)
+class ShapeOnLink:
+    """One collision shape of a robot on its link: the link, the Pinocchio frame and joint of the link (in
+    `pinocchio_model`), the shape and its pose in the link frame (4, 4)."""
+
+    link: str
+    frame_id: int
+    joint_id: int
+    index: int
+    shape: Shape
+    T_link_shape: np.ndarray
+
+
+_CACHE: dict[tuple, Any] = {}
+
+
+def _cached(robot: Robot, what: str, build: Callable[[Robot], Any]) -> Any:
+    """`build(robot)`, kept per URDF file (path and modification time: the shapes come from the URDF)."""
+    key = (what, str(robot.urdf_path), robot.urdf_path.stat().st_mtime_ns)
+    if key not in _CACHE:
+        _CACHE[key] = build(robot)
+    return _CACHE[key]
+
+
+def _shapes_on_links(robot: Robot) -> tuple[ShapeOnLink, ...]:
+    model = pinocchio_model(robot)
     out = []
     for link, (_, shapes) in robot.links.items():
-        pts, rad = [], []
-        for s in shapes:
-            R = rpy_matrix(s.rpy)
-            c = np.array(s.xyz)
-            if s.kind == "sphere":
-                pts.append(c[None]), rad.append([s.size[0]])
-            elif s.kind == "box":
-                signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
-                corners = signs * np.array(s.size) / 2
-                pts.append(c + corners @ R.T), rad.append([0.0] * 8)
-            else:
-                r, h = s.size
-                ang = np.linspace(0, 2 * np.pi, 12, endpoint=False)
-                ring = np.stack([r * np.cos(ang), r * np.sin(ang), np.zeros_like(ang)], axis=1)
-                loc = np.concatenate([ring + [0, 0, h / 2], ring - [0, 0, h / 2]])
-                pts.append(c + loc @ R.T), rad.append([0.0] * len(loc))
-        if pts:
-            out.append((link, np.concatenate(pts), np.concatenate(rad)))
-    return out
+        fid = model.getFrameId(link, pin.FrameType.BODY)
+        for k, s in enumerate(shapes):
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = rpy_matrix(s.rpy), s.xyz
+            out.append(ShapeOnLink(link, fid, int(model.frames[fid].parentJoint), k, s, T))
+    return tuple(out)
+
+
+def shapes_on_links(robot: Robot) -> tuple[ShapeOnLink, ...]:
+    """Every collision shape of the robot, in link then shape order (frames of `pinocchio_model(robot)`, which the
+    PlaCo and pink models share: all are built from the one URDF)."""
+    return _cached(robot, "shapes", _shapes_on_links)
+
+
+@dataclass(frozen=True)
+class FloorPieces:
+    """The floor pieces of all of a robot's shapes as arrays, P pieces: the Pinocchio frames of the links with
+    shapes (F), the piece's link as an index into them (P,), its centre in the link frame (P, 3) m, the disc axis in
+    the link frame (P, 3) (the shape's z), radius (P,) m, disc (P,) bool, and the shape (index into
+    `shapes_on_links`) it belongs to (P,)."""
+
+    frame_ids: tuple[int, ...]
+    link: np.ndarray
+    centre: np.ndarray
+    axis: np.ndarray
+    radius: np.ndarray
+    disc: np.ndarray
+    shape: np.ndarray
+    pieces: tuple[FloorPiece, ...]
+
+    def lowest(self, data: pin.Data) -> np.ndarray:
+        """(P, 3) world positions (m) of each piece's lowest point, for frame placements in `data` (after
+        `pin.framesForwardKinematics` or `updateFramePlacements`)."""
+        T = np.array([data.oMf[i].homogeneous for i in self.frame_ids])[self.link]  # (P, 4, 4)
+        R, p = T[:, :3, :3], T[:, :3, 3]
+        c = p + np.einsum("pij,pj->pi", R, self.centre)
+        a = np.einsum("pij,pj->pi", R, self.axis)  # disc axes, world
+        # lowest direction within a disc's plane: -z less its part along the axis
+        u = np.where(self.disc[:, None], -np.array([0.0, 0.0, 1.0]) + a[:, 2:3] * a, -np.array([0.0, 0.0, 1.0]))
+        n = np.linalg.norm(u, axis=1, keepdims=True)
+        u = np.where(n > 1e-12, u / np.maximum(n, 1e-12), 0.0)  # a horizontal disc: its centre
+        return c + self.radius[:, None] * u
+
+
+def _floor_pieces(robot: Robot) -> FloorPieces:
+    frames: list[int] = []
+    link, centre, axis, radius, disc, shape, pieces = [], [], [], [], [], [], []
+    for k, s in enumerate(shapes_on_links(robot)):
+        if s.frame_id not in frames:
+            frames.append(s.frame_id)
+        for piece in shape_kind(s.shape).floor_pieces(s.shape.size):
+            link.append(frames.index(s.frame_id))
+            centre.append(s.T_link_shape[:3, :3] @ piece.centre + s.T_link_shape[:3, 3])
+            axis.append(s.T_link_shape[:3, 2])
+            radius.append(piece.radius)
+            disc.append(piece.disc)
+            shape.append(k)
+            pieces.append(piece)
+    return FloorPieces(tuple(frames), np.array(link, dtype=int), np.array(centre).reshape(-1, 3), np.array(axis).reshape(-1, 3),
+                       np.array(radius, dtype=float), np.array(disc, dtype=bool), np.array(shape, dtype=int),
+                       tuple(pieces))
+
+
+def floor_pieces(robot: Robot) -> FloorPieces:
+    """The robot's floor pieces (cached per URDF)."""
+    return _cached(robot, "floor pieces", _floor_pieces)
 
 
 def lowest_points(robot: Robot, qpins: np.ndarray) -> np.ndarray:
     """(T,) lowest world z (m) of all collision shapes for Pinocchio configurations (T, nq)."""
+    return shape_lowest_points(robot, qpins).min(axis=1)
+
+
+def shape_lowest_points(robot: Robot, qpins: np.ndarray) -> np.ndarray:
+    """(T, S) lowest world z (m) of each shape (`shapes_on_links` order) for Pinocchio configurations (T, nq)."""
     model = pinocchio_model(robot)
     data = model.createData()
-    shapes = _shape_points(robot)
-    ids = [model.getFrameId(link, pin.FrameType.BODY) for link, _, _ in shapes]
-    out = np.empty(len(qpins))
+    pieces = floor_pieces(robot)
+    n_shapes = len(shapes_on_links(robot))
+    out = np.full((len(qpins), n_shapes), np.inf)
     for t, q in enumerate(qpins):
         pin.framesForwardKinematics(model, data, q)
-        low = np.inf
-        for fid, (_, pts, rad) in zip(ids, shapes):
-            M = data.oMf[fid]
-            z = pts @ M.rotation[2] + M.translation[2] - rad
-            low = min(low, float(z.min()))
-        out[t] = low
+        np.minimum.at(out[t], pieces.shape, pieces.lowest(data)[:, 2])
     return out
 
 
-def _adjacent_pairs(robot: Robot) -> set[tuple[str, str]]:
-    """Link pairs joined through links without shapes only (the two halves of a 2- or 3-axis joint):
-    their shapes touch by construction, so their overlap is not a self-collision."""
-    parent = {j.child: j.parent for j in robot.joints + robot.fixed_joints}
-    shaped = {ln for ln, (_, shapes) in robot.links.items() if shapes}
-    pairs = set()
-    for ln in shaped:
-        p = parent.get(ln)
-        while p is not None:
-            if p in shaped:
-                pairs.add(tuple(sorted((ln, p))))
-                break
-            p = parent.get(p)
-    return pairs
+def excluded_pairs(robot: Robot) -> frozenset[tuple[str, str]]:
+    """Link pairs (sorted) that never count as colliding, as in the simulator: joined through shapeless links, or
+    overlapping in the standing posture."""
+    return robot.adjacent_shaped_links() | frozenset(standing_overlaps(robot))
+
+
+def collision_model(robot: Robot, model: pin.Model) -> pin.GeometryModel:
+    """The robot's shapes as a Pinocchio geometry model on `model` (built from the robot's URDF), one object per
+    shape named "<link>:<index>", with a collision pair for every two shapes on links that may collide (not in
+    `excluded_pairs`)."""
+    geom = pin.GeometryModel()
+    for s in shapes_on_links(robot):
+        fid = model.getFrameId(s.link, pin.FrameType.BODY)
+        frame = model.frames[fid]
+        geom.addGeometryObject(pin.GeometryObject(f"{s.link}:{s.index}", frame.parentJoint, fid,
+                                                  frame.placement * pin.SE3(s.T_link_shape),
+                                                  shape_kind(s.shape).collision_geometry(s.shape.size)))
+    excluded = excluded_pairs(robot)
+    links = [s.link for s in shapes_on_links(robot)]
+    for i in range(len(links)):
+        for j in range(i + 1, len(links)):
+            if links[i] != links[j] and tuple(sorted((links[i], links[j]))) not in excluded:
+                geom.addCollisionPair(pin.CollisionPair(i, j))
+    return geom
 
 
 @dataclass(frozen=True)
 class SelfCollision:
-    """Two links (not adjacent) whose shapes overlap along a trajectory: link names in sorted order, the number of
+    """Two links (not excluded) whose shapes overlap along a trajectory: link names in sorted order, the number of
     frames where they do, and the first such frame (index into the trajectory)."""
 
     bodies: tuple[str, str]
@@ -84,18 +239,28 @@ class SelfCollision:
     first_frame: int
 
 
+@dataclass(frozen=True)
+class SelfCollisionCheck:
+    """The overlapping link pairs along a trajectory (sorted by pair) and the number of frames with any."""
+
+    pairs: tuple[SelfCollision, ...]
+    frames: int
+
+
 def self_collisions(robot: Robot, base_pos: np.ndarray, base_quat: np.ndarray, q: np.ndarray,
-                    tolerance: float = 0.005) -> list[SelfCollision]:
-    """Link pairs (not adjacent) whose shapes overlap by more than `tolerance` (m) along a trajectory of base
-    positions (T, 3) m, base quaternions w-x-y-z (T, 4) and joints (T, n) rad, in sorted order of the pairs."""
-    spec = build_spec(robot)
+                    tolerance: float = 0.005) -> SelfCollisionCheck:
+    """Link pairs (not in `excluded_pairs`) whose shapes overlap by more than `tolerance` (m), found by the
+    simulator's own collision model along a trajectory of base positions (T, 3) m, base quaternions w-x-y-z (T, 4)
+    and joints (T, n) rad."""
+    spec = build_spec(robot)  # the simulator's self-collision model, exclusions included
     for g in spec.geoms:
-        g.contype = g.conaffinity = 0 if g.name == "floor" else 1
+        if g.name == "floor":
+            g.contype = g.conaffinity = 0
     model = spec.compile()
     data = mujoco.MjData(model)
     qadr = [model.jnt_qposadr[model.joint(n).id] for n in robot.joint_names]
-    adjacent = _adjacent_pairs(robot)
     hits: dict[tuple[str, str], set[int]] = {}
+    frames = set()
     for t in range(len(q)):
         data.qpos[:3], data.qpos[3:7] = base_pos[t], base_quat[t]
         data.qpos[qadr] = q[t]
@@ -105,6 +270,6 @@ def self_collisions(robot: Robot, base_pos: np.ndarray, base_quat: np.ndarray, q
             if c.dist < -tolerance:
                 pair = tuple(sorted((model.body(model.geom_bodyid[c.geom1]).name,
                                      model.body(model.geom_bodyid[c.geom2]).name)))
-                if pair not in adjacent:
-                    hits.setdefault(pair, set()).add(t)
-    return [SelfCollision(k, len(v), min(v)) for k, v in sorted(hits.items())]
+                hits.setdefault(pair, set()).add(t)
+                frames.add(t)
+    return SelfCollisionCheck(tuple(SelfCollision(k, len(v), min(v)) for k, v in sorted(hits.items())), len(frames))

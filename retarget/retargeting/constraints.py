@@ -1,0 +1,79 @@
+"""The floor and the robot's own body as constraints of the IK, shared by both backends.
+
+Each IK step (duration h s) is linearised at the current posture:
+
+- floor: every floor piece of every shape (`retarget.robots.geometry.FloorPiece`; the lowest of them is the
+  shape's lowest point, z m) may go down by at most `allowed_descent(z)` in the step: z + J_z dq >= z - allowed,
+  so no shape ends below z = 0 and contact with the floor is allowed;
+- approach speed: near the floor the descent is also bounded by the speed v(z) = v_max (1 + z / d_brake), so a limb
+  reaches the floor at most at v_max (`CollisionParams.max_floor_approach_speed`) and is slowed only within a few
+  braking distances of it: allowed(z) = min(z, v(z) h), and -z (rise) for a piece below the floor;
+- self-collisions: every pair of shapes that the simulator collides (`retarget.robots.geometry.collision_model`)
+  keeps a distance d + n . (v_B - v_A) dq >= margin (the distance's first-order change along the witness normal).
+
+Rows whose bound exceeds `CollisionParams.reach(h)` are left out of the QP: no point moves that far in one step.
+
+The approach-speed limit comes from the robot folder's robot.json ("retargeting": {"max_floor_approach_speed": m/s});
+without one it is `HUMAN_FLOOR_APPROACH_SPEED` Froude-scaled to the robot: a speed scales with the square root of
+the length, so v_max = 2.0 m/s sqrt(robot pelvis height / 0.95 m): 1.0 m/s for the NAO, 2.1 m/s for the H1.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from retarget.errors import RobotFileError
+from retarget.io import read_json
+from retarget.retargeting.targets import robot_geometry
+from retarget.robots.model import Robot
+
+HUMAN_FLOOR_APPROACH_SPEED = 2.0
+"""m/s: a limb put onto the floor rather than dropped, the speed of a free drop from 0.2 m (v = sqrt(2 g h)), a
+fifth of an adult's standing pelvis height (a drop from the full 0.95 m lands at 4.3 m/s)."""
+HUMAN_PELVIS_HEIGHT_M = 0.95  # standing pelvis height of an adult, the length the default speed belongs to
+BRAKING_FRACTION = 0.1  # braking distance d_brake / robot pelvis height (NAO 25 mm, H1 104 mm)
+SELF_COLLISION_MARGIN_M = 0.01  # distance kept between shapes that may collide (IK linearisation slack)
+REACH_FACTOR = 3.0
+"""Constraint rows are kept within REACH_FACTOR * v_max * dt of their bound: shapes closing at up to 3 times the
+approach speed (6 m/s at human scale), faster than limbs move in a fall."""
+
+
+@dataclass(frozen=True)
+class CollisionParams:
+    """The constraint parameters of one robot: the largest speed into the floor (m/s), the braking distance (m),
+    the margin kept between shapes (m)."""
+
+    max_floor_approach_speed: float
+    braking_distance: float
+    self_margin: float = SELF_COLLISION_MARGIN_M
+
+    def allowed_descent(self, z: np.ndarray, h: float) -> np.ndarray:
+        """(P,) how far (m) floor pieces at heights z (P,) m may go down in a step of h s (negative: they must
+        rise by that much)."""
+        speed = self.max_floor_approach_speed * (1.0 + np.maximum(z, 0.0) / self.braking_distance)
+        return np.minimum(z, speed * h)
+
+    def reach(self, h: float) -> float:
+        """Distance (m) beyond which a constraint is left out of a step of h s."""
+        return REACH_FACTOR * self.max_floor_approach_speed * h
+
+
+def collision_params(robot: Robot) -> CollisionParams:
+    """The robot's constraint parameters: robot.json's optional "retargeting" object ("max_floor_approach_speed",
+    m/s, > 0), else the Froude-scaled default (see module doc); the braking distance from the pelvis height."""
+    pelvis = robot_geometry(robot).pelvis_height
+    path = robot.folder / "robot.json"
+    section = read_json(path, "robot.json", RobotFileError).get("retargeting", {})
+    if not isinstance(section, dict):
+        raise RobotFileError("retargeting must be an object", file=path, where="retargeting",
+                             fix='e.g. "retargeting": {"max_floor_approach_speed": 1.0}')
+    speed = section.get("max_floor_approach_speed")
+    if speed is None:
+        speed = HUMAN_FLOOR_APPROACH_SPEED * math.sqrt(pelvis / HUMAN_PELVIS_HEIGHT_M)
+    elif isinstance(speed, bool) or not isinstance(speed, (int, float)) or not 0 < speed < math.inf:
+        raise RobotFileError("max_floor_approach_speed must be a positive number (m/s)", file=path,
+                             where="retargeting.max_floor_approach_speed")
+    return CollisionParams(float(speed), BRAKING_FRACTION * pelvis)
