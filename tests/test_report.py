@@ -13,7 +13,7 @@ import re
 import mujoco
 import numpy as np
 import pytest
-from PIL import Image
+from PIL import Image, ImageSequence
 
 from retarget.damage.evaluate import ScoredFall, evaluate_named
 from retarget.damage.measures import MEASURES, Measure
@@ -316,6 +316,8 @@ def test_animation_and_body_maps(pictures, falls, nao):
     gif = Image.open(io.BytesIO(pictures.animation))
     assert gif.info["loop"] == 0 and gif.n_frames > 10
     assert gif.size[0] > len(falls) * FRAME_SIZE[0] and gif.size[1] == FRAME_SIZE[1]
+    lit = [orange_pixels(np.asarray(f.convert("RGB")).astype(int)) for f in ImageSequence.Iterator(gif)]
+    assert lit[0] == 0 and max(lit) > 500  # standing on its feet before the trigger; links on the floor later
     assert pictures.damage_max == max(max(link_damage(nao, f.damage).values()) for f in falls)
     assert len(pictures.bodymaps) == len(falls)
     assert np.abs(pictures.bodymaps[0].astype(int) - pictures.bodymaps[1]).max() > 50  # different damage

@@ -115,15 +115,14 @@ def link_damage(robot: Robot, damage: DamageReport) -> dict[str, float]:
 
 
 def rest_row(result: SimResult, damage: DamageReport) -> int | None:
-    """The first row after the last impact from which the kinetic energy stays below REST_FRACTION of its peak
-    after the trigger; None where the fall never comes to rest."""
+    """The first row after the last impact (or the trigger) from which the kinetic energy stays below REST_FRACTION
+    of its peak after the trigger; None where the fall never comes to rest."""
     ke = damage.series["kinetic"] if "kinetic" in damage.series else energies(result)[0]
-    rows = np.arange(len(ke))
     after = result.times >= result.trigger_time
-    last = result.times[-1] if not damage.impacts else damage.impacts[-1].time
+    last = damage.impacts[-1].time if damage.impacts else result.trigger_time
     tail_max = np.maximum.accumulate(ke[::-1])[::-1]  # max of ke[k:]
     still = np.nonzero((tail_max < REST_FRACTION * ke[after].max()) & (result.times >= last))[0]
-    return int(rows[still[0]]) if len(still) else None
+    return int(still[0]) if len(still) else None
 
 
 def key_frames(fall: ScoredFall, max_impacts: int = MAX_IMPACTS) -> list[KeyFrame]:
@@ -186,6 +185,13 @@ class _Scene:
         """Bounding spheres of the robot's geoms in the current pose: centres (G, 3) m, radii (G,) m."""
         return self.data.geom_xpos[self.robot_geoms].copy(), self.model.geom_rbound[self.robot_geoms]
 
+    def shot(self, renderer: OffscreenRenderer, qpos: np.ndarray, rgba: dict[str, tuple[float, ...]],
+             camera: mujoco.MjvCamera, size: tuple[int, int] = FRAME_SIZE) -> np.ndarray:
+        """(H, W, 3) uint8 frame of the robot at `qpos` (nq,), the links in `rgba` so coloured."""
+        self.pose(qpos)
+        self.colour(rgba)
+        return renderer.render(self.data, camera, size)
+
 
 def _animation_rows(falls: list[ScoredFall], rests: list[float]) -> list[np.ndarray]:
     """Per fall, the rows of the animation's frames: from 0.1 s before the first trigger to 0.3 s after the last
@@ -234,6 +240,46 @@ def _gif(frames: list[Image.Image], frame_s: float) -> bytes:
     return buf.getvalue()
 
 
+def _animation(scene: _Scene, renderer: OffscreenRenderer, robot: Robot, falls: list[ScoredFall],
+               rows: list[np.ndarray], camera: mujoco.MjvCamera) -> bytes:
+    """The GIF of the falls side by side at `rows` (per fall, one row per frame), labelled with their time, the
+    links touching the floor (the feet excepted) highlighted; without shadows (many frames: faster)."""
+    feet = foot_links(robot)
+    font = ImageFont.load_default(size=14)
+    touching = []
+    for f in falls:
+        found = contact_found(f.result, list(scene.geoms)) > 0
+        touching.append(np.vstack([found[1:], found[-1:]]))  # sensor row k + 1 describes state row k
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+    frames = []
+    for n in range(len(rows[0])):
+        frame = Image.new("RGB", ((FRAME_SIZE[0] + TILE_GAP) * len(falls) - TILE_GAP, FRAME_SIZE[1]), "white")
+        for i, (f, rws, touch) in enumerate(zip(falls, rows, touching)):
+            k = rws[n]
+            lit = {ln: HIGHLIGHT_RGBA for ln, on in zip(scene.geoms, touch[k]) if on and ln not in feet}
+            tile = Image.fromarray(scene.shot(renderer, f.result.state_qpos[k], lit, camera))
+            ImageDraw.Draw(tile).text((8, 6), f"{f.label}  {f.result.times[k]:.2f} s", fill=(20, 20, 20), font=font)
+            frame.paste(tile, (i * (FRAME_SIZE[0] + TILE_GAP), 0))
+        frames.append(frame)
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = True
+    return _gif(frames, ANIMATION_SLOWDOWN / ANIMATION_FPS)
+
+
+def _bodymaps(scene: _Scene, renderer: OffscreenRenderer, robot: Robot, falls: list[ScoredFall]
+              ) -> tuple[list[np.ndarray], float]:
+    """Per fall the standing robot from the front, links coloured by `link_damage` on one scale; its top."""
+    damages = [link_damage(robot, f.damage) for f in falls]
+    vmax = max([v for d in damages for v in d.values()], default=0.0)
+    cmap = matplotlib.colormaps[DAMAGE_CMAP]
+    standing = standing_state(scene.model, robot).qpos.copy()
+    scene.pose(standing)
+    centres, radii = scene.spheres()
+    front = OrbitCamera.fit(centres, radii, *BODYMAP_VIEW, scene.model.vis.global_.fovy,
+                            BODYMAP_SIZE[0] / BODYMAP_SIZE[1]).mjv()
+    return [scene.shot(renderer, standing, {ln: tuple(cmap(v / vmax if vmax > 0 else 0.0)) for ln, v in d.items()},
+                       front, BODYMAP_SIZE) for d in damages], vmax
+
+
 def draw_pictures(robot: Robot, falls: list[ScoredFall]) -> FallPictures:
     """Filmstrips, animation and body maps of the scored falls among `falls` (module doc); at least one must be
     scored."""
@@ -246,45 +292,13 @@ def draw_pictures(robot: Robot, falls: list[ScoredFall]) -> FallPictures:
     rows = _animation_rows(falls, [k[-1].time for k in keys])
     camera = _fall_camera(scene, falls, [np.concatenate([[kf.row for kf in k], r]) for k, r in zip(keys, rows)])
     cam = camera.mjv()
-    feet = foot_links(robot)
-    touching = [contact_found(f.result, list(scene.geoms)) > 0 for f in falls]
-    font = ImageFont.load_default(size=14)
     with OffscreenRenderer(scene.model, scene.model.vis.global_.offwidth, scene.model.vis.global_.offheight,
                            reflection=False) as renderer:
-        def shot(qpos: np.ndarray, rgba: dict[str, tuple[float, ...]], camera: mujoco.MjvCamera,
-                 size: tuple[int, int] = FRAME_SIZE) -> np.ndarray:
-            scene.pose(qpos)
-            scene.colour(rgba)
-            return renderer.render(scene.data, camera, size)
-
-        strips = [[(kf, _jpeg(shot(f.result.state_qpos[kf.row], {i.link: HIGHLIGHT_RGBA for i in kf.impacts}, cam)))
-                   for kf in k] for f, k in zip(falls, keys)]
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False  # the animation's many frames: faster
-        frames = []
-        for n in range(len(rows[0])):
-            tiles = []
-            for f, rws, touch in zip(falls, rows, touching):
-                k = rws[n]
-                lit = {ln: HIGHLIGHT_RGBA for ln, on in zip(scene.geoms, touch[k]) if on and ln not in feet}
-                tile = Image.fromarray(shot(f.result.state_qpos[k], lit, cam))
-                ImageDraw.Draw(tile).text((8, 6), f"{f.label}  {f.result.times[k]:.2f} s", fill=(20, 20, 20),
-                                          font=font)
-                tiles.append(tile)
-            frame = Image.new("RGB", ((FRAME_SIZE[0] + TILE_GAP) * len(tiles) - TILE_GAP, FRAME_SIZE[1]), "white")
-            for i, tile in enumerate(tiles):
-                frame.paste(tile, (i * (FRAME_SIZE[0] + TILE_GAP), 0))
-            frames.append(frame)
-        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = True
-        damages = [link_damage(robot, f.damage) for f in falls]
-        vmax = max([v for d in damages for v in d.values()], default=0.0)
-        cmap = matplotlib.colormaps[DAMAGE_CMAP]
-        standing = standing_state(scene.model, robot).qpos.copy()
-        scene.pose(standing)
-        centres, radii = scene.spheres()
-        front = OrbitCamera.fit(centres, radii, *BODYMAP_VIEW, scene.model.vis.global_.fovy,
-                                BODYMAP_SIZE[0] / BODYMAP_SIZE[1]).mjv()
-        bodymaps = [shot(standing, {ln: tuple(cmap(v / vmax if vmax > 0 else 0.0)) for ln, v in d.items()}, front,
-                         BODYMAP_SIZE) for d in damages]
+        strips = [[(kf, _jpeg(scene.shot(renderer, f.result.state_qpos[kf.row],
+                                         {i.link: HIGHLIGHT_RGBA for i in kf.impacts}, cam))) for kf in k]
+                  for f, k in zip(falls, keys)]
+        animation = _animation(scene, renderer, robot, falls, rows, cam)
+        bodymaps, vmax = _bodymaps(scene, renderer, robot, falls)
         backend = renderer.backend
-    return FallPictures([f.label for f in falls], strips, _gif(frames, ANIMATION_SLOWDOWN / ANIMATION_FPS),
-                        bodymaps, vmax, camera, backend, time.perf_counter() - t_start)
+    return FallPictures([f.label for f in falls], strips, animation, bodymaps, vmax, camera, backend,
+                        time.perf_counter() - t_start)

@@ -282,7 +282,8 @@ def heat_table(robot: Robot, falls: list[ScoredFall], joints: list[str]) -> str:
     """The per-joint impulses of every fall (rows `joints`), each cell coloured by impulse / threshold."""
     thr = robot.thresholds()
     head = ("<tr><th>ID</th><th>joint</th>"
-            + "".join(f'<th colspan="4">{html.escape(f.label)}</th>' for f in falls) + "</tr><tr><th></th><th></th>"
+            + "".join(f'<th colspan="4" style="text-align:center">{html.escape(f.label)}</th>' for f in falls)
+            + "</tr><tr><th></th><th></th>"
             + "".join(f"<th>{k.replace('_', ' ')} ({LOAD_UNITS[k]})</th>" for _ in falls for k in LOADS) + "</tr>")
     rows = []
     for j in joints:
