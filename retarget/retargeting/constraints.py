@@ -1,13 +1,15 @@
 """The floor and the robot's own body as constraints of the IK, shared by both backends.
 
-Each IK step (duration h s) is linearised at the current posture:
+Each IK step is linearised at the current posture; the floor's bounds are set at the start of each frame:
 
 - floor: every floor piece of every shape (`retarget.robots.geometry.FloorPiece`; the lowest of them is the
   shape's lowest point, z m) may go down by at most `allowed_descent(z)` in the step: z + J_z dq >= z - allowed,
   so no shape ends below z = 0 and contact with the floor is allowed;
-- approach speed: near the floor the descent is also bounded by the speed v(z) = v_max (1 + z / d_brake), so a limb
-  reaches the floor at most at v_max (`CollisionParams.max_floor_approach_speed`) and is slowed only within a few
-  braking distances of it: allowed(z) = min(z, v(z) h), and -z (rise) for a piece below the floor;
+- approach speed: near the floor the descent over a frame of dt s is also bounded by the speed
+  v(z) = v_max (1 + max(0, z - v_max dt - c) / d_brake), allowed(z) = min(z, v(z) dt) (-z, a rise, for a piece
+  below the floor). A piece within v_max dt + c of the floor (c = `FLOOR_CONTACT_M`) descends at most at v_max;
+  one higher up ends the frame above c (d_brake > v_max dt), so every shape comes into contact at most at v_max
+  (`CollisionParams.max_floor_approach_speed`), and is slowed only within a few braking distances of the floor;
 - self-collisions: every pair of shapes that the simulator collides (`retarget.robots.geometry.collision_model`)
   keeps a distance d + n . (v_B - v_A) dq >= margin (the distance's first-order change along the witness normal).
 
@@ -33,6 +35,8 @@ from retarget.robots.model import Robot
 HUMAN_FLOOR_APPROACH_SPEED = 2.0
 """m/s: a limb put onto the floor rather than dropped, the speed of a free drop from 0.2 m (v = sqrt(2 g h)), a
 fifth of an adult's standing pelvis height (a drop from the full 0.95 m lands at 4.3 m/s)."""
+FLOOR_CONTACT_M = 0.005
+"""A shape within this of z = 0 touches the floor; one more than this below it is in the floor (m)."""
 HUMAN_PELVIS_HEIGHT_M = 0.95  # standing pelvis height of an adult, the length the default speed belongs to
 BRAKING_FRACTION = 0.1  # braking distance d_brake / robot pelvis height (NAO 25 mm, H1 104 mm)
 SELF_COLLISION_MARGIN_M = 0.01  # distance kept between shapes that may collide (IK linearisation slack)
@@ -50,15 +54,17 @@ class CollisionParams:
     braking_distance: float
     self_margin: float = SELF_COLLISION_MARGIN_M
 
-    def allowed_descent(self, z: np.ndarray, h: float) -> np.ndarray:
-        """(P,) how far (m) floor pieces at heights z (P,) m may go down in a step of h s (negative: they must
+    def allowed_descent(self, z: np.ndarray, dt: float) -> np.ndarray:
+        """(P,) how far (m) floor pieces at heights z (P,) m may go down in a frame of dt s (negative: they must
         rise by that much)."""
-        speed = self.max_floor_approach_speed * (1.0 + np.maximum(z, 0.0) / self.braking_distance)
-        return np.minimum(z, speed * h)
+        v = self.max_floor_approach_speed
+        braking = max(self.braking_distance, 2.0 * v * dt)
+        speed = v * (1.0 + np.maximum(z - v * dt - FLOOR_CONTACT_M, 0.0) / braking)
+        return np.minimum(z, speed * dt)
 
-    def reach(self, h: float) -> float:
-        """Distance (m) beyond which a constraint is left out of a step of h s."""
-        return REACH_FACTOR * self.max_floor_approach_speed * h
+    def reach(self, dt: float) -> float:
+        """Distance (m) beyond which a constraint is left out of a frame of dt s."""
+        return REACH_FACTOR * self.max_floor_approach_speed * dt
 
 
 def collision_params(robot: Robot) -> CollisionParams:

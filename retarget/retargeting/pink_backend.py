@@ -2,7 +2,10 @@
 
 Tasks are pink `FrameTask`s (costs of `IKWeights`) and a `PostureTask`; joint and speed limits come from the URDF
 (`ConfigurationLimit`, `VelocityLimit`); a coupling (follower = leader) is a `JointCouplingTask` used as a
-constraint.
+constraint. The floor and self-collisions (`retarget.retargeting.constraints`) are a `CollisionLimit`: the same
+rows as PlaCo's avoid-self-collisions constraint in the PlaCo backend. (pink's own `SelfCollisionBarrier` is not
+used: its distance gradient keeps the witness direction inside an overlap, where it points the wrong way, and
+it keeps a fixed number of pairs.)
 """
 
 from __future__ import annotations
@@ -10,13 +13,86 @@ from __future__ import annotations
 import numpy as np
 import pink
 import pinocchio as pin
-from pink.limits import ConfigurationLimit, VelocityLimit
+from pink.limits import ConfigurationLimit, Limit, VelocityLimit
 from pink.tasks import FrameTask, JointCouplingTask, PostureTask
 
 from retarget.conventions import quat_wxyz_from_matrix, quat_xyzw_to_wxyz
+from retarget.retargeting.constraints import CollisionParams, collision_params
 from retarget.retargeting.ik import FrameTargets, IKWeights
+from retarget.robots.geometry import collision_model, floor_pieces
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import pin_joint_q_index, pinocchio_model, to_pin_q
+
+WORLD = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _point_rows(J: np.ndarray, origin: np.ndarray, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """(K, nv) rows n . v_p of the velocity of points p (K, 3) m moving with a body whose Jacobian J (6, nv) is
+    taken at `origin` (3,) m with world-aligned axes, along normals n (K, 3)."""
+    r = points - origin
+    return normals @ J[:3] + np.cross(r, normals) @ J[3:]
+
+
+class CollisionLimit(Limit):
+    """Floor and self-collision rows (see `retarget.retargeting.constraints`) as pink's G dq <= h."""
+
+    def __init__(self, robot: Robot, model: pin.Model, params: CollisionParams) -> None:
+        self.params = params
+        self.pieces = floor_pieces(robot)
+        self.geom = collision_model(robot, model)
+        self.geom_data = pin.GeometryData(self.geom)
+        self.joints = np.array([[self.geom.geometryObjects[p.first].parentJoint,
+                                 self.geom.geometryObjects[p.second].parentJoint] for p in self.geom.collisionPairs],
+                               dtype=int).reshape(-1, 2)
+        self.floor = np.full(len(self.pieces.pieces), -np.inf)  # height each piece must stay above this frame, m
+        self.reach = np.inf
+
+    def start_frame(self, data: pin.Data, dt: float) -> None:
+        """Set each floor piece's floor for a frame of dt s from the frame placements in `data`."""
+        z = self.pieces.lowest(data)[:, 2]
+        allowed = self.params.allowed_descent(z, dt)
+        self.reach = self.params.reach(dt)
+        self.floor = np.where(allowed < self.reach, z - allowed, -np.inf)
+
+    def compute_qp_inequalities(self, configuration: pink.Configuration, dt: float
+                                ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Rows G (K, nv) and bounds h (K,) m of the floor pieces kept this frame and the shape pairs closer than
+        the reach: -(rate of the distance) . dq <= distance - bound."""
+        model, data = configuration.model, configuration.data
+        G, h = [], []
+        near = np.flatnonzero(np.isfinite(self.floor))
+        if len(near):
+            low = self.pieces.lowest(data)
+            up = np.array([0.0, 0.0, 1.0])
+            for link in np.unique(self.pieces.link[near]):
+                k = near[self.pieces.link[near] == link]
+                fid = self.pieces.frame_ids[link]
+                J = pin.getFrameJacobian(model, data, fid, WORLD)
+                G.append(-_point_rows(J, data.oMf[fid].translation, low[k], np.tile(up, (len(k), 1))))
+                h.append(low[k, 2] - self.floor[k])
+        pin.updateGeometryPlacements(model, data, self.geom, self.geom_data)
+        pin.computeDistances(self.geom, self.geom_data)
+        margin = self.params.self_margin
+        for k, res in enumerate(self.geom_data.distanceResults):
+            d = res.min_distance
+            if d - margin >= self.reach:
+                continue
+            pA, pB = np.array(res.getNearestPoint1()), np.array(res.getNearestPoint2())
+            n = pB - pA
+            length = np.linalg.norm(n)
+            if length < 1e-12:
+                continue
+            n = n / length if d >= 0 else -n / length  # inside an overlap the witnesses point the other way
+            ja, jb = (int(j) for j in self.joints[k])
+            row = (_point_rows(pin.getJointJacobian(model, data, jb, WORLD), data.oMi[jb].translation, pB[None],
+                               n[None])
+                   - _point_rows(pin.getJointJacobian(model, data, ja, WORLD), data.oMi[ja].translation, pA[None],
+                                 n[None]))
+            G.append(-row)
+            h.append([d - margin])
+        if not G:
+            return None
+        return np.vstack(G), np.concatenate(h)
 
 
 class PinkIK:
@@ -43,7 +119,8 @@ class PinkIK:
         self.posture.set_target(q_standing)
         self.tasks = [self.pelvis, self.torso, *self.feet, *self.hands, self.head, self.posture]
         self.couplings: list[JointCouplingTask] = []
-        self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model)]
+        self.collisions = CollisionLimit(robot, self.model, collision_params(robot))
+        self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model), self.collisions]
         self.conf: pink.Configuration | None = None
 
     def reset(self, p_world_base: np.ndarray, R_world_base: np.ndarray, q: np.ndarray) -> None:
@@ -65,6 +142,7 @@ class PinkIK:
         self.hands[0].set_target(pin.SE3(R_identity, targets.left_hand_pos))
         self.hands[1].set_target(pin.SE3(R_identity, targets.right_hand_pos))
         self.head.set_target(pin.SE3(R_identity, targets.head_pos))
+        self.collisions.start_frame(self.conf.data, dt)
         h = dt / iterations
         for _ in range(iterations):
             v = pink.solve_ik(self.conf, self.tasks, h, solver="daqp", limits=self.limits,

@@ -8,8 +8,10 @@ robot with relatively longer or shorter arms still reaches where the human's han
 for pelvis and torso come from the hip and shoulder lines; feet from the ankle→toe line (flat-foot pitch taken
 where the foot is on the ground). Time scales by sqrt(L_robot / L_human) (Froude similarity) unless given.
 
-After IK the whole robot is lifted where any shape would be below the floor (the joint targets are not
-changed by this; the lift is reported).
+The floor and the robot's own body are constraints of the IK (`retarget.retargeting.constraints`): no shape goes
+below z = 0, none enters another, and limbs reach the floor at a bounded speed; contact with the floor is allowed.
+Nothing is corrected afterwards: the quality report gives any residual penetration, the frames on the floor
+against the human's, the speeds into the floor and, when checked, self-collisions found by the simulator's model.
 
 Entry points, from the most to the least done for the caller: `retarget_file` (a motion file's fall → sequence),
 `retarget_fall` (a loaded motion's fall → `RetargetRun`: the falls found, the frames chosen, the sequence) and
@@ -30,11 +32,19 @@ from retarget.errors import RetargetError
 from retarget.io import provenance
 from retarget.mocap.falls import HumanFall, choose_fall, find_falls
 from retarget.mocap.motion import Motion, load_motion
+from retarget.retargeting.constraints import collision_params
 from retarget.retargeting.ik import IKWeights, make_backend
-from retarget.retargeting.quality import TASK_FRAMES, QualityReport, keypoint_errors, quality_report
+from retarget.retargeting.quality import (
+    TASK_FRAMES,
+    QualityReport,
+    floor_contact,
+    human_floor_frames,
+    keypoint_errors,
+    quality_report,
+)
 from retarget.retargeting.sequence import BASE_DECIMALS, BaseTrajectory, FallSequence, extract_keyframes
 from retarget.retargeting.targets import human_targets
-from retarget.robots.geometry import lowest_points, self_collisions
+from retarget.robots.geometry import self_collisions, shape_lowest_points
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import pinocchio_model, to_pin_q
 
@@ -81,12 +91,12 @@ def retarget(motion: Motion, robot: Robot, first: int = 0, last: int | None = No
     q = np.clip(q, robot.lower, robot.upper)  # remove solver round-off (< 1e-9 rad) at the limits
     model = pinocchio_model(robot)
     qpins = np.array([to_pin_q(robot, model, p_world_base[t], quat_world_base[t], q[t]) for t in range(T)])
-    errors = keypoint_errors(robot, targets, qpins)  # the IK's own tracking, before the floor lift
-    lowest = lowest_points(robot, qpins)
-    lift = np.maximum(0.0, -lowest)
-    p_world_base[:, 2] += lift
-    collisions = self_collisions(robot, p_world_base, quat_world_base, q).pairs if check_self_collisions else None
-    report = quality_report(robot, errors, q, dt, lift, lowest, ik_seconds, collisions)
+    errors = keypoint_errors(robot, targets, qpins)
+    shape_low = shape_lowest_points(robot, qpins)
+    contact = floor_contact(robot, shape_low, human_floor_frames(motion, first, last), dt)
+    collisions = self_collisions(robot, p_world_base, quat_world_base, q) if check_self_collisions else None
+    report = quality_report(robot, errors, q, dt, shape_low, ik_seconds, collisions, contact,
+                            collision_params(robot).max_floor_approach_speed)
     prov = provenance({"motion": motion.source.get("file", "")} if motion.source.get("file") else None,
                       backend=backend, time_scale=ts, frames=[int(first), int(last)], iterations=iterations,
                       weights=weights.__dict__, **scaling)

@@ -112,7 +112,8 @@ class PlacoIK:
             T[:3, 3] = self.pieces.centre[k]
             i = geom.addGeometryObject(pin.GeometryObject(f"floor piece {k}", frame.parentJoint, fid,
                                                           frame.placement * pin.SE3(T), piece_geometry(piece)))
-            j = geom.addGeometryObject(pin.GeometryObject(f"floor {k}", 0, 0, pin.SE3(np.eye(3), np.array([0.0, 0.0, PARKED_M])),
+            parked = pin.SE3(np.eye(3), np.array([0.0, 0.0, PARKED_M]))
+            j = geom.addGeometryObject(pin.GeometryObject(f"floor {k}", 0, 0, parked,
                                                           coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0)))
             geom.addCollisionPair(pin.CollisionPair(i, j))
         n = len(self.pieces.pieces)

@@ -1,5 +1,6 @@
 """The retargeting quality report: keypoint errors after scaling, joint-limit margins, peak joint speeds against
-the limits, the floor lift, self-collisions and the IK's timing.
+the limits, the floor (penetration, contact against the human's, speed into it), self-collisions and the IK's
+timing.
 
 A sequence file keeps the report as its "diagnostics" JSON object (`QualityReport.as_dict`); read it back with
 `QualityReport.from_dict`.
@@ -8,7 +9,7 @@ A sequence file keeps the report as its "diagnostics" JSON object (`QualityRepor
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -16,8 +17,11 @@ import numpy as np
 import pinocchio as pin
 
 from retarget.errors import RetargetError
+from retarget.mocap.falls import CONTACT_HEIGHT_BY_KEYPOINT, CONTACT_HEIGHT_M, NON_FOOT
+from retarget.mocap.motion import Motion
+from retarget.retargeting.constraints import FLOOR_CONTACT_M
 from retarget.retargeting.ik import FrameTargets
-from retarget.robots.geometry import SelfCollision
+from retarget.robots.geometry import SelfCollision, SelfCollisionCheck, shapes_on_links
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import pinocchio_model
 
@@ -26,9 +30,9 @@ TASK_FRAMES = ("pelvis", "head", "left_hand", "right_hand", "left_foot", "right_
 
 @dataclass(frozen=True)
 class KeypointErrors:
-    """Distances (m) between the robot's task frames (`TASK_FRAMES`) and their targets, after the IK and before
-    the floor lift: mean and max over the frames per time step ((T,) each, rounded to 1e-5 m), the worst and the
-    mean over the whole clip, and the worst per task frame."""
+    """Distances (m) between the robot's task frames (`TASK_FRAMES`) and their targets, after the IK: mean and max
+    over the frames per time step ((T,) each, rounded to 1e-5 m), the worst and the mean over the whole clip, and
+    the worst per task frame."""
 
     per_frame_mean: tuple[float, ...]
     per_frame_max: tuple[float, ...]
@@ -42,6 +46,26 @@ class KeypointErrors:
         return max(self.worst_by_frame, key=self.worst_by_frame.get)
 
 
+PARTS = ("hands", "feet", "body")
+HUMAN_PART_KEYPOINTS = {"hands": ("l_wrist", "r_wrist"), "feet": ("l_ankle", "r_ankle", "l_toe", "r_toe"),
+                        "body": tuple(k for k in NON_FOOT if k not in ("l_wrist", "r_wrist"))}
+"""The human keypoints of each body part (a part touches the floor where one is within its contact height)."""
+
+
+@dataclass(frozen=True)
+class FloorContact:
+    """One body part ("hands", "feet" or "body") and the floor along a clip: frames in which the robot's part
+    touches it (a shape within `FLOOR_CONTACT_M` of z = 0), in which the human's does (a keypoint of the part
+    within its contact height, as `retarget.mocap.falls` finds impacts), in which both do; and the fastest speed
+    (m/s) at which one of the robot's shapes of the part reached the floor (its lowest point's descent over the
+    frame that brought it into contact; 0 when none did)."""
+
+    robot_frames: int
+    human_frames: int
+    both_frames: int
+    approach_speed_max: float
+
+
 @dataclass(frozen=True)
 class QualityReport:
     """How well a retargeted sequence follows the human and respects the robot.
@@ -49,10 +73,15 @@ class QualityReport:
     frames: T; dt_s: time step (s); keypoint_error: see `KeypointErrors`; joint_limit_violations: (frame, joint)
     samples beyond a limit by more than 1e-9 rad; joint_limit_margin_min_rad: per joint, the smallest distance to a
     limit (rad); peak_speed_over_limit: per joint, peak speed / speed limit; speed_limit_violations: (step, joint)
-    samples faster than the limit (1e-6 relative tolerance); floor_lift_max_m, floor_lift_frames: how far and in how
-    many frames the robot was lifted so no shape is below the floor; lowest_point_after_lift_m: the lowest shape
-    point after the lift (m); ik_seconds: the IK's wall time (s), ik_frames_per_second (None when too fast to
-    time); self_collisions: overlapping link pairs, None when not checked."""
+    samples faster than the limit (1e-6 relative tolerance); floor_penetration_max_m: the deepest shape point
+    below z = 0 in the IK's output, before any correction (m, >= 0); floor_penetration_frames: frames with a point
+    more than `FLOOR_CONTACT_M` below (None in files from before it was counted); lowest_point_m: the lowest
+    shape point of the sequence as saved (m); ik_seconds: the IK's wall time (s), ik_frames_per_second (None when
+    too fast to time); self_collisions: overlapping link pairs, None when not checked; self_collision_frames:
+    frames with any (None when not checked); floor_contact: per body part (`PARTS`), see `FloorContact` (None in
+    older files); max_floor_approach_speed: the IK's limit on the speed into the floor (m/s; None in older
+    files); floor_lifted: the robot was lifted after the IK so that no shape was below the floor (files from
+    before the floor was a constraint of the IK)."""
 
     frames: int
     dt_s: float
@@ -61,12 +90,16 @@ class QualityReport:
     joint_limit_margin_min_rad: Mapping[str, float]
     peak_speed_over_limit: Mapping[str, float]
     speed_limit_violations: int
-    floor_lift_max_m: float
-    floor_lift_frames: int
-    lowest_point_after_lift_m: float
+    floor_penetration_max_m: float
+    floor_penetration_frames: int | None
+    lowest_point_m: float
     ik_seconds: float
     ik_frames_per_second: float | None
     self_collisions: tuple[SelfCollision, ...] | None = None
+    self_collision_frames: int | None = None
+    floor_contact: Mapping[str, FloorContact] | None = None
+    max_floor_approach_speed: float | None = None
+    floor_lifted: bool = False
 
     def as_dict(self) -> dict[str, Any]:
         """The report as the "diagnostics" object of a sequence file."""
@@ -79,21 +112,30 @@ class QualityReport:
             "joint_limit_margin_min_rad": dict(self.joint_limit_margin_min_rad),
             "peak_speed_over_limit": dict(self.peak_speed_over_limit),
             "speed_limit_violations": self.speed_limit_violations,
-            "floor_lift_max_m": self.floor_lift_max_m, "floor_lift_frames": self.floor_lift_frames,
-            "lowest_point_after_lift_m": self.lowest_point_after_lift_m,
+            "floor_penetration_max_m": self.floor_penetration_max_m,
+            "floor_penetration_frames": self.floor_penetration_frames, "lowest_point_m": self.lowest_point_m,
+            "floor_lifted": self.floor_lifted,
             "ik_seconds": self.ik_seconds, "ik_frames_per_second": self.ik_frames_per_second,
         }
         if self.self_collisions is not None:
             out["self_collisions"] = [{"bodies": list(c.bodies), "frames": c.frames, "first_frame": c.first_frame}
                                       for c in self.self_collisions]
+            out["self_collision_frames"] = self.self_collision_frames
+        if self.floor_contact is not None:
+            out["floor_contact"] = {k: asdict(c) for k, c in self.floor_contact.items()}
+            out["max_floor_approach_speed"] = self.max_floor_approach_speed
         return out
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], file: str | Path | None = None) -> QualityReport:
         """The report of a sequence file's "diagnostics" object; a missing or malformed field gets a
-        `RetargetError` naming it."""
+        `RetargetError` naming it. Files from before the floor was a constraint of the IK give their lift as the
+        penetration before correction."""
         try:
             e, sc, fps = d["keypoint_error_m"], d.get("self_collisions"), d["ik_frames_per_second"]
+            lifted = "floor_lift_max_m" in d
+            contact = d.get("floor_contact")
+            frames_deep = None if lifted else d["floor_penetration_frames"]
             return cls(
                 frames=int(d["frames"]), dt_s=float(d["dt_s"]),
                 keypoint_error=KeypointErrors(tuple(e["per_frame_mean"]), tuple(e["per_frame_max"]),
@@ -102,12 +144,17 @@ class QualityReport:
                 joint_limit_margin_min_rad=dict(d["joint_limit_margin_min_rad"]),
                 peak_speed_over_limit=dict(d["peak_speed_over_limit"]),
                 speed_limit_violations=int(d["speed_limit_violations"]),
-                floor_lift_max_m=float(d["floor_lift_max_m"]), floor_lift_frames=int(d["floor_lift_frames"]),
-                lowest_point_after_lift_m=float(d["lowest_point_after_lift_m"]), ik_seconds=float(d["ik_seconds"]),
-                ik_frames_per_second=None if fps is None else float(fps),
+                floor_penetration_max_m=float(d["floor_lift_max_m" if lifted else "floor_penetration_max_m"]),
+                floor_penetration_frames=None if frames_deep is None else int(frames_deep),
+                lowest_point_m=float(d["lowest_point_after_lift_m" if lifted else "lowest_point_m"]),
+                ik_seconds=float(d["ik_seconds"]), ik_frames_per_second=None if fps is None else float(fps),
                 self_collisions=None if sc is None else tuple(
                     SelfCollision((c["bodies"][0], c["bodies"][1]), int(c["frames"]), int(c["first_frame"]))
-                    for c in sc))
+                    for c in sc),
+                self_collision_frames=None if sc is None or lifted else int(d["self_collision_frames"]),
+                floor_contact=None if contact is None else {k: FloorContact(**c) for k, c in contact.items()},
+                max_floor_approach_speed=None if contact is None else float(d["max_floor_approach_speed"]),
+                floor_lifted=lifted or bool(d["floor_lifted"]))
         except KeyError as exc:
             raise RetargetError(f"the quality report lacks field {exc.args[0]!r}", file=file, where="diagnostics",
                                 fix="retarget the fall again (retarget seed) to write a complete report") from None
@@ -116,22 +163,37 @@ class QualityReport:
                                 fix="retarget the fall again (retarget seed)") from None
 
     def summary_lines(self) -> list[str]:
-        """The report in a few lines of text (mm, rad, × the speed limit)."""
+        """The report in a few lines of text (mm, rad, × the speed limit, m/s)."""
         e = self.keypoint_error
         speed = self.peak_speed_over_limit
         fastest = max(speed, key=speed.get)
-        return [
+        if self.floor_lifted:
+            floor = (f"floor: robot lifted after the IK by up to {self.floor_penetration_max_m * 1000:.1f} mm; "
+                     f"lowest point {self.lowest_point_m * 1000:.1f} mm")
+        else:
+            floor = (f"floor: deepest point {self.floor_penetration_max_m * 1000:.1f} mm below, "
+                     f"{self.floor_penetration_frames} frames more than {FLOOR_CONTACT_M * 1000:.0f} mm; "
+                     f"lowest point {self.lowest_point_m * 1000:.1f} mm")
+        lines = [
             f"keypoint error after scaling: mean {e.mean * 1000:.1f} mm, worst {e.worst * 1000:.1f} mm "
             f"({e.worst_frame})",
             f"joint-limit violations: {self.joint_limit_violations}; smallest margin "
             f"{min(self.joint_limit_margin_min_rad.values()):.4f} rad",
             f"peak joint speed: {speed[fastest]:.2f} × limit ({fastest}); speed-limit violations: "
             f"{self.speed_limit_violations}",
-            f"floor: robot lifted by up to {self.floor_lift_max_m * 1000:.1f} mm in {self.floor_lift_frames} "
-            f"frames; lowest point {self.lowest_point_after_lift_m * 1000:.1f} mm",
-            "self-collisions: " + (", ".join(f"{'–'.join(c.bodies)} ({c.frames} frames)"
-                                             for c in self.self_collisions or ()) or "none"),
+            floor,
         ]
+        if self.floor_contact is not None:
+            c = self.floor_contact
+            lines.append("frames on the floor, robot/human (both): " + ", ".join(
+                f"{k} {v.robot_frames}/{v.human_frames} ({v.both_frames})" for k, v in c.items()))
+            lines.append("fastest speed into the floor: " + ", ".join(
+                f"{k} {v.approach_speed_max:.2f}" for k, v in c.items())
+                + f" m/s (limit {self.max_floor_approach_speed:.2f} m/s)")
+        pairs = ", ".join(f"{'–'.join(c.bodies)} ({c.frames} frames)" for c in self.self_collisions or ())
+        frames = "" if self.self_collision_frames is None else f" in {self.self_collision_frames} frames"
+        lines.append("self-collisions: " + (f"{pairs}{frames}" if pairs else "none"))
+        return lines
 
 
 def keypoint_errors(robot: Robot, targets: FrameTargets, qpins: np.ndarray) -> KeypointErrors:
@@ -149,23 +211,71 @@ def keypoint_errors(robot: Robot, targets: FrameTargets, qpins: np.ndarray) -> K
                           {n: float(err[:, k].max()) for k, n in enumerate(TASK_FRAMES)})
 
 
-def quality_report(robot: Robot, errors: KeypointErrors, q: np.ndarray, dt: float, lift: np.ndarray,
-                   lowest: np.ndarray, ik_seconds: float,
-                   self_collisions: list[SelfCollision] | None) -> QualityReport:
-    """The report of joint trajectories q (T, n) rad at time step dt (s), with the task-frame `errors`, the floor
-    lift (T,) m and the lowest shape point (T,) m before it, the IK's wall time (s) and the self-collisions (None
-    when not checked)."""
+def robot_parts(robot: Robot) -> tuple[str, ...]:
+    """The body part (`PARTS`) of each shape (`shapes_on_links` order): "hands" and "feet" are the shapes of the
+    link of the hand and foot frames or, where that link has none, of its nearest ancestor with shapes; the rest is
+    "body"."""
+    parent = {j.child: j.parent for j in robot.joints + robot.fixed_joints}
+    shapes = shapes_on_links(robot)
+    shaped = {s.link for s in shapes}
+
+    def carrier(link: str) -> str | None:
+        while link is not None and link not in shaped:
+            link = parent.get(link)
+        return link
+
+    part = {carrier(robot.frames[f"{side}_{kind}"]): f"{kind}s" if kind == "hand" else "feet"
+            for side in ("left", "right") for kind in ("hand", "foot")}
+    return tuple(part.get(s.link, "body") for s in shapes)
+
+
+def human_floor_frames(motion: Motion, first: int, last: int) -> dict[str, np.ndarray]:
+    """Per body part (`PARTS`), (T,) whether the human touches the floor with it in frames first..last-1."""
+    out = {}
+    for part, names in HUMAN_PART_KEYPOINTS.items():
+        near = [motion.kp(k)[first:last, 2] < CONTACT_HEIGHT_BY_KEYPOINT.get(k, CONTACT_HEIGHT_M)
+                for k in names if motion.has(k)]
+        out[part] = np.any(near, axis=0) if near else np.zeros(last - first, dtype=bool)
+    return out
+
+
+def floor_contact(robot: Robot, shape_low: np.ndarray, human: Mapping[str, np.ndarray], dt: float
+                  ) -> dict[str, FloorContact]:
+    """Per body part, the robot's and the human's frames on the floor and the robot's fastest speed into it, from
+    the lowest point of each shape (T, S) m and the human's contact frames (`human_floor_frames`)."""
+    parts = np.array(robot_parts(robot))
+    touching = shape_low <= FLOOR_CONTACT_M  # (T, S)
+    arriving = touching[1:] & ~touching[:-1]
+    speed = np.where(arriving, (shape_low[:-1] - shape_low[1:]) / dt, 0.0)  # (T - 1, S) m/s
+    out = {}
+    for part in PARTS:
+        mine = parts == part
+        robot_on = touching[:, mine].any(axis=1)
+        out[part] = FloorContact(int(robot_on.sum()), int(human[part].sum()), int((robot_on & human[part]).sum()),
+                                 float(speed[:, mine].max(initial=0.0)))
+    return out
+
+
+def quality_report(robot: Robot, errors: KeypointErrors, q: np.ndarray, dt: float, shape_low: np.ndarray,
+                   ik_seconds: float, collisions: SelfCollisionCheck | None, contact: Mapping[str, FloorContact],
+                   max_floor_approach_speed: float) -> QualityReport:
+    """The report of joint trajectories q (T, n) rad at time step dt (s), with the task-frame `errors`, the lowest
+    point of each shape (T, S) m, the IK's wall time (s), the self-collision check (None when not done), the floor
+    contact per part and the IK's approach-speed limit (m/s)."""
     margin = np.minimum(q - robot.lower, robot.upper - q)  # (T, n) rad
     speed = np.abs(np.diff(q, axis=0)) / dt if len(q) > 1 else np.zeros((1, robot.n))  # (T - 1, n) rad/s
     ratio = speed.max(axis=0) / robot.speed_limit
     T = len(q)
+    lowest = shape_low.min(axis=1)
     return QualityReport(
         frames=T, dt_s=dt, keypoint_error=errors,
         joint_limit_violations=int((margin < -1e-9).sum()),
         joint_limit_margin_min_rad={n: float(margin[:, j].min()) for j, n in enumerate(robot.joint_names)},
         peak_speed_over_limit={n: float(ratio[j]) for j, n in enumerate(robot.joint_names)},
         speed_limit_violations=int((speed > robot.speed_limit * (1 + 1e-6)).sum()),
-        floor_lift_max_m=float(lift.max()), floor_lift_frames=int((lift > 0).sum()),
-        lowest_point_after_lift_m=float(lowest.min() + lift[np.argmin(lowest)]),
+        floor_penetration_max_m=float(max(0.0, -lowest.min())),
+        floor_penetration_frames=int((lowest < -FLOOR_CONTACT_M).sum()), lowest_point_m=float(lowest.min()),
         ik_seconds=ik_seconds, ik_frames_per_second=T / ik_seconds if ik_seconds > 0 else None,
-        self_collisions=None if self_collisions is None else tuple(self_collisions))
+        self_collisions=None if collisions is None else collisions.pairs,
+        self_collision_frames=None if collisions is None else collisions.frames,
+        floor_contact=dict(contact), max_floor_approach_speed=max_floor_approach_speed)

@@ -175,9 +175,9 @@ def _floor_pieces(robot: Robot) -> FloorPieces:
             disc.append(piece.disc)
             shape.append(k)
             pieces.append(piece)
-    return FloorPieces(tuple(frames), np.array(link, dtype=int), np.array(centre).reshape(-1, 3), np.array(axis).reshape(-1, 3),
-                       np.array(radius, dtype=float), np.array(disc, dtype=bool), np.array(shape, dtype=int),
-                       tuple(pieces))
+    return FloorPieces(tuple(frames), np.array(link, dtype=int), np.array(centre).reshape(-1, 3),
+                       np.array(axis).reshape(-1, 3), np.array(radius, dtype=float), np.array(disc, dtype=bool),
+                       np.array(shape, dtype=int), tuple(pieces))
 
 
 def floor_pieces(robot: Robot) -> FloorPieces:
