@@ -23,6 +23,7 @@ from retarget.reports.pictures import (
     FRAME_SIZE,
     HIGHLIGHT_RGBA,
     REST_FRACTION,
+    SAME_FRAME_S,
     draw_pictures,
     joint_damage,
     key_frames,
@@ -232,22 +233,30 @@ def test_key_frames_trigger_impacts_rest(falls):
     f = falls[0]
     r, d = f.result, f.damage
     frames = key_frames(f)
-    assert [k.kind for k in frames] == ["trigger"] + ["impact"] * len(d.impacts) + ["rest"]
+    assert [k.kind for k in frames] == ["trigger"] + ["impact"] * (len(frames) - 2) + ["rest"]
     assert r.times[frames[0].row] == pytest.approx(r.trigger_time)
-    for k, imp in zip(frames[1:], d.impacts):
-        assert k.impacts == (imp,) and r.times[k.row] == pytest.approx(imp.time)
-        assert k.caption == f"{imp.time:.3f} s: {imp.link} hits at {imp.speed:.2f} m/s"
+    assert [i for k in frames for i in k.impacts] == d.impacts
+    for k in frames[1:-1]:
+        assert r.times[k.row] == pytest.approx(k.impacts[0].time)
+        assert k.impacts[-1].time - k.impacts[0].time < SAME_FRAME_S
+        imp = k.impacts[0]
+        assert k.caption.startswith(f"{imp.time:.3f} s: {imp.link} hits at {imp.speed:.2f} m/s")
     rest = frames[-1].row
     ke = energies(r)[0]
     peak = ke[r.times >= r.trigger_time].max()
     assert r.times[rest] >= d.impacts[-1].time
     assert ke[rest:].max() < REST_FRACTION * peak <= ke[rest - 1:].max()  # the first row that stays still
     assert [k.kind for k in key_frames(f, max_impacts=1)] == ["trigger", "impact", "rest"]
-    # impacts that start together share a frame (the limp fall's two wrists)
-    limp = falls[1].damage.impacts
-    together = [k for k in key_frames(falls[1]) if len(k.impacts) > 1]
-    assert together and all(len({i.time for i in k.impacts}) == 1 for k in together)
-    assert sum(len(k.impacts) for k in key_frames(falls[1])) == len(limp)
+    # impacts that start within SAME_FRAME_S of a frame's first share it
+    first = d.impacts[0]
+    near = dataclasses.replace(first, link="r_wrist", time=first.time + 0.8 * SAME_FRAME_S)
+    later = dataclasses.replace(first, link="l_wrist", time=first.time + 1.2 * SAME_FRAME_S)
+    groups = [k.impacts for k in key_frames(ScoredFall(f.label, r, dataclasses.replace(
+        d, impacts=[first, near, later]))) if k.kind == "impact"]
+    assert groups == [(first, near), (later,)]
+    merged = key_frames(ScoredFall(f.label, r, dataclasses.replace(d, impacts=[first, near])))
+    assert merged[1].caption == (f"{first.time:.3f} s: {first.link} hits at {first.speed:.2f} m/s, "
+                                 f"r_wrist hits at {first.speed:.2f} m/s")
 
 
 def test_joint_damage_is_the_objectives_weighting(nao, falls):
@@ -306,9 +315,12 @@ def test_filmstrips_share_one_camera_and_highlight_the_impacting_link(pictures, 
     # until the trigger both falls are the same motion: one camera draws the same picture
     assert np.abs(decode(hold[0][1]) - decode(limp[0][1])).mean() < 1.0
     assert decode(hold[0][1]).shape == (FRAME_SIZE[1], FRAME_SIZE[0], 3)
-    assert orange_pixels(decode(hold[0][1])) == 0
-    for kf, jpg in hold[1:-1] + limp[1:-1]:
-        assert kf.kind == "impact" and orange_pixels(decode(jpg)) > 30, kf.caption
+    for f, strip in zip(falls, (hold, limp)):
+        assert [kf.kind for kf, _ in strip][::len(strip) - 1] == ["trigger", "rest"]
+        assert orange_pixels(decode(strip[0][1])) == orange_pixels(decode(strip[-1][1])) == 0
+        # the first contact's frame shows its link in orange (a later one may hide behind the body)
+        kf, jpg = next((kf, jpg) for kf, jpg in strip if f.damage.first_contact in {i.link for i in kf.impacts})
+        assert orange_pixels(decode(jpg)) > 100, kf.caption
     assert HIGHLIGHT_RGBA[0] > 0.9 > HIGHLIGHT_RGBA[2] + 0.8
 
 

@@ -42,13 +42,14 @@ TILE_GAP = 4  # pixels between the animation's tiles
 FALL_VIEW = (20.0, -20.0)  # filmstrip camera: turned this far (deg) from side-on toward the fall, tilted down
 REST_FRACTION = 0.01  # at rest: the kinetic energy stays below this fraction of its peak after the trigger
 MAX_IMPACTS = 8  # impacts drawn per filmstrip (the first ones)
+SAME_FRAME_S = 0.005  # impacts starting within this time (s) of a frame's first share it: they look the same
 ANIMATION_FPS, ANIMATION_SLOWDOWN = 20.0, 2.0  # frames per simulated second; playback this many times slower
 
 
 @dataclass(frozen=True)
 class KeyFrame:
     """One filmstrip frame: its recorded row, the time (s), what happens ("trigger", "impact", "rest", or "end"
-    where the fall never came to rest), and for "impact" the impacts that start at this row."""
+    where the fall never came to rest), and for "impact" the impacts it shows."""
 
     row: int
     time: float
@@ -126,18 +127,21 @@ def rest_row(result: SimResult, damage: DamageReport) -> int | None:
 
 
 def key_frames(fall: ScoredFall, max_impacts: int = MAX_IMPACTS) -> list[KeyFrame]:
-    """The filmstrip of a scored fall: the trigger, its first `max_impacts` impacts (one frame for those that start
-    at the same row), at rest (or the end)."""
+    """The filmstrip of a scored fall: the trigger, its first `max_impacts` impacts (one frame, at the first, for
+    those that start within SAME_FRAME_S of it), at rest (or the end)."""
     r, d = fall.result, fall.damage
 
     def row(t: float) -> int:
         return min(int(np.searchsorted(r.times, t - 1e-9)), len(r.times) - 1)
 
-    at: dict[int, list[Impact]] = {}
+    groups: list[list[Impact]] = []
     for i in d.impacts[:max_impacts]:
-        at.setdefault(row(i.time), []).append(i)
+        if groups and i.time - groups[-1][0].time < SAME_FRAME_S:
+            groups[-1].append(i)
+        else:
+            groups.append([i])
     frames = [KeyFrame(row(r.trigger_time), r.trigger_time, "trigger")]
-    frames += [KeyFrame(k, imps[0].time, "impact", tuple(imps)) for k, imps in at.items()]
+    frames += [KeyFrame(row(g[0].time), g[0].time, "impact", tuple(g)) for g in groups]
     rest = rest_row(r, d)
     last = len(r.times) - 1 if rest is None else rest
     frames.append(KeyFrame(last, float(r.times[last]), "end" if rest is None else "rest"))
@@ -227,12 +231,15 @@ def _jpeg(rgb: np.ndarray) -> bytes:
 
 def _gif(frames: list[Image.Image], frame_s: float) -> bytes:
     """A looping GIF of RGB frames, `frame_s` seconds each, holding the last one for a second. One palette for
-    all frames, undithered: what stays still is encoded once (a third of the size of per-frame palettes)."""
+    all frames, undithered: what stays still is encoded once (a third of the size of per-frame palettes). The
+    palette: 80 colours of the frames, and 16 shades of the highlight, which a small lit link could lose."""
     w, h = frames[0].width // 4, frames[0].height // 4
     montage = Image.new("RGB", (w, h * len(frames)))
     for i, f in enumerate(frames):
         montage.paste(f.resize((w, h)), (0, i * h))
-    palette = montage.quantize(colors=96)
+    palette = montage.quantize(colors=80)
+    shades = np.clip(np.outer(np.linspace(0.35, 1.1, 16), HIGHLIGHT_RGBA[:3]) * 255, 0, 255).astype(int)
+    palette.putpalette(palette.getpalette()[:80 * 3] + shades.ravel().tolist())
     indexed = [f.quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
     buf = io.BytesIO()
     durations = [round(1000 * frame_s)] * (len(frames) - 1) + [1000]
