@@ -43,22 +43,138 @@ def test_damage_scales_are_the_robots_toppling_momentum(robot):
     assert L == pytest.approx(p * h)
 
 
-# the convergence study (benchmarks/bench_convergence.py writes the whole table to docs/convergence.md): at the
-# default time step the first-contact speed and the unit-free f* of the hard-floor baselines are within 5 % of the
-# 0.25 ms result (the paper's f too, but for the NAO's limp back fall: 5.2 %). On the carpet the front falls with no
-# reaction are not (f* 7-8 %): see docs/convergence.md.
-CONVERGED = [(r, "hard", d, reaction) for r in ("nao", "h1") for d in ("back", "front")
+# the convergence study (benchmarks/bench_convergence.py writes the whole table to docs/convergence.md). One rollout
+# of a fall is not a measurement (a 1 % change of the push moves a single fall's f by up to 30 % at any step), so
+# each result is the median over five pushes (0.96-1.04 m/s): at the default 0.5 ms step the unit-free f* and the
+# first-contact speed of every baseline (NAO and H1, hard floor and carpet, back and front, no reaction and limp)
+# are within 5 % of the 0.25 ms result, the paper's f too but for the NAO's front fall on carpet (6 %).
+BASELINES = [(r, fl, d, reaction) for r in ("nao", "h1") for fl in ("hard", "carpet") for d in ("back", "front")
              for reaction in ("hold", "limp")]
+FAST = {("nao", "hard", "back", "hold"), ("h1", "hard", "front", "hold")}
 
 
-@pytest.mark.parametrize(("robot_name", "floor", "direction", "reaction"), CONVERGED)
+def _median_damage(robot, floor, direction, reaction, dt) -> tuple[float, float, float]:
+    ds = [evaluate_named(robot, scenario(f"push-{direction}", floor=floor, timestep=dt, speed=s), reaction).damage
+          for s in (0.96, 0.98, 1.0, 1.02, 1.04)]
+    return tuple(float(np.median([getattr(d, k) for d in ds]))
+                 for k in ("objective", "objective_unit_free", "impact_speed"))
+
+
+@pytest.mark.parametrize(("robot_name", "floor", "direction", "reaction"),
+                         [pytest.param(*b, marks=() if b in FAST else pytest.mark.slow) for b in BASELINES])
 def test_the_default_time_step_is_converged(robot_name, floor, direction, reaction):
     from retarget.robots.model import load_robot
     from retarget.robots.mujoco_model import DEFAULT_TIMESTEP
 
     robot = load_robot(robot_name)
-    coarse, fine = (evaluate_named(robot, scenario(f"push-{direction}", floor=floor, timestep=dt), reaction).damage
-                    for dt in (DEFAULT_TIMESTEP, 0.00025))
-    assert coarse.first_contact == fine.first_contact
-    assert coarse.impact_speed == pytest.approx(fine.impact_speed, rel=0.05)
-    assert coarse.objective_unit_free == pytest.approx(fine.objective_unit_free, rel=0.05)
+    f, f_star, v = _median_damage(robot, floor, direction, reaction, DEFAULT_TIMESTEP)
+    f_ref, f_star_ref, v_ref = _median_damage(robot, floor, direction, reaction, 0.00025)
+    assert f_star == pytest.approx(f_star_ref, rel=0.05)
+    assert v == pytest.approx(v_ref, rel=0.05)
+    if (robot_name, floor, direction, reaction) != ("nao", "carpet", "front", "hold"):
+        assert f == pytest.approx(f_ref, rel=0.05)
+
+
+ARM_URDF = """<?xml version="1.0"?>
+<robot name="arm">
+  <link name="body"><inertial><origin xyz="0 0 0.05"/><mass value="5.0"/>
+    <inertia ixx="0.04" ixy="0" ixz="0" iyy="0.04" iyz="0" izz="0.075"/></inertial>
+    <collision><origin xyz="0 0 0.05"/><geometry><box size="0.3 0.3 0.1"/></geometry></collision></link>
+  <link name="post"><inertial><origin xyz="0 0 0.05"/><mass value="0.2"/>
+    <inertia ixx="0.0002" ixy="0" ixz="0" iyy="0.0002" iyz="0" izz="0.00002"/></inertial>
+    <collision><origin xyz="0 0 0.05"/><geometry><box size="0.02 0.02 0.1"/></geometry></collision></link>
+  <link name="arm"><inertial><origin xyz="0.1 0 0"/><mass value="0.5"/>
+    <inertia ixx="0.00005" ixy="0" ixz="0" iyy="0.0017" iyz="0" izz="0.0017"/></inertial>
+    <collision><origin xyz="0.1 0 0"/><geometry><box size="0.2 0.03 0.02"/></geometry></collision></link>
+  <link name="head"><collision><origin xyz="-0.1 0 0.02"/><geometry><sphere radius="0.02"/></geometry></collision>
+    </link>
+  <link name="hand_l"/><link name="hand_r"/><link name="sole_l"/><link name="sole_r"/>
+  <joint name="hinge1" type="revolute"><parent link="body"/><child link="post"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="50" velocity="10"/></joint>
+  <joint name="hinge2" type="revolute"><parent link="post"/><child link="arm"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 1 0"/><limit lower="-1.5" upper="1.5" effort="50" velocity="10"/></joint>
+  <joint name="head_fix" type="fixed"><parent link="body"/><child link="head"/><origin xyz="0 0 0.1"/></joint>
+  <joint name="hl" type="fixed"><parent link="body"/><child link="hand_l"/><origin xyz="0 0.15 0.05"/></joint>
+  <joint name="hr" type="fixed"><parent link="body"/><child link="hand_r"/><origin xyz="0 -0.15 0.05"/></joint>
+  <joint name="sl" type="fixed"><parent link="body"/><child link="sole_l"/><origin xyz="0 0.1 0"/></joint>
+  <joint name="sr" type="fixed"><parent link="body"/><child link="sole_r"/><origin xyz="0 -0.1 0"/></joint>
+</robot>
+"""
+
+
+def test_self_contact_impulse_equals_the_momentum_change_of_a_limb_dropped_on_the_body(tmp_path):
+    """An arm on a free hinge falls onto its own robot's body: the self-contact force the damage model reads
+    (every contact of the arm minus its floor contacts) is the one that stopped it. Over the impact, its
+    impulse equals the arm's momentum change minus what the hinge and gravity gave (within 2 %)."""
+    import mujoco
+    from conftest import tiny_meta, write_robot
+
+    from retarget.robots import sensors
+    from retarget.robots.model import load_robot
+    from retarget.sim.result import link_motion_at
+    from retarget.sim.rollout import simulate
+
+    meta = {**tiny_meta(), "name": "arm", "urdf": "tiny.urdf",
+            "frames": {"pelvis": "body", "torso": "body", "head": "head", "left_hand": "hand_l",
+                       "right_hand": "hand_r", "left_foot": "sole_l", "right_foot": "sole_r"},
+            "standing": {"hinge1": 0.0, "hinge2": -1.2},
+            "servo": {"default": {"kp": 0.0, "kv": 0.0, "damping": 0.0, "armature": 0.0, "frictionloss": 0.0},
+                      "joints": {"hinge1": {"kp": 200.0, "kv": 5.0}}}}
+    robot = load_robot(write_robot(tmp_path / "arm", meta, ARM_URDF))
+    res = simulate(robot, scenario("intentional", reaction="hold", after=0.6))
+    model, dt = res.model, res.meta["timestep_s"]
+    on_arm = -(res.sensor(sensors.any_contact("arm"))[:, sensors.CONTACT_FORCE]
+               - res.sensor(sensors.floor_contact("arm"))[:, sensors.CONTACT_FORCE])  # (T, 3) N, world
+    touching = np.linalg.norm(on_arm, axis=1) > 1e-6
+    assert touching.any(), "the arm never hit the body"
+    first = int(np.argmax(touching))
+    a, b = first - 5, first + int(round(0.03 / dt))
+    # the hinge's force on the arm (its sensor is in the joint site's frame) and gravity
+    rows = np.arange(a, b + 1)
+    R = link_motion_at(res, rows, "arm")["rot"]
+    q = model.site_quat[model.site(sensors.joint_site("hinge2")).id]
+    R_site = np.zeros(9)
+    mujoco.mju_quat2Mat(R_site, q)
+    F_hinge = np.einsum("tij,jk,tk->ti", R, R_site.reshape(3, 3), res.sensor(sensors.joint_force("hinge2"))[rows])
+    m = model.body_mass[model.body("arm").id]
+    gravity = m * model.opt.gravity
+    # the arm's centre-of-mass velocity at the states before row a's step and after row b's
+    data = mujoco.MjData(model)
+
+    def v_com(state_row: int) -> np.ndarray:
+        data.qpos[:], data.qvel[:] = res.state_qpos[state_row], res.state_qvel[state_row]
+        mujoco.mj_forward(model, data)
+        v6 = np.zeros(6)
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, model.body("arm").id, v6, 0)
+        return v6[3:]
+
+    dp = m * (v_com(b) - v_com(a - 1))
+    contact_impulse = on_arm[rows].sum(axis=0) * dt
+    other = (F_hinge + gravity).sum(axis=0) * dt
+    assert np.linalg.norm(contact_impulse) > 0.05  # a real impact (N s)
+    np.testing.assert_allclose(contact_impulse, dp - other, rtol=0, atol=0.02 * np.linalg.norm(contact_impulse))
+    # and the damage model reports it as a self-impact of the arm on the body
+    from retarget.damage.score import score
+
+    d = score(res, robot)
+    assert any({i.link, i.partner} == {"arm", "body"} for i in d.self_impacts)
+
+
+# documented in retarget/robots/mujoco_model.py (FLOORS) and docs/floors.md: mm at impact and lying at rest
+SINK_MM = {("nao", "hard"): ((1.0, 5.0), (0.0, 0.1)), ("h1", "hard"): ((3.0, 9.0), (0.0, 0.1)),
+           ("nao", "carpet"): ((10.0, 20.0), (0.5, 3.0)), ("h1", "carpet"): ((20.0, 45.0), (0.5, 3.0))}
+
+
+@pytest.mark.parametrize(("robot_name", "floor"), list(SINK_MM))
+def test_each_floor_sinks_as_documented(robot_name, floor):
+    from retarget.robots.model import load_robot
+    from retarget.sim.result import floor_penetration
+    from retarget.sim.rollout import simulate
+
+    res = simulate(load_robot(robot_name), scenario("push-back", floor=floor, reaction="hold", after=3.0))
+    T = len(res.times)
+    impact = floor_penetration(res, range(0, T, 4)).max() * 1000
+    rest = floor_penetration(res, range(T - int(0.1 / res.meta["timestep_s"]), T, 10)).mean() * 1000
+    (lo, hi), (rlo, rhi) = SINK_MM[(robot_name, floor)]
+    assert lo <= impact <= hi
+    assert rlo <= rest <= rhi

@@ -105,3 +105,14 @@ def valuable_hits(ctx: FallContext) -> float | None:
         touch = debounce((touch & ctx.after)[:, None], gap)[:, 0]  # a touch that flickers is one hit
         hits += int(np.count_nonzero(touch[1:] & ~touch[:-1]) + (1 if len(touch) and touch[0] else 0))
     return float(hits)
+
+
+@register("peak_joint_torque", unit="N m",
+          description="largest torque about a joint's axis over all joints after the reaction starts (motor, "
+                      "passive and joint-limit torques: what the gearbox carries)")
+def peak_joint_torque(ctx: FallContext) -> float | None:
+    r = ctx.result
+    if not ctx.after.any():
+        return None
+    cols = [r.sensors[sensors.joint_torque(j)].start + 2 for j in ctx.robot.joint_names]  # z: the joint axis
+    return float(np.abs(r.sensordata[ctx.after][:, cols]).max())

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from retarget.conventions import rpy_quat_wxyz, z_to_axis_quat_wxyz
+from retarget.conventions import rpy_matrix, rpy_quat_wxyz, z_to_axis_quat_wxyz
 from retarget.robots import sensors
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import standing_base_height
@@ -39,43 +39,56 @@ class FloorParams:
 
     name: str = "hard"
     friction: float = 0.7
-    solref: tuple[float, float] = (0.004, 1.0)
+    solref: tuple[float, float] = (0.003, 1.0)
     solimp: tuple[float, float, float] = (0.9, 0.95, 0.001)
 
 
-# The floors robots fall on, and what they measure like (benchmarks/bench_floor.py, tests/test_damage_model.py):
-# - hard: a lab floor (concrete, tiles). The contact's time constant, 4 ms, is the stiffest a 2 ms step resolves
-#   (MuJoCo needs time constant >= 2 steps); a NAO's head hitting it at 3 m/s sinks about 4.5 mm (the shell and
-#   floor together), a robot lying on it well under 1 mm. Friction 0.7: hard plastic or rubber on dry concrete or
-#   tiles, 0.5-0.8.
-# - carpet: the RoboCup field's artificial turf on its underlay, taken as about 10-15 mm of pile: the same head
-#   impact sinks about 11 mm into it; the time constant 12 ms with damping ratio 4 (an overdamped pile that does
-#   not bounce) leaves a lying robot about 1 mm deep. Friction 0.9 (turf grips more than a hard floor). The SPL rule
-#   book names the surface but not its pile depth: these figures are plausible values, not a measured carpet.
+# The floors robots fall on, and what they measure like (tests/test_damage_model.py, docs/floors.md, written by
+# benchmarks/bench_floors.py):
+# - hard: a lab floor (concrete, tiles). Contact time constant 3 ms (MuJoCo resolves time constants of at least two
+#   steps: the default 0.5 ms step has room; a 2 ms step is clamped to 4 ms): the NAO's head hitting it at 3 m/s
+#   sinks about 3 mm (shell and floor together), the heavier H1's parts about 7 mm; a robot lying on it well under
+#   0.1 mm. Stiffer (2 ms: 1 and 4 mm) would need a smaller step than 0.5 ms for the damage to converge (the
+#   convergence study). Friction 0.7: hard plastic or rubber on dry concrete or tiles, 0.5-0.8.
+# - carpet: the RoboCup field's artificial turf on its underlay, taken as about 10-15 mm of pile: the NAO's head
+#   sinks about 16 mm into it (the H1 about 36 mm: the whole pile and underlay); the time constant 12 ms with damping
+#   ratio 4 (an overdamped pile that does not bounce) leaves a lying NAO about 1 mm deep. Friction 0.9 (turf grips
+#   more than a hard floor). The SPL rule book names the surface but not its pile depth: these are plausible
+#   figures, not a measured carpet.
 FLOORS = {
-    "hard": FloorParams("hard", 0.7, (0.004, 1.0), (0.9, 0.95, 0.001)),
+    "hard": FloorParams("hard", 0.7, (0.003, 1.0), (0.9, 0.95, 0.001)),
     "carpet": FloorParams("carpet", 0.9, (0.012, 4.0), (0.9, 0.95, 0.001)),
 }
-SHELL_SOLREF = (0.004, 1.0)  # robot shape against robot shape (self-contact): hard shells
+SHELL_SOLREF = (0.003, 1.0)  # robot shape against robot shape (self-contact): hard shells, like the hard floor
 
 
 GEOM_OF_KIND = {"box": mujoco.mjtGeom.mjGEOM_BOX, "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
-                "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER}
+                "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+                "mesh": mujoco.mjtGeom.mjGEOM_MESH}
 KIND_OF_GEOM = {int(v): k for k, v in GEOM_OF_KIND.items()}
 
 
 def geom_size(shape, margin: float = 0.0) -> list[float]:
-    """MuJoCo's size (3,) of a URDF primitive shape grown by `margin` (m): half sizes for a box, radius for a
-    sphere, radius and half length for a cylinder."""
+    """MuJoCo's size (3,) of a shape grown by `margin` (m): half sizes for a box, radius for a sphere, radius and
+    half length for a cylinder or a capsule (of its cylinder part), half sizes of the hull's bounding box (in the
+    shape's frame) for a mesh."""
+    if shape.kind == "mesh":
+        return (np.ptp(shape.hull, axis=0) / 2 + margin).tolist()
     if shape.kind == "box":
         return [s / 2 + margin for s in shape.size]
     if shape.kind == "sphere":
         return [shape.size[0] + margin, 0.0, 0.0]
-    return [shape.size[0] + margin, shape.size[1] / 2 + margin, 0.0]
+    return [shape.size[0] + margin, shape.size[1] / 2 + (margin if shape.kind == "cylinder" else 0.0), 0.0]
 
 
 def _site_for_shape(body: mujoco.MjsBody, name: str, shape, margin: float) -> None:
-    body.add_site(name=name, type=GEOM_OF_KIND[shape.kind], size=geom_size(shape, margin), pos=list(shape.xyz),
+    """A site covering `shape` grown by `margin` (m): the same primitive, or for a mesh the box bounding its hull."""
+    R = rpy_matrix(shape.rpy)
+    if shape.kind == "mesh":
+        kind, centre = mujoco.mjtGeom.mjGEOM_BOX, (shape.hull.min(axis=0) + shape.hull.max(axis=0)) / 2
+    else:
+        kind, centre = GEOM_OF_KIND[shape.kind], np.zeros(3)
+    body.add_site(name=name, type=kind, size=geom_size(shape, margin), pos=(np.array(shape.xyz) + R @ centre).tolist(),
                   quat=list(rpy_quat_wxyz(shape.rpy)), group=4)
 
 

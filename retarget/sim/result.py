@@ -162,3 +162,19 @@ def point_velocity_at(result: SimResult, row: int, link: str, point: np.ndarray)
     row `row` describes."""
     m = link_motion_at(result, [row], link)
     return m["linvel"][0] + np.cross(m["angvel"][0], np.asarray(point) - m["pos"][0])
+
+
+def floor_penetration(result: SimResult, rows) -> np.ndarray:
+    """(R,) the deepest floor penetration (m, positive into the floor; 0 without floor contact) of the robot's
+    shapes at recorded state rows `rows` (R,)."""
+    model = result.model
+    data = _scratch(model)
+    floor = model.geom("floor").id
+    out = []
+    for j in rows:
+        data.qpos[:], data.qvel[:] = result.state_qpos[j], result.state_qvel[j]
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_collision(model, data)
+        ds = [c.dist for c in data.contact[: data.ncon] if floor in (c.geom1, c.geom2)]
+        out.append(-min(ds) if ds else 0.0)
+    return np.array(out)
