@@ -30,7 +30,7 @@ from retarget.reports.pictures import (
     link_damage,
     link_joints,
 )
-from retarget.reports.report_page import headline, objectives
+from retarget.reports.report_page import answer, headline, objectives
 from retarget.robots.mujoco_model import build_spec
 from retarget.sim import render
 from retarget.sim.render import OrbitCamera, RenderUnavailable, gl_backend
@@ -120,6 +120,16 @@ def test_headline_card_shows_the_scores(report, falls):
     reduction = 100 * (falls[1].damage.measures["peak_floor_force"] / falls[0].damage.measures["peak_floor_force"]
                        - 1)
     assert f"{reduction:+.0f} % vs no reaction" in page
+
+
+def test_the_answer_names_the_least_damaging_fall(falls):
+    lo, hi = sorted(falls, key=lambda f: f.damage.objective)
+    r = hi.damage.objective / lo.damage.objective
+    assert answer([hi, lo]).startswith(f"<b>{lo.label}</b> does the least damage (f = {lo.damage.objective:.3f}): "
+                                       f"<b>{r:.3f}×</b> less than {hi.label} (f = {hi.damage.objective:.3f}).")
+    assert answer([lo, hi]) == (f"<b>{lo.label}</b> does the least damage (f = {lo.damage.objective:.3f}); "
+                                f"{hi.label} {r:.3f}× as much.")
+    assert answer([lo]) == f"<b>{lo.label}</b>: damage f = {lo.damage.objective:.3f}"
 
 
 def test_thresholds_are_grouped_per_joint_and_collapsed(report, falls):

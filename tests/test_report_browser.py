@@ -64,7 +64,7 @@ def test_demo_report_in_a_browser(browser, tmp_path):
     f0 = falls[0]["objective"]
     for i, d in enumerate(falls):
         assert float(cell(i, "objective").get_attribute("data-value")) == d["objective"]
-        assert cell(i, "objective").text == f"{d['objective']:.4g}"
+        assert cell(i, "objective").text == f"{d['objective']:.3f}"
         ratio = f0 / d["objective"]
         assert float(cell(i, "ratio").get_attribute("data-value")) == pytest.approx(ratio, rel=1e-12)
         assert cell(i, "ratio").text == f"{ratio:.3f}"

@@ -28,9 +28,9 @@ LOAD_UNITS = {"axial": "N s", "radial": "N s", "rotational": "N m s", "radial_to
 # headline names of measures; any other measure shows under its registered name
 MEASURE_NAMES = {"peak_floor_force": "peak contact force", "peak_joint_torque": "peak joint torque",
                  "valuable_hits": "valuable-part hits"}
-# objective field -> (headline name, symbol); any other objective shows under its field name
-OBJECTIVE_NAMES = {"objective": ("damage f (paper's Eq. 6)", "f"),
-                   "objective_unit_free": ("damage f* (unit-free)", "f*")}
+# objective field -> (headline name, symbol, format); any other objective shows under its field name
+OBJECTIVE_NAMES = {"objective": ("damage f (paper's Eq. 6)", "f", ".3f"),
+                   "objective_unit_free": ("damage f* (unit-free)", "f*", ".4f")}
 VIOLATION_WHAT = {"impulse": "{load} impulse", "impact_speed": "first impact speed",
                   "valuable_speed": "touch-down speed", "joint_range": "out of its range by"}
 VIOLATION_UNITS = {"impact_speed": "m/s", "valuable_speed": "m/s", "joint_range": "rad"}
@@ -111,30 +111,38 @@ def _symbol(key: str) -> str:
     return OBJECTIVE_NAMES[key][1] if key in OBJECTIVE_NAMES else key.replace("_", " ")
 
 
+def _objective_text(key: str, v: float | None) -> str:
+    """An objective's value as the CLI prints it (f to 3 decimals, f* to 4; others 4 significant digits)."""
+    return "n/a" if v is None else format(v, OBJECTIVE_NAMES[key][2] if key in OBJECTIVE_NAMES else ".4g")
+
+
 def answer(falls: list[ScoredFall]) -> str:
-    """The report's answer: the least damaging fall by f and its ratio to the first fall, then the same ratio by
-    every other objective the reports carry."""
+    """The report's answer: the least damaging fall by f and how the other falls compare with it (the ratio to the
+    first fall), then that ratio by every other objective the reports carry."""
     ref = falls[0]
     best = best_fall(falls)
     if best is None:
         d = ref.damage
-        return (f"<b>{html.escape(ref.label)}</b>: damage f = {d.objective:.3f}" if d.objective is not None
-                else f"<b>{html.escape(ref.label)}</b> was not scored: {d.status}")
+        return (f"<b>{html.escape(ref.label)}</b>: damage f = {_objective_text('objective', d.objective)}"
+                if d.objective is not None else f"<b>{html.escape(ref.label)}</b> was not scored: {d.status}")
     b = falls[best]
+    f_best = _objective_text("objective", b.damage.objective)
+    text = f"<b>{html.escape(b.label)}</b> does the least damage (f = {f_best})"
     if best == 0:
-        return (f"<b>{html.escape(ref.label)}</b> does the least damage (f = {ref.damage.objective:.3f}); "
-                "no other fall does better.")
+        others = [(f, ratio(f.damage, ref.damage, "objective")) for f in falls[1:]]
+        return text + "; " + ", ".join(
+            f"{html.escape(f.label)} {r:.3f}× as much" for f, r in others if r is not None) + "."
     r = ratio(ref.damage, b.damage, "objective")
     if r is None:
-        return f"<b>{html.escape(b.label)}</b> does the least damage (f = {b.damage.objective:.3f})."
-    text = (f"<b>{html.escape(b.label)}</b> does the least damage: f = {b.damage.objective:.3f}, "
-            f"<b>{r:.3f}×</b> less than {html.escape(ref.label)} (f = {ref.damage.objective:.3f}).")
+        return text + "."
+    text += (f": <b>{r:.3f}×</b> less than {html.escape(ref.label)} "
+             f"(f = {_objective_text('objective', ref.damage.objective)}).")
     for key in objectives(b.damage):
         other = ratio(ref.damage, b.damage, key)
         if key != "objective" and other is not None:
-            sym = _symbol(key)
-            text += (f" By {html.escape(sym)} the same ratio is {other:.3f} ({'above' if other > 1 else 'below'} "
-                     f"1: {'less' if other > 1 else 'more'} damage than {html.escape(ref.label)}).")
+            text += (f" By {html.escape(_symbol(key))} the same ratio is {other:.3f} "
+                     f"({'above' if other > 1 else 'below'} 1: {'less' if other > 1 else 'more'} damage than "
+                     f"{html.escape(ref.label)}).")
     return text
 
 
@@ -168,7 +176,7 @@ def headline(robot: Robot, falls: list[ScoredFall], spread: Mapping[str, Mapping
 
         def value_cell(i, f, key=key):
             v = objectives(f.damage).get(key)
-            return key, v, _fmt(v)
+            return key, v, _objective_text(key, v)
 
         def ratio_cell(i, f, key=key):
             r = ratio(ref.damage, f.damage, key)
