@@ -1,8 +1,8 @@
 """Benchmark: the time the report's pictures (filmstrips, animation, body maps: `retarget.reports.pictures`) add to
 `retarget demo` on this machine. The whole command runs in a fresh process (imports included), in turn with and
 without pictures (write_report's `pictures` option), and the fastest of each is kept; then the pictures of the
-demo's two falls are drawn alone. Run `python benchmarks/bench_report.py` (MUJOCO_GL picks the OpenGL backend;
-without it, EGL where there is no display)."""
+demo's two falls are drawn alone (the fastest of as many tries). Run `python benchmarks/bench_report.py`
+(MUJOCO_GL picks the OpenGL backend; without it, EGL where there is no display)."""
 
 from __future__ import annotations
 
@@ -43,9 +43,10 @@ def main(rounds: int = 3) -> None:
     scen = scenario("push-front")
     falls = [evaluate_named(nao, scen, "hold"), evaluate_named(nao, scen, retarget_file(shipped_clip(), nao),
                                                                 "retargeted")]
-    pics = draw_pictures(nao, falls)
-    print(f"drawing alone: {pics.seconds:.2f} s on {pics.backend} ({sum(len(s) for s in pics.strips)} filmstrip "
-          f"frames, a {len(pics.animation) / 1e3:.0f} kB animation, {len(pics.bodymaps)} body maps)")
+    pics = min((draw_pictures(nao, falls) for _ in range(rounds)), key=lambda p: p.seconds)
+    print(f"drawing alone (fastest of {rounds}): {pics.seconds:.2f} s on {pics.backend} "
+          f"({sum(len(s) for s in pics.strips)} filmstrip frames, a {len(pics.animation) / 1e3:.0f} kB animation, "
+          f"{len(pics.bodymaps)} body maps)")
 
 
 if __name__ == "__main__":
