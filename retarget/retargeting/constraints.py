@@ -13,7 +13,13 @@ Each IK step is linearised at the current posture; the floor's bounds are set at
 - self-collisions: every pair of shapes that the simulator collides (`retarget.robots.geometry.collision_model`)
   keeps a distance d + n . (v_B - v_A) dq >= margin (the distance's first-order change along the witness normal).
 
-Rows whose bound exceeds `CollisionParams.reach(h)` are left out of the QP: no point moves that far in one step.
+A frame whose steps still end with a shape more than half `FLOOR_CONTACT_M` in the floor (a linearisation broken by a
+large turn within the frame) is solved again in twice as many steps of half the length, so the joint speed limits
+still hold over the frame, up to `MAX_ITERATIONS` steps.
+
+Rows whose bound exceeds `CollisionParams.reach(dt)` are left out of the QP: no point moves that far in a frame.
+Shape pairs whose bounding spheres are farther apart than that at the start of a frame are not even measured
+(`FrameConstraints`).
 
 The approach-speed limit comes from the robot folder's robot.json ("retargeting": {"max_floor_approach_speed": m/s});
 without one it is `HUMAN_FLOOR_APPROACH_SPEED` Froude-scaled to the robot: a speed scales with the square root of
@@ -26,10 +32,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from retarget.errors import RobotFileError
 from retarget.io import read_json
 from retarget.retargeting.targets import robot_geometry
+from retarget.robots.geometry import bounding_spheres, floor_pieces, frame_poses
 from retarget.robots.model import Robot
 
 HUMAN_FLOOR_APPROACH_SPEED = 2.0
@@ -37,6 +45,7 @@ HUMAN_FLOOR_APPROACH_SPEED = 2.0
 fifth of an adult's standing pelvis height (a drop from the full 0.95 m lands at 4.3 m/s)."""
 FLOOR_CONTACT_M = 0.005
 """A shape within this of z = 0 touches the floor; one more than this below it is in the floor (m)."""
+MAX_ITERATIONS = 16  # steps per frame at most when a frame is solved again
 HUMAN_PELVIS_HEIGHT_M = 0.95  # standing pelvis height of an adult, the length the default speed belongs to
 BRAKING_FRACTION = 0.1  # braking distance d_brake / robot pelvis height (NAO 25 mm, H1 104 mm)
 SELF_COLLISION_MARGIN_M = 0.01  # distance kept between shapes that may collide (IK linearisation slack)
@@ -83,3 +92,34 @@ def collision_params(robot: Robot) -> CollisionParams:
         raise RobotFileError("max_floor_approach_speed must be a positive number (m/s)", file=path,
                              where="retargeting.max_floor_approach_speed")
     return CollisionParams(float(speed), BRAKING_FRACTION * pelvis)
+
+
+class FrameConstraints:
+    """What enters the QP during one frame, set at its start: each floor piece's floor (the height it must stay
+    above, m; -inf where its row is left out) and the shape pairs of a collision model to measure (indices into its
+    collision pairs, whose objects are the shapes in `shapes_on_links` order)."""
+
+    def __init__(self, robot: Robot, geom: pin.GeometryModel) -> None:
+        self.params = collision_params(robot)
+        self.pieces = floor_pieces(robot)
+        self.spheres = bounding_spheres(robot)
+        self.pair_shapes = np.array([[p.first, p.second] for p in geom.collisionPairs], dtype=int).reshape(-1, 2)
+        self.floor = np.full(len(self.pieces.pieces), -np.inf)
+        self.pairs = np.arange(len(self.pair_shapes))
+        self.reach = np.inf
+
+    def start_frame(self, data: pin.Data, dt: float) -> None:
+        """Set the floors and the pairs for a frame of dt s from the frame placements in `data`."""
+        poses = frame_poses(data, self.pieces.frame_ids)
+        z = self.pieces.lowest(data, poses)[:, 2]
+        allowed = self.params.allowed_descent(z, dt)
+        self.reach = self.params.reach(dt)
+        self.floor = np.where(allowed < self.reach, z - allowed, -np.inf)
+        c = self.spheres.centres(poses)
+        i, j = self.pair_shapes.T
+        gap = np.linalg.norm(c[i] - c[j], axis=1) - self.spheres.radius[i] - self.spheres.radius[j]
+        self.pairs = np.flatnonzero(gap < self.reach + self.params.self_margin)
+
+    def in_floor(self, data: pin.Data) -> bool:
+        """Whether a shape is more than half `FLOOR_CONTACT_M` below z = 0 for the frame placements in `data`."""
+        return bool(self.pieces.lowest(data)[:, 2].min() < -0.5 * FLOOR_CONTACT_M)

@@ -17,9 +17,9 @@ from pink.limits import ConfigurationLimit, Limit, VelocityLimit
 from pink.tasks import FrameTask, JointCouplingTask, PostureTask
 
 from retarget.conventions import quat_wxyz_from_matrix, quat_xyzw_to_wxyz
-from retarget.retargeting.constraints import CollisionParams, collision_params
+from retarget.retargeting.constraints import MAX_ITERATIONS, FrameConstraints
 from retarget.retargeting.ik import FrameTargets, IKWeights
-from retarget.robots.geometry import collision_model, floor_pieces
+from retarget.robots.geometry import collision_model
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import pin_joint_q_index, pinocchio_model, to_pin_q
 
@@ -36,46 +36,38 @@ def _point_rows(J: np.ndarray, origin: np.ndarray, points: np.ndarray, normals: 
 class CollisionLimit(Limit):
     """Floor and self-collision rows (see `retarget.retargeting.constraints`) as pink's G dq <= h."""
 
-    def __init__(self, robot: Robot, model: pin.Model, params: CollisionParams) -> None:
-        self.params = params
-        self.pieces = floor_pieces(robot)
+    def __init__(self, robot: Robot, model: pin.Model) -> None:
         self.geom = collision_model(robot, model)
         self.geom_data = pin.GeometryData(self.geom)
+        self.frame = FrameConstraints(robot, self.geom)
         self.joints = np.array([[self.geom.geometryObjects[p.first].parentJoint,
                                  self.geom.geometryObjects[p.second].parentJoint] for p in self.geom.collisionPairs],
                                dtype=int).reshape(-1, 2)
-        self.floor = np.full(len(self.pieces.pieces), -np.inf)  # height each piece must stay above this frame, m
-        self.reach = np.inf
-
-    def start_frame(self, data: pin.Data, dt: float) -> None:
-        """Set each floor piece's floor for a frame of dt s from the frame placements in `data`."""
-        z = self.pieces.lowest(data)[:, 2]
-        allowed = self.params.allowed_descent(z, dt)
-        self.reach = self.params.reach(dt)
-        self.floor = np.where(allowed < self.reach, z - allowed, -np.inf)
 
     def compute_qp_inequalities(self, configuration: pink.Configuration, dt: float
                                 ) -> tuple[np.ndarray, np.ndarray] | None:
-        """Rows G (K, nv) and bounds h (K,) m of the floor pieces kept this frame and the shape pairs closer than
-        the reach: -(rate of the distance) . dq <= distance - bound."""
+        """Rows G (K, nv) and bounds h (K,) m of the floor pieces and shape pairs kept this frame, the pairs only
+        when closer than the reach: -(rate of the distance) . dq <= distance - bound."""
         model, data = configuration.model, configuration.data
+        f = self.frame
         G, h = [], []
-        near = np.flatnonzero(np.isfinite(self.floor))
+        near = np.flatnonzero(np.isfinite(f.floor))
         if len(near):
-            low = self.pieces.lowest(data)
+            low = f.pieces.lowest(data)
             up = np.array([0.0, 0.0, 1.0])
-            for link in np.unique(self.pieces.link[near]):
-                k = near[self.pieces.link[near] == link]
-                fid = self.pieces.frame_ids[link]
+            for link in np.unique(f.pieces.link[near]):
+                k = near[f.pieces.link[near] == link]
+                fid = f.pieces.frame_ids[link]
                 J = pin.getFrameJacobian(model, data, fid, WORLD)
                 G.append(-_point_rows(J, data.oMf[fid].translation, low[k], np.tile(up, (len(k), 1))))
-                h.append(low[k, 2] - self.floor[k])
+                h.append(low[k, 2] - f.floor[k])
         pin.updateGeometryPlacements(model, data, self.geom, self.geom_data)
-        pin.computeDistances(self.geom, self.geom_data)
-        margin = self.params.self_margin
-        for k, res in enumerate(self.geom_data.distanceResults):
+        margin = f.params.self_margin
+        for k in f.pairs:
+            pin.computeDistance(self.geom, self.geom_data, int(k))
+            res = self.geom_data.distanceResults[k]
             d = res.min_distance
-            if d - margin >= self.reach:
+            if d - margin >= f.reach:
                 continue
             pA, pB = np.array(res.getNearestPoint1()), np.array(res.getNearestPoint2())
             n = pB - pA
@@ -119,7 +111,7 @@ class PinkIK:
         self.posture.set_target(q_standing)
         self.tasks = [self.pelvis, self.torso, *self.feet, *self.hands, self.head, self.posture]
         self.couplings: list[JointCouplingTask] = []
-        self.collisions = CollisionLimit(robot, self.model, collision_params(robot))
+        self.collisions = CollisionLimit(robot, self.model)
         self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model), self.collisions]
         self.conf: pink.Configuration | None = None
 
@@ -142,11 +134,18 @@ class PinkIK:
         self.hands[0].set_target(pin.SE3(R_identity, targets.left_hand_pos))
         self.hands[1].set_target(pin.SE3(R_identity, targets.right_hand_pos))
         self.head.set_target(pin.SE3(R_identity, targets.head_pos))
-        self.collisions.start_frame(self.conf.data, dt)
-        h = dt / iterations
-        for _ in range(iterations):
-            v = pink.solve_ik(self.conf, self.tasks, h, solver="daqp", limits=self.limits,
-                              constraints=self.couplings or None, safety_break=False)
-            self.conf.integrate_inplace(v, h)
+        frame = self.collisions.frame
+        frame.start_frame(self.conf.data, dt)
+        q_start = self.conf.q.copy()
+        while True:
+            h = dt / iterations
+            for _ in range(iterations):
+                v = pink.solve_ik(self.conf, self.tasks, h, solver="daqp", limits=self.limits,
+                                  constraints=self.couplings or None, safety_break=False)
+                self.conf.integrate_inplace(v, h)
+            if iterations >= MAX_ITERATIONS or not frame.in_floor(self.conf.data):
+                break
+            self.conf.update(q_start)  # solve the frame again in smaller steps (see constraints)
+            iterations *= 2
         q_pin = self.conf.q  # free flyer: position (3,), quaternion x-y-z-w (4,), then the joints
         return q_pin[:3].copy(), quat_xyzw_to_wxyz(q_pin[3:7].copy()), q_pin[self.qi].copy()

@@ -7,9 +7,8 @@ The floor and self-collisions (`retarget.retargeting.constraints`) are PlaCo's h
 constraint, d + J dq >= margin for every collision pair closer than its trigger, on a collision model built from
 our shapes (`retarget.robots.geometry.collision_model`, the simulator's pairs): the shapes' pairs, and each floor
 piece paired with its own horizontal half-space (the floor seen by that piece), placed at the start of each frame
-at the height the piece may reach in it (its z less `CollisionParams.allowed_descent` over the frame, less the
-margin), so that the frame's steps together stay above it. Pieces too far above the floor for their row to be kept
-have their half-space parked far below.
+at the piece's floor (`FrameConstraints`) less the margin, so that the frame's steps together stay above it. Only
+the frame's kept pairs are in the model's pair list; half-spaces of pieces left out are parked far below.
 """
 
 from __future__ import annotations
@@ -20,9 +19,9 @@ import pinocchio as pin
 import placo
 
 from retarget.conventions import quat_xyzw_to_wxyz
-from retarget.retargeting.constraints import collision_params
+from retarget.retargeting.constraints import MAX_ITERATIONS, FrameConstraints
 from retarget.retargeting.ik import FrameTargets, IKWeights
-from retarget.robots.geometry import collision_model, floor_pieces, piece_geometry, shapes_on_links
+from retarget.robots.geometry import collision_model, piece_geometry, shapes_on_links
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import pin_joint_q_index, placo_robot
 
@@ -80,57 +79,62 @@ class PlacoIK:
             A[1] = -A[0]
             c = s.add_joint_space_half_spaces_constraint(A, np.zeros(2))
             c.configure("coupling", "hard")
-        self.params = collision_params(robot)
-        self.pieces = floor_pieces(robot)
-        self.data = self.bot.model.createData()  # our own kinematics of PlaCo's state, for the pieces' heights
-        self.floors = self._collision_model()
+        self.data = self.bot.model.createData()  # our own kinematics of PlaCo's state, for the frame's bounds
+        self._collision_model()
         self.near = np.zeros(len(self.floors), dtype=bool)
         self.collisions = s.add_avoid_self_collisions_constraint()
         self.collisions.configure("collisions", "hard")
-        self.collisions.self_collisions_margin = self.params.self_margin
+        self.collisions.self_collisions_margin = self.frame.params.self_margin
 
-    def _collision_model(self) -> list[pin.GeometryObject]:
-        """Put our shapes, their pairs, the floor pieces and their half-spaces into PlaCo's collision model (PlaCo
-        read the URDF's collision elements; ours are the ones the simulator collides); returns the half-spaces,
-        one per floor piece, as live references into the model."""
+    def _collision_model(self) -> None:
+        """Put our shapes, the floor pieces and their half-spaces into PlaCo's collision model (PlaCo read the
+        URDF's collision elements; ours are the ones the simulator collides); keep the shape pairs, the floor pairs
+        and the half-spaces (live references into the model)."""
         geom = self.bot.collision_model
         for name in [g.name for g in geom.geometryObjects]:
             geom.removeGeometryObject(name)
         geom.removeAllCollisionPairs()
         model = self.bot.model
         ours = collision_model(self.robot, model)
+        self.frame = FrameConstraints(self.robot, ours)
         for g in ours.geometryObjects:
             geom.addGeometryObject(g)
-        for pair in ours.collisionPairs:
-            geom.addCollisionPair(pair)
+        self.shape_pairs = list(ours.collisionPairs)
         shapes = shapes_on_links(self.robot)
-        for k, (piece, shape) in enumerate(zip(self.pieces.pieces, self.pieces.shape)):
+        pieces = self.frame.pieces
+        self.floor_pairs = []
+        for k, (piece, shape) in enumerate(zip(pieces.pieces, pieces.shape)):
             s = shapes[shape]
             fid = model.getFrameId(s.link, pin.FrameType.BODY)
             frame = model.frames[fid]
             T = s.T_link_shape.copy()
-            T[:3, 3] = self.pieces.centre[k]
+            T[:3, 3] = pieces.centre[k]
             i = geom.addGeometryObject(pin.GeometryObject(f"floor piece {k}", frame.parentJoint, fid,
                                                           frame.placement * pin.SE3(T), piece_geometry(piece)))
             parked = pin.SE3(np.eye(3), np.array([0.0, 0.0, PARKED_M]))
             j = geom.addGeometryObject(pin.GeometryObject(f"floor {k}", 0, 0, parked,
                                                           coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0)))
-            geom.addCollisionPair(pin.CollisionPair(i, j))
-        n = len(self.pieces.pieces)
-        return [geom.geometryObjects[geom.ngeoms - 2 * n + 2 * k + 1] for k in range(n)]
+            self.floor_pairs.append(pin.CollisionPair(i, j))
+        self.floors = [geom.geometryObjects[p.second] for p in self.floor_pairs]
 
-    def _place_floors(self, dt: float) -> None:
-        """Place each floor piece's half-space for a frame of dt s (see module doc)."""
+    def _start_frame(self, dt: float) -> None:
+        """Set the frame's bounds (`FrameConstraints`): place each kept floor piece's half-space (park the others)
+        and keep the pairs to measure."""
         pin.framesForwardKinematics(self.bot.model, self.data, self.bot.state.q)
-        z = self.pieces.lowest(self.data)[:, 2]
-        allowed = self.params.allowed_descent(z, dt)
-        reach = self.params.reach(dt)
-        near = allowed < reach
-        height = z - allowed - self.params.self_margin
+        f = self.frame
+        f.start_frame(self.data, dt)
+        near = np.isfinite(f.floor)
+        height = f.floor - f.params.self_margin
         for k in np.flatnonzero(near | self.near):
             self.floors[k].placement.translation = np.array([0.0, 0.0, height[k] if near[k] else PARKED_M])
         self.near = near
-        self.collisions.self_collisions_trigger = reach + self.params.self_margin
+        geom = self.bot.collision_model
+        geom.removeAllCollisionPairs()
+        for k in f.pairs:
+            geom.addCollisionPair(self.shape_pairs[k])
+        for k in np.flatnonzero(near):
+            geom.addCollisionPair(self.floor_pairs[k])
+        self.collisions.self_collisions_trigger = f.reach + f.params.self_margin
 
     def reset(self, p_world_base: np.ndarray, R_world_base: np.ndarray, q: np.ndarray) -> None:
         """Start from a configuration: base position (3,) m, base rotation (3, 3), joints (n,) rad."""
@@ -150,10 +154,18 @@ class PlacoIK:
         self.hands[0].target_world = targets.left_hand_pos
         self.hands[1].target_world = targets.right_hand_pos
         self.head.target_world = targets.head_pos
-        self._place_floors(dt)
-        self.solver.dt = dt / iterations
-        for _ in range(iterations):
-            self.solver.solve(True)
+        self._start_frame(dt)
+        q_start = self.bot.state.q.copy()
+        while True:
+            self.solver.dt = dt / iterations
+            for _ in range(iterations):
+                self.solver.solve(True)
+                self.bot.update_kinematics()
+            pin.framesForwardKinematics(self.bot.model, self.data, self.bot.state.q)
+            if iterations >= MAX_ITERATIONS or not self.frame.in_floor(self.data):
+                break
+            self.bot.state.q = q_start  # solve the frame again in smaller steps (see constraints)
             self.bot.update_kinematics()
+            iterations *= 2
         q_pin = self.bot.state.q  # free flyer: position (3,), quaternion x-y-z-w (4,), then the joints
         return q_pin[:3].copy(), quat_xyzw_to_wxyz(q_pin[3:7].copy()), q_pin[self.qi].copy()

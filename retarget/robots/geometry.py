@@ -45,10 +45,12 @@ class FloorPiece:
 @dataclass(frozen=True)
 class ShapeKind:
     """What the geometry code knows of one kind of shape, from its `Shape.size` (m): the floor pieces whose lowest
-    point is the shape's, and the shape as a coal collision object (in the shape's frame)."""
+    point is the shape's, the shape as a coal collision object (in the shape's frame), and the radius (m) of the
+    smallest sphere about the shape's origin that holds it."""
 
     floor_pieces: Callable[[tuple[float, ...]], tuple[FloorPiece, ...]]
     collision_geometry: Callable[[tuple[float, ...]], coal.ShapeBase]
+    bounding_radius: Callable[[tuple[float, ...]], float]
 
 
 def _box_pieces(size: tuple[float, ...]) -> tuple[FloorPiece, ...]:
@@ -62,15 +64,29 @@ def _ends(length: float, radius: float, disc: bool) -> tuple[FloorPiece, ...]:
     return tuple(FloorPiece((0.0, 0.0, k * length / 2), radius, disc) for k in (-1, 1))
 
 
+def _points(flat: tuple[float, ...]) -> coal.StdVec_Vec3s:
+    """Points (x0, y0, z0, x1, ...) m as coal's point list."""
+    out = coal.StdVec_Vec3s()
+    out.extend(list(np.reshape(flat, (-1, 3))))
+    return out
+
+
 SHAPE_KINDS: Mapping[str, ShapeKind] = MappingProxyType({
     # box: full sizes x, y, z
-    "box": ShapeKind(_box_pieces, lambda s: coal.Box(*s)),
+    "box": ShapeKind(_box_pieces, lambda s: coal.Box(*s), lambda s: 0.5 * float(np.linalg.norm(s))),
     # sphere: radius
-    "sphere": ShapeKind(lambda s: (FloorPiece((0.0, 0.0, 0.0), s[0]),), lambda s: coal.Sphere(s[0])),
+    "sphere": ShapeKind(lambda s: (FloorPiece((0.0, 0.0, 0.0), s[0]),), lambda s: coal.Sphere(s[0]),
+                        lambda s: s[0]),
     # cylinder along z: radius, length
-    "cylinder": ShapeKind(lambda s: _ends(s[1], s[0], True), lambda s: coal.Cylinder(s[0], s[1])),
+    "cylinder": ShapeKind(lambda s: _ends(s[1], s[0], True), lambda s: coal.Cylinder(s[0], s[1]),
+                          lambda s: float(np.hypot(s[0], s[1] / 2))),
     # capsule along z: radius, length of the cylinder between the centres of its hemispherical ends
-    "capsule": ShapeKind(lambda s: _ends(s[1], s[0], False), lambda s: coal.Capsule(s[0], s[1])),
+    "capsule": ShapeKind(lambda s: _ends(s[1], s[0], False), lambda s: coal.Capsule(s[0], s[1]),
+                         lambda s: s[0] + s[1] / 2),
+    # mesh: the vertices of its convex hull (x0, y0, z0, x1, ...), each a floor piece (a hull's lowest point is one)
+    "mesh": ShapeKind(lambda s: tuple(FloorPiece(tuple(v), 0.0) for v in np.reshape(s, (-1, 3)).tolist()),
+                      lambda s: coal.Convex.convexHull(_points(s), False, None),
+                      lambda s: float(np.linalg.norm(np.reshape(s, (-1, 3)), axis=1).max())),
 })
 """Shape kind → its `ShapeKind`. Adding a kind of shape is one entry here."""
 
@@ -131,6 +147,11 @@ def shapes_on_links(robot: Robot) -> tuple[ShapeOnLink, ...]:
     return _cached(robot, "shapes", _shapes_on_links)
 
 
+def frame_poses(data: pin.Data, frame_ids: tuple[int, ...]) -> np.ndarray:
+    """(F, 4, 4) world poses of Pinocchio frames, from the placements in `data`."""
+    return np.array([data.oMf[i].homogeneous for i in frame_ids])
+
+
 @dataclass(frozen=True)
 class FloorPieces:
     """The floor pieces of all of a robot's shapes as arrays, P pieces: the Pinocchio frames of the links with
@@ -147,10 +168,10 @@ class FloorPieces:
     shape: np.ndarray
     pieces: tuple[FloorPiece, ...]
 
-    def lowest(self, data: pin.Data) -> np.ndarray:
+    def lowest(self, data: pin.Data, link_poses: np.ndarray | None = None) -> np.ndarray:
         """(P, 3) world positions (m) of each piece's lowest point, for frame placements in `data` (after
-        `pin.framesForwardKinematics` or `updateFramePlacements`)."""
-        T = np.array([data.oMf[i].homogeneous for i in self.frame_ids])[self.link]  # (P, 4, 4)
+        `pin.framesForwardKinematics` or `updateFramePlacements`), or the poses (F, 4, 4) of `frame_ids` given."""
+        T = (link_poses if link_poses is not None else frame_poses(data, self.frame_ids))[self.link]  # (P, 4, 4)
         R, p = T[:, :3, :3], T[:, :3, 3]
         c = p + np.einsum("pij,pj->pi", R, self.centre)
         a = np.einsum("pij,pj->pi", R, self.axis)  # disc axes, world
@@ -203,6 +224,34 @@ def shape_lowest_points(robot: Robot, qpins: np.ndarray) -> np.ndarray:
     return out
 
 
+@dataclass(frozen=True)
+class BoundingSpheres:
+    """Spheres holding each shape (`shapes_on_links` order): the shape's link as an index into the floor pieces'
+    `frame_ids` (S,), the centre in the link frame (S, 3) m and the radius (S,) m."""
+
+    link: np.ndarray
+    centre: np.ndarray
+    radius: np.ndarray
+
+    def centres(self, link_poses: np.ndarray) -> np.ndarray:
+        """(S, 3) world centres (m) from the poses (F, 4, 4) of the floor pieces' `frame_ids`."""
+        T = link_poses[self.link]
+        return T[:, :3, 3] + np.einsum("sij,sj->si", T[:, :3, :3], self.centre)
+
+
+def _bounding_spheres(robot: Robot) -> BoundingSpheres:
+    frames = floor_pieces(robot).frame_ids
+    shapes = shapes_on_links(robot)
+    return BoundingSpheres(np.array([frames.index(s.frame_id) for s in shapes], dtype=int),
+                           np.array([s.T_link_shape[:3, 3] for s in shapes]).reshape(-1, 3),
+                           np.array([shape_kind(s.shape).bounding_radius(s.shape.size) for s in shapes]))
+
+
+def bounding_spheres(robot: Robot) -> BoundingSpheres:
+    """The shapes' bounding spheres (cached per URDF)."""
+    return _cached(robot, "bounding spheres", _bounding_spheres)
+
+
 def excluded_pairs(robot: Robot) -> frozenset[tuple[str, str]]:
     """Link pairs (sorted) that never count as colliding, as in the simulator: joined through shapeless links, or
     overlapping in the standing posture."""
@@ -211,8 +260,8 @@ def excluded_pairs(robot: Robot) -> frozenset[tuple[str, str]]:
 
 def collision_model(robot: Robot, model: pin.Model) -> pin.GeometryModel:
     """The robot's shapes as a Pinocchio geometry model on `model` (built from the robot's URDF), one object per
-    shape named "<link>:<index>", with a collision pair for every two shapes on links that may collide (not in
-    `excluded_pairs`)."""
+    shape named "<link>:<index>" (`shapes_on_links` order), with a collision pair for every two shapes on links that
+    may collide (not in `excluded_pairs`)."""
     geom = pin.GeometryModel()
     for s in shapes_on_links(robot):
         fid = model.getFrameId(s.link, pin.FrameType.BODY)
