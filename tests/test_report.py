@@ -53,7 +53,7 @@ def pictures(nao, falls):
 
 
 @pytest.fixture(scope="module")
-def report(nao, falls, pictures, tmp_path_factory):
+def report(nao, falls, tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
     summary = write_report(nao, falls, out, provenance={"inputs": {}})
     return out, summary, (out / "report.html").read_text()
@@ -75,7 +75,7 @@ def orange_pixels(rgb: np.ndarray) -> int:
     return int(np.count_nonzero((r > 150) & (r - b > 110) & (r - g > 60)))
 
 
-def test_the_report_keeps_its_files_and_adds_the_pictures(report):
+def test_the_report_keeps_its_files_and_adds_the_pictures(report, pictures):
     out, summary, _ = report
     for name in ("table.md", "table.csv", "impulses.png", "contact.png", "damage.json", "report.html", "fall.gif",
                  "bodymap.png"):
@@ -188,13 +188,13 @@ def test_no_renderer_the_report_says_why(nao, falls, tmp_path, monkeypatch):
     monkeypatch.setenv("MUJOCO_GL", "off")
     summary = write_report(nao, falls, tmp_path)
     page = (tmp_path / "report.html").read_text()
-    assert 'id="no-pictures"' in page and "MUJOCO_GL=off" in page
+    assert 'id="no-pictures"' in page and "MUJOCO_GL=off turns rendering off" in page
     assert not (tmp_path / "fall.gif").exists() and not (tmp_path / "bodymap.png").exists()
     assert "MUJOCO_GL=off" in summary["pictures"]["missing"]
     assert 'id="headline"' in page and (tmp_path / "table.csv").exists()
 
 
-def test_a_failing_backend_is_reported_not_raised(nao, falls, tmp_path, monkeypatch):
+def test_a_failing_backend_is_reported_not_raised(nao, falls, pictures, tmp_path, monkeypatch):
     """A backend that cannot make a context leaves the report without pictures: here the other headless one, as
     PyOpenGL, once bound to one platform in a process, refuses the other."""
     other = "egl" if gl_backend() == "osmesa" else "osmesa"

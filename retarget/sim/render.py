@@ -25,6 +25,7 @@ from retarget.sim.result import SimResult
 
 # MUJOCO_GL values -> the mujoco module that makes that kind of OpenGL context
 _BACKENDS = {"egl": "egl", "osmesa": "osmesa", "glfw": "glfw", "glx": "glfw"}
+_DISABLED = ("disable", "disabled", "off", "false", "0")  # MuJoCo's own values that turn rendering off
 _HEADLESS_LIBRARIES = (("egl", "EGL"), ("osmesa", "OSMesa"))
 
 
@@ -35,6 +36,8 @@ class RenderUnavailable(RuntimeError):
 def gl_backend() -> str:
     """The OpenGL backend to render with (module doc): "egl", "osmesa" or "glfw"."""
     chosen = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if chosen in _DISABLED:
+        raise RenderUnavailable(f"MUJOCO_GL={chosen} turns rendering off")
     if chosen:
         if chosen not in _BACKENDS:
             raise RenderUnavailable(f"MUJOCO_GL={chosen} is not one of {', '.join(_BACKENDS)}")
