@@ -178,3 +178,21 @@ def test_each_floor_sinks_as_documented(robot_name, floor):
     (lo, hi), (rlo, rhi) = SINK_MM[(robot_name, floor)]
     assert lo <= impact <= hi
     assert rlo <= rest <= rhi
+
+
+def test_the_spread_covers_the_uncertainty_set_and_its_nominal_is_the_plain_score(nao):
+    from retarget.damage.spread import spread
+    from retarget.sim.uncertainty import uncertainty_set
+
+    scen = scenario("push-back")
+    labels = [lab for lab, _ in uncertainty_set(scen)]
+    assert len(labels) == 13 and labels[0] == "nominal"
+    s = spread(nao, scen, "limp")
+    assert s.labels == tuple(labels)
+    plain = evaluate_named(nao, scen, "limp").damage  # the single path: the batched variants give the same numbers
+    assert s.falls[0].objective == plain.objective and s.falls[0].objective_unit_free == plain.objective_unit_free
+    assert s.baselines[0].objective == evaluate_named(nao, scen, "hold").damage.objective
+    r = s.ratio_unit_free
+    assert r.min <= s.baselines[0].objective_unit_free / s.falls[0].objective_unit_free <= r.max
+    assert r.min < r.median < r.max  # the variants do move the damage
+    assert all(d.status == "ok" for d in s.falls + s.baselines)

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
-from retarget.cli.common import *  # noqa: F403
 from retarget.errors import RetargetError
 
 
@@ -62,10 +63,34 @@ def load_fall(arg: str, robot):
     return seq
 
 
-def report(robot, falls, out, prov) -> None:
+def spread_over_uncertainty(robot, scen, fall, baseline: str, out, prov) -> dict:
+    """Score `fall` and the baseline over the uncertainty set, print the ranges, write out/spread.json; the
+    unit-free ratio's range as the report takes it."""
+    from tqdm import tqdm
+
+    from retarget.damage.spread import spread
+    from retarget.io import write_json_atomic
+    from retarget.sim.uncertainty import uncertainty_set
+
+    variants = uncertainty_set(scen)
+    with tqdm(total=1, desc=f"{len(variants)} variants", unit="set", disable=None) as bar:
+        s = spread(robot, scen, fall, baseline=baseline, variants=variants)
+        bar.update(1)
+    for key, name in (("ratio_unit_free", "f*(no reaction) / f*"), ("ratio", "f(no reaction) / f"),
+                      ("objective_unit_free", "f*"), ("objective", "f")):
+        r = getattr(s, key)
+        if r.median is not None:
+            click.echo(f"spread over {len(variants)} variants: {name} min {r.min:.3f}, median {r.median:.3f}, "
+                       f"max {r.max:.3f}")
+    write_json_atomic(Path(out) / "spread.json", {"format": "retarget-spread/1", **s.as_dict(), "provenance": prov})
+    r = s.ratio_unit_free
+    return {"min": r.min, "median": r.median, "max": r.max, "n": len(variants)} if r.median is not None else {}
+
+
+def report(robot, falls, out, prov, spread: dict | None = None) -> None:
     from retarget.reports.damage_report import write_report
 
-    summary = write_report(robot, falls, out, provenance=prov)
+    summary = write_report(robot, falls, out, provenance=prov, spread=spread)
     for f in falls:
         d = f.damage
         if d.status == "ok":

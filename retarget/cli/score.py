@@ -14,6 +14,7 @@ from retarget.cli.common import (
     quality_summary,
     report,
     scenario_options,
+    spread_over_uncertainty,
 )
 from retarget.cli.group import cli
 
@@ -24,8 +25,11 @@ from retarget.cli.group import cli
 @scenario_options
 @click.option("--baseline", type=click.Choice(["hold", "limp", "none"]), default="hold", show_default=True,
               help="Compare with no reaction (hold), servos off (limp), or nothing.")
+@click.option("--spread", "with_spread", is_flag=True,
+              help="Also score the fall and the baseline over the model's uncertainty set (pushes, floors, friction, "
+                   "damping, time step, start): min / median / max of f and of the ratio (spread.json).")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/score", show_default=True)
-def score(fall, robot_name, scenario_name, push_speed, timestep, floor, friction, baseline, output):
+def score(fall, robot_name, scenario_name, push_speed, timestep, floor, friction, baseline, with_spread, output):
     """Simulate a fall sequence in a scenario and score its damage (report with tables and plots)."""
     from retarget.damage.evaluate import evaluate_named
     from retarget.io import provenance
@@ -37,7 +41,12 @@ def score(fall, robot_name, scenario_name, push_speed, timestep, floor, friction
     falls = [evaluate_named(robot, scen, load_fall(fall, robot), "sequence")]
     if baseline != "none":
         falls.insert(0, evaluate_named(robot, scen, baseline))
-    report(robot, falls, output, provenance({"fall": fall}, scenario=scen.as_dict(), baseline=baseline))
+    prov = provenance({"fall": fall}, scenario=scen.as_dict(), baseline=baseline)
+    spread = None
+    if with_spread:
+        base = "hold" if baseline == "none" else baseline
+        spread = spread_over_uncertainty(robot, scen, load_fall(fall, robot), base, output, prov)
+    report(robot, falls, output, prov, spread={"sequence": spread} if spread and baseline != "none" else None)
 
 
 @cli.command()

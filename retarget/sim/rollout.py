@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -49,9 +50,12 @@ _MODELS: dict[tuple, mujoco.MjModel] = {}
 def scenario_model(robot: Robot, scen: Scenario) -> mujoco.MjModel:
     """The MuJoCo model for a robot under a scenario's timestep and floor (cached per robot folder and
     parameters; treat it as read-only)."""
-    key = (str(robot.folder), robot.urdf_path.stat().st_mtime_ns, scen.timestep, scen.floor_params)
+    key = (str(robot.folder), robot.urdf_path.stat().st_mtime_ns, scen.timestep, scen.floor_params,
+           scen.damping_scale)
     if key not in _MODELS:
-        _MODELS[key] = mujoco_model(robot, timestep=scen.timestep, floor=scen.floor_params)
+        model = mujoco_model(robot, timestep=scen.timestep, floor=scen.floor_params)
+        model.dof_damping[:] *= scen.damping_scale
+        _MODELS[key] = model
     return _MODELS[key]
 
 
@@ -112,6 +116,11 @@ def run_to_trigger(robot: Robot, scen: Scenario) -> TriggerState:
     model = scenario_model(robot, scen)
     data = standing_state(model, robot)
     idx = MjIndex.of(model, robot)
+    if scen.perturbation > 0:  # a slightly different standing posture, the servos still aiming at the nominal one
+        rng = np.random.default_rng(scen.seed)
+        q = robot.standing + rng.normal(0.0, scen.perturbation, robot.n)
+        data.qpos[idx.qpos] = np.clip(q, robot.lower, robot.upper)
+        mujoco.mj_forward(model, data)
     rec = _Recorder.new()
     torso = model.body(robot.frames["torso"]).id
     force = scen.push.force(robot) if scen.push else np.zeros(3)
@@ -297,27 +306,47 @@ def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None]
                    pre: TriggerState | None = None) -> list[SimResult]:
     """The batch path: simulate to the trigger once (or reuse `pre`), then roll out every sequence from
     that state with `mujoco.rollout` (multithreaded, no Python in the loop), in groups of candidates whose
-    output fits BATCH_BYTES. With reaction "hold" the sequences are ignored (pass [None])."""
+    output fits BATCH_BYTES. With reactions "hold" and "limp" the sequences are ignored (pass [None])."""
     pre = pre or run_to_trigger(robot, scen)
-    model = pre.model
-    if pre.start_time is None:
-        return [_finish(robot, scen, pre, *_empty(model), []) for _ in seqs]
-    n_steps = int(round(scen.after / model.opt.timestep))
-    controls = reaction_controls(robot, model, scen, seqs, pre.target0)
-    B = len(seqs)
-    nthread = max(1, min(nthread or os.cpu_count() or 1, B))
-    datas = [mujoco.MjData(model) for _ in range(nthread)]
-    nq, nv = model.nq, model.nv
-    nstate = len(pre.state)
-    group = min(B, max(nthread, int(BATCH_BYTES // (n_steps * (nstate + model.nsensordata) * 8))))
-    buf_state, buf_sens = _output_buffers(group, n_steps, nstate, model.nsensordata)
-    out = []
-    for g0 in range(0, B, group):
-        n = min(group, B - g0)
-        state, sens = mujoco.rollout.rollout(model, datas[:min(nthread, n)], np.repeat(pre.state[None], n, axis=0),
-                                             controls[g0:g0 + n], nstep=n_steps,
-                                             initial_warmstart=np.repeat(pre.warmstart[None], n, axis=0),
-                                             state=buf_state[:n], sensordata=buf_sens[:n])
-        out += [_finish(robot, scen, pre, state[b, :, 0], state[b, :, 1:1 + nq], state[b, :, 1 + nq:1 + nq + nv],
-                        sens[b], []) for b in range(n)]
+    return simulate_jobs(robot, [(scen, pre, seqs)], nthread=nthread)[0]
+
+
+def simulate_jobs(robot: Robot, jobs: Sequence[tuple[Scenario, TriggerState, list[FallSequence | None]]], *,
+                  nthread: int | None = None) -> list[list[SimResult]]:
+    """Several batches at once: per job (scenario, its trigger state, sequences), the results of every sequence.
+    Jobs whose trigger states share a model and a duration are rolled out together, in one `mujoco.rollout` call
+    per group of candidates (each candidate from its own trigger state): a push, a random start or another
+    reaction needs no model of its own, so an uncertainty set costs about what its candidates cost."""
+    out: list[list[SimResult] | None] = [None] * len(jobs)
+    groups: dict[tuple[int, int], list[int]] = {}
+    for k, (scen, pre, seqs) in enumerate(jobs):
+        if pre.start_time is None:
+            out[k] = [_finish(robot, scen, pre, *_empty(pre.model), []) for _ in seqs]
+        else:
+            groups.setdefault((id(pre.model), int(round(scen.after / pre.model.opt.timestep))), []).append(k)
+    for (_, n_steps), ks in groups.items():
+        model = jobs[ks[0]][1].model
+        owner = [(k, b) for k in ks for b in range(len(jobs[k][2]))]  # (job, candidate) of each rollout row
+        controls = np.concatenate([reaction_controls(robot, model, jobs[k][0], jobs[k][2], jobs[k][1].target0)
+                                   for k in ks])
+        states = np.stack([jobs[k][1].state for k, _ in owner])
+        warm = np.stack([jobs[k][1].warmstart for k, _ in owner])
+        for k in ks:
+            out[k] = [None] * len(jobs[k][2])
+        B = len(owner)
+        nthread_k = max(1, min(nthread or os.cpu_count() or 1, B))
+        datas = [mujoco.MjData(model) for _ in range(nthread_k)]
+        nq, nv, nstate = model.nq, model.nv, states.shape[1]
+        group = min(B, max(nthread_k, int(BATCH_BYTES // (n_steps * (nstate + model.nsensordata) * 8))))
+        buf_state, buf_sens = _output_buffers(group, n_steps, nstate, model.nsensordata)
+        for g0 in range(0, B, group):
+            n = min(group, B - g0)
+            state, sens = mujoco.rollout.rollout(model, datas[:min(nthread_k, n)], states[g0:g0 + n],
+                                                 controls[g0:g0 + n], nstep=n_steps, initial_warmstart=warm[g0:g0 + n],
+                                                 state=buf_state[:n], sensordata=buf_sens[:n])
+            for i in range(n):
+                k, b = owner[g0 + i]
+                scen, pre, _ = jobs[k]
+                out[k][b] = _finish(robot, scen, pre, state[i, :, 0], state[i, :, 1:1 + nq],
+                                    state[i, :, 1 + nq:1 + nq + nv], sens[i], [])
     return out

@@ -90,11 +90,15 @@ class Scenario:
     timestep: float = DEFAULT_TIMESTEP
     floor: str = "hard"  # a floor type of retarget.robots.mujoco_model.FLOORS
     friction: float | None = None  # floor friction coefficient; None: the floor type's
+    damping_scale: float = 1.0  # the robot's passive joint damping times this (its uncertainty)
+    perturbation: float = 0.0  # rad: standard deviation of a random offset of each standing joint angle (seeded)
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for key in ("after", "max_wait", "timestep"):
+        for key in ("after", "max_wait", "timestep", "damping_scale", "perturbation"):
             _finite(key, getattr(self, key))
+        if self.damping_scale <= 0 or self.perturbation < 0:
+            raise RetargetError("damping_scale must be positive and perturbation >= 0 rad", where="scenario")
         if self.floor not in FLOORS:
             raise RetargetError(f"unknown floor {self.floor!r}", where="floor", fix=f"use one of {', '.join(FLOORS)}")
         if self.friction is not None:

@@ -1,0 +1,84 @@
+"""The spread of a fall's damage over the model's uncertainty (`retarget.sim.uncertainty`): the fall and the
+no-reaction fall are simulated in every variant, batched with `mujoco.rollout` (variants that share a model share a
+call), and scored; the spread is min / median / max of f, f* and of their ratios to no reaction."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from retarget.damage.report import DamageReport
+from retarget.damage.score import score
+from retarget.retargeting.sequence import FallSequence
+from retarget.robots.model import Robot
+from retarget.sim.rollout import run_to_trigger, simulate_jobs
+from retarget.sim.scenarios import Scenario
+from retarget.sim.uncertainty import uncertainty_set
+
+
+@dataclass(frozen=True)
+class Range:
+    """min / median / max of a figure over the set (None where no variant gave one)."""
+
+    min: float | None
+    median: float | None
+    max: float | None
+
+    @staticmethod
+    def of(values: list[float | None]) -> Range:
+        v = [x for x in values if x is not None and np.isfinite(x)]
+        return Range(*(float(f(v)) for f in (np.min, np.median, np.max))) if v else Range(None, None, None)
+
+
+@dataclass(frozen=True)
+class Spread:
+    """A fall's damage over the uncertainty set: per variant its label and both falls' reports, and the ranges of
+    f, f* and of the ratios f(no reaction) / f (> 1: the fall does less damage than not reacting)."""
+
+    labels: tuple[str, ...]
+    falls: tuple[DamageReport, ...]
+    baselines: tuple[DamageReport, ...]
+    objective: Range
+    objective_unit_free: Range
+    ratio: Range
+    ratio_unit_free: Range
+
+    def as_dict(self) -> dict:
+        """JSON-ready: the ranges and, per variant, its figures."""
+        def ratio(a, b):
+            return a / b if a is not None and b else None
+
+        return {"variants": [{"label": lab, "status": d.status, "objective": d.objective,
+                              "objective_unit_free": d.objective_unit_free, "no_reaction_objective": h.objective,
+                              "no_reaction_objective_unit_free": h.objective_unit_free,
+                              "ratio": ratio(h.objective, d.objective),
+                              "ratio_unit_free": ratio(h.objective_unit_free, d.objective_unit_free),
+                              "first_contact": d.first_contact, "impact_speed": d.impact_speed,
+                              "valuable_parts_touched": [c.part for c in d.valuable_contacts]}
+                             for lab, d, h in zip(self.labels, self.falls, self.baselines)],
+                **{k: asdict(getattr(self, k)) for k in ("objective", "objective_unit_free", "ratio",
+                                                          "ratio_unit_free")}}
+
+
+def spread(robot: Robot, scen: Scenario, fall: FallSequence | str, *, baseline: str = "hold",
+           variants: list[tuple[str, Scenario]] | None = None, nthread: int | None = None) -> Spread:
+    """Score `fall` (a sequence, or a baseline reaction name) and the `baseline` over the uncertainty set of
+    `scen` (or the given variants)."""
+    variants = variants or uncertainty_set(scen)
+    jobs = []
+    for _, v in variants:
+        for what in (fall, baseline):
+            s = replace(v, reaction=what) if isinstance(what, str) else replace(v, reaction="sequence")
+            jobs.append((s, run_to_trigger(robot, s), [None if isinstance(what, str) else what]))
+    results = simulate_jobs(robot, jobs, nthread=nthread)
+    reports = [score(r[0], robot) for r in results]
+    falls, bases = reports[0::2], reports[1::2]
+
+    def ratio(key: str) -> list[float | None]:
+        return [getattr(h, key) / getattr(d, key) if getattr(d, key) and getattr(h, key) is not None else None
+                for d, h in zip(falls, bases)]
+
+    return Spread(tuple(lab for lab, _ in variants), tuple(falls), tuple(bases),
+                  Range.of([d.objective for d in falls]), Range.of([d.objective_unit_free for d in falls]),
+                  Range.of(ratio("objective")), Range.of(ratio("objective_unit_free")))
