@@ -1,4 +1,4 @@
-"""Retargeting real human falls onto NAO and H1: limits, floor, speeds, coupling, backend agreement; the
+"""Retargeting real human falls onto NAO and H1: limits, floor, own body, speeds, coupling, backend agreement; the
 sequence file with its base trajectory and quality report; the IK backend registry; `retarget seed`."""
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
 from retarget.retargeting.ik import BACKENDS, FrameTargets
 from retarget.retargeting.pipeline import retarget, retarget_fall, retarget_file, sequence_frame_positions
-from retarget.retargeting.quality import KeypointErrors, QualityReport
+from retarget.retargeting.quality import FloorContact, KeypointErrors, QualityReport
 from retarget.retargeting.sequence import (
     FallSequence,
     export_sequence,
@@ -51,14 +51,18 @@ def _seq(name: str, robot: str, backend: str) -> FallSequence:
 
 @pytest.mark.parametrize("robot_name", ["nao", "h1"])
 @pytest.mark.parametrize("name", FILES)
-def test_every_fall_retargets_within_limits_and_above_the_floor(name, robot_name):
+def test_every_fall_retargets_within_limits_above_the_floor_and_clear_of_itself(name, robot_name):
     robot = load_robot(robot_name)
     seq = _seq(name, robot_name, "placo")
     report = QualityReport.from_dict(seq.diagnostics)
     q = seq.targets
     assert report.joint_limit_violations == 0
     assert (q >= robot.lower - 1e-12).all() and (q <= robot.upper + 1e-12).all()
-    assert report.lowest_point_after_lift_m > -0.005
+    # the floor is a constraint of the IK: nothing is lifted afterwards, no shape is in the floor
+    assert not report.floor_lifted and report.floor_penetration_frames == 0
+    assert report.lowest_point_m > -0.005 and report.floor_penetration_max_m < 0.005
+    # limbs come into contact no faster than the limit (1 % for the IK's linearisation)
+    assert all(c.approach_speed_max <= 1.01 * report.max_floor_approach_speed for c in report.floor_contact.values())
     assert report.speed_limit_violations == 0
     speeds = np.abs(np.diff(q, axis=0)) / np.diff(seq.times)[:, None]
     assert (speeds <= robot.speed_limit * (1 + 1e-6)).all()
@@ -66,9 +70,8 @@ def test_every_fall_retargets_within_limits_and_above_the_floor(name, robot_name
         np.testing.assert_allclose(q[:, robot.index(follower)], q[:, robot.index(leader)], atol=1e-6)
     # the robot follows the human: mean keypoint error below 15 % of the robot's height
     assert report.keypoint_error.mean < 0.15 * robot_height(robot)
-    assert report.self_collisions is not None
-    for c in report.self_collisions:
-        assert c.bodies == tuple(sorted(c.bodies)) and 0 < c.frames <= len(q) and 0 <= c.first_frame < len(q)
+    # self-collisions are avoided by the IK: the simulator's own collision model finds none
+    assert report.self_collisions == () and report.self_collision_frames == 0
 
 
 @pytest.mark.parametrize("robot_name", ["nao", "h1"])
@@ -81,6 +84,7 @@ def test_placo_and_pink_agree(name, robot_name):
     a, b = _seq(name, robot_name, "placo"), _seq(name, robot_name, "pink")
     pink_report = QualityReport.from_dict(b.diagnostics)
     assert pink_report.joint_limit_violations == 0 and pink_report.speed_limit_violations == 0
+    assert pink_report.floor_penetration_frames == 0 and pink_report.floor_penetration_max_m < 0.005
     assert pink_report.self_collisions is None  # not checked
     dist = np.linalg.norm(sequence_frame_positions(robot, a) - sequence_frame_positions(robot, b), axis=2)
     assert dist.mean() < 0.03 * robot_height(robot)
@@ -182,12 +186,15 @@ def test_keyframes_keep_their_base_and_a_designed_sequence_has_none(tmp_path, na
 
 def _report(**changes) -> QualityReport:
     errors = KeypointErrors((0.01, 0.02, 0.03), (0.02, 0.03, 0.04), 0.04, 0.02, {"pelvis": 0.01, "head": 0.04})
+    contact = {"hands": FloorContact(1, 2, 1, 0.5), "feet": FloorContact(3, 3, 3, 0.25),
+               "body": FloorContact(0, 1, 0, 0.0)}
     report = QualityReport(frames=3, dt_s=0.01, keypoint_error=errors, joint_limit_violations=0,
                            joint_limit_margin_min_rad={"A": 0.5, "B": 0.01234},
                            peak_speed_over_limit={"A": 0.5, "B": 1.25}, speed_limit_violations=2,
-                           floor_lift_max_m=0.0123, floor_lift_frames=2,
-                           lowest_point_after_lift_m=0.0004, ik_seconds=0.5, ik_frames_per_second=6.0,
-                           self_collisions=(SelfCollision(("LThigh", "RThigh"), 2, 1),))
+                           floor_penetration_max_m=0.0123, floor_penetration_frames=2,
+                           lowest_point_m=-0.0123, ik_seconds=0.5, ik_frames_per_second=6.0,
+                           self_collisions=(SelfCollision(("LThigh", "RThigh"), 2, 1),), self_collision_frames=2,
+                           floor_contact=contact, max_floor_approach_speed=1.0)
     return replace(report, **changes)
 
 
@@ -196,15 +203,18 @@ def test_quality_report_round_trip_and_summary(tmp_path):
     report = QualityReport.from_dict(seq.diagnostics)
     assert json.dumps(report.as_dict()) == json.dumps(dict(seq.diagnostics))  # the file's JSON, key order included
     assert QualityReport.from_dict(_report().as_dict()) == _report()
-    assert QualityReport.from_dict(_report(self_collisions=None).as_dict()).self_collisions is None
+    unchecked = QualityReport.from_dict(_report(self_collisions=None, self_collision_frames=None).as_dict())
+    assert unchecked.self_collisions is None and unchecked.self_collision_frames is None
     assert _report().summary_lines() == [
         "keypoint error after scaling: mean 20.0 mm, worst 40.0 mm (head)",
         "joint-limit violations: 0; smallest margin 0.0123 rad",
         "peak joint speed: 1.25 × limit (B); speed-limit violations: 2",
-        "floor: robot lifted by up to 12.3 mm in 2 frames; lowest point 0.4 mm",
-        "self-collisions: LThigh–RThigh (2 frames)",
+        "floor: deepest point 12.3 mm below, 2 frames more than 5 mm; lowest point -12.3 mm",
+        "frames on the floor, robot/human (both): hands 1/2 (1), feet 3/3 (3), body 0/1 (0)",
+        "fastest speed into the floor: hands 0.50, feet 0.25, body 0.00 m/s (limit 1.00 m/s)",
+        "self-collisions: LThigh–RThigh (2 frames) in 2 frames",
     ]
-    assert _report(self_collisions=()).summary_lines()[-1] == "self-collisions: none"
+    assert _report(self_collisions=(), self_collision_frames=0).summary_lines()[-1] == "self-collisions: none"
     d = _report().as_dict()
     del d["speed_limit_violations"]
     with pytest.raises(RetargetError, match="diagnostics: the quality report lacks field 'speed_limit_violations'"):
@@ -263,7 +273,7 @@ def test_seed_command(tmp_path):
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-2000:]
     assert "1 fall(s) found" in res.stdout and "retargeted frames 46..108 onto nao with placo" in res.stdout
-    assert "joint-limit violations: 0" in res.stdout
+    assert "joint-limit violations: 0" in res.stdout and "0 frames more than 5 mm" in res.stdout
     seq = load_sequence(tmp_path / "fall.json")
     assert len(seq.keyframes) == 6 and len(seq.base.position) == len(seq.times) == 63
     res = subprocess.run([*cli, "--list", "-o", str(tmp_path / "listed.json")], capture_output=True, text=True)

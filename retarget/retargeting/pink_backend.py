@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pink
 import pinocchio as pin
+from pink.exceptions import NoSolutionFound
 from pink.limits import ConfigurationLimit, Limit, VelocityLimit
 from pink.tasks import FrameTask, JointCouplingTask, PostureTask
 
@@ -43,6 +44,7 @@ class CollisionLimit(Limit):
         self.joints = np.array([[self.geom.geometryObjects[p.first].parentJoint,
                                  self.geom.geometryObjects[p.second].parentJoint] for p in self.geom.collisionPairs],
                                dtype=int).reshape(-1, 2)
+        self.relaxed = False  # bounds no tighter than 0: "no deeper", feasible whenever the posture is in its limits
 
     def compute_qp_inequalities(self, configuration: pink.Configuration, dt: float
                                 ) -> tuple[np.ndarray, np.ndarray] | None:
@@ -63,8 +65,8 @@ class CollisionLimit(Limit):
                 h.append(low[k, 2] - f.floor[k])
         pin.updateGeometryPlacements(model, data, self.geom, self.geom_data)
         margin = f.params.self_margin
-        for k in f.pairs:
-            pin.computeDistance(self.geom, self.geom_data, int(k))
+        for k in f.pairs.tolist():
+            pin.computeDistance(self.geom, self.geom_data, k)
             res = self.geom_data.distanceResults[k]
             d = res.min_distance
             if d - margin >= f.reach:
@@ -75,7 +77,7 @@ class CollisionLimit(Limit):
             if length < 1e-12:
                 continue
             n = n / length if d >= 0 else -n / length  # inside an overlap the witnesses point the other way
-            ja, jb = (int(j) for j in self.joints[k])
+            ja, jb = self.joints[k].tolist()
             row = (_point_rows(pin.getJointJacobian(model, data, jb, WORLD), data.oMi[jb].translation, pB[None],
                                n[None])
                    - _point_rows(pin.getJointJacobian(model, data, ja, WORLD), data.oMi[ja].translation, pA[None],
@@ -84,7 +86,8 @@ class CollisionLimit(Limit):
             h.append([d - margin])
         if not G:
             return None
-        return np.vstack(G), np.concatenate(h)
+        bounds = np.concatenate(h)
+        return np.vstack(G), np.maximum(bounds, 0.0) if self.relaxed else bounds
 
 
 class PinkIK:
@@ -122,6 +125,22 @@ class PinkIK:
         self.couplings = [JointCouplingTask([follower, leader], [1.0, -1.0], cost=1.0, configuration=self.conf)
                           for follower, leader in self.robot.couplings]
 
+    def _step(self, h: float) -> np.ndarray:
+        """One QP step of h s: the velocity (nv,). Where shapes are already too deep in each other or the floor for
+        the limits to get them out in one step, the step only keeps them from going deeper."""
+        def qp() -> np.ndarray:
+            return pink.solve_ik(self.conf, self.tasks, h, solver="daqp", limits=self.limits,
+                                 constraints=self.couplings or None, safety_break=False)
+
+        try:
+            return qp()
+        except NoSolutionFound:
+            self.collisions.relaxed = True
+            try:
+                return qp()
+            finally:
+                self.collisions.relaxed = False
+
     def solve(self, targets: FrameTargets, dt: float, iterations: int = 2) -> tuple[np.ndarray, np.ndarray,
                                                                                      np.ndarray]:
         """Track one frame's targets over `dt` s in `iterations` steps; returns the base position (3,) m, base
@@ -140,9 +159,7 @@ class PinkIK:
         while True:
             h = dt / iterations
             for _ in range(iterations):
-                v = pink.solve_ik(self.conf, self.tasks, h, solver="daqp", limits=self.limits,
-                                  constraints=self.couplings or None, safety_break=False)
-                self.conf.integrate_inplace(v, h)
+                self.conf.integrate_inplace(self._step(h), h)
             if iterations >= MAX_ITERATIONS or not frame.in_floor(self.conf.data):
                 break
             self.conf.update(q_start)  # solve the frame again in smaller steps (see constraints)

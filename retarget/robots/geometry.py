@@ -2,10 +2,10 @@
 that knows the kinds), the lowest point of the shapes over a trajectory, the collision model the IK keeps apart,
 and the self-collision check.
 
-A shape's lowest point is the lowest of its floor pieces (`FloorPiece`): points or spheres (box corners, a
-sphere, a capsule's two end spheres) and discs (a cylinder's two end faces), each exact, so the lowest point of
-any shape is exact. A shape resting on a face or a side has several pieces at the floor, which keeps a linearised
-floor constraint from tipping it into the floor about one corner.
+A shape's lowest point is the lowest of its floor pieces (`FloorPiece`): points or spheres (box corners, a mesh's
+hull vertices, a sphere, a capsule's two end spheres) and discs (a cylinder's two end faces), each exact, so the
+lowest point of any shape is exact. A shape resting on a face or a side has several pieces at the floor, which
+keeps a linearised floor constraint from tipping it into the floor about one corner.
 
 Self-collision pairs are those the simulator collides: links with shapes, less pairs joined through shapeless links
 (`Robot.adjacent_shaped_links`) and pairs overlapping in the standing posture (`standing_overlaps`).
@@ -69,6 +69,18 @@ def _points(flat: tuple[float, ...]) -> coal.StdVec_Vec3s:
     out = coal.StdVec_Vec3s()
     out.extend(list(np.reshape(flat, (-1, 3))))
     return out
+
+
+def _hull(size: tuple[float, ...]) -> np.ndarray:
+    """(K, 3) a mesh's hull vertices (m, shape frame) from its flattened `Shape.size`."""
+    return np.reshape(np.asarray(size, dtype=float), (-1, 3))
+
+
+def _convex(size: tuple[float, ...]) -> coal.ConvexBase:
+    """A mesh's convex hull as a coal object."""
+    points = coal.StdVec_Vec3s()
+    points.extend(list(_hull(size)))
+    return coal.Convex.convexHull(points, False, None)
 
 
 SHAPE_KINDS: Mapping[str, ShapeKind] = MappingProxyType({
