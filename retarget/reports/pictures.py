@@ -58,6 +58,7 @@ class KeyFrame:
 
     @property
     def caption(self) -> str:
+        """What the frame shows, in a line: time, event, for impacts their links and speeds."""
         if self.kind == "impact":
             return f"{self.time:.3f} s: " + ", ".join(f"{i.link} hits at {i.speed:.2f} m/s" for i in self.impacts)
         return {"trigger": f"{self.time:.3f} s: trigger", "rest": f"{self.time:.3f} s: at rest",
@@ -68,15 +69,13 @@ class KeyFrame:
 class FallPictures:
     """The pictures of a report's scored falls (`labels`, report order). strips: per fall its key frames and their
     JPEG images; animation: GIF bytes of the falls side by side; bodymaps: per fall an RGB image (H, W, 3) uint8
-    on the scale 0..damage_max of `joint_damage` (DAMAGE_CMAP); the filmstrip camera, the OpenGL backend and the
-    time it all took (s)."""
+    on the scale 0..damage_max of `link_damage` (DAMAGE_CMAP); the OpenGL backend and the time it all took (s)."""
 
     labels: list[str]
     strips: list[list[tuple[KeyFrame, bytes]]]
     animation: bytes
     bodymaps: list[np.ndarray]
     damage_max: float
-    camera: OrbitCamera
     backend: str
     seconds: float
 
@@ -175,6 +174,7 @@ class _Scene:
                       for link in shaped_links(robot)}
 
     def pose(self, qpos: np.ndarray) -> None:
+        """Set the full MuJoCo state's positions (nq,) and compute the kinematics the renderer reads."""
         self.data.qpos[:] = qpos
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_camlight(self.model, self.data)
@@ -297,8 +297,7 @@ def draw_pictures(robot: Robot, falls: list[ScoredFall]) -> FallPictures:
     scene = _Scene(robot, falls[0].result.meta["timestep_s"])
     keys = [key_frames(f) for f in falls]
     rows = _animation_rows(falls, [k[-1].time for k in keys])
-    camera = _fall_camera(scene, falls, [np.concatenate([[kf.row for kf in k], r]) for k, r in zip(keys, rows)])
-    cam = camera.mjv()
+    cam = _fall_camera(scene, falls, [np.concatenate([[kf.row for kf in k], r]) for k, r in zip(keys, rows)]).mjv()
     with OffscreenRenderer(scene.model, scene.model.vis.global_.offwidth, scene.model.vis.global_.offheight,
                            reflection=False) as renderer:
         strips = [[(kf, _jpeg(scene.shot(renderer, f.result.state_qpos[kf.row],
@@ -307,5 +306,5 @@ def draw_pictures(robot: Robot, falls: list[ScoredFall]) -> FallPictures:
         animation = _animation(scene, renderer, robot, falls, rows, cam)
         bodymaps, vmax = _bodymaps(scene, renderer, robot, falls)
         backend = renderer.backend
-    return FallPictures([f.label for f in falls], strips, animation, bodymaps, vmax, camera, backend,
+    return FallPictures([f.label for f in falls], strips, animation, bodymaps, vmax, backend,
                         time.perf_counter() - t_start)

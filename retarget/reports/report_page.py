@@ -57,8 +57,8 @@ figure{margin:0}figcaption{font-size:12px;color:#444}.strip figcaption{max-width
 """
 
 
-def _fmt(v: float | None, digits: int = 4) -> str:
-    return "n/a" if v is None else f"{v:.{digits}g}"
+def _fmt(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:.4g}"
 
 
 def _img(data: bytes, kind: str, alt: str, style: str = "max-width:100%") -> str:

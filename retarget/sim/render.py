@@ -62,11 +62,14 @@ class OffscreenRenderer:
             raise ValueError(f"{width}×{height} exceeds the model's offscreen buffer "
                              f"{model.vis.global_.offwidth}×{model.vis.global_.offheight}")
         backend = gl_backend()
+        self._gl = None
         try:
             self._gl = importlib.import_module(f"mujoco.{backend}").GLContext(width, height)
             self._gl.make_current()
             self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
         except Exception as exc:  # a missing library, no device, a refused context: all mean "cannot render here"
+            if self._gl is not None:
+                self._gl.free()
             raise RenderUnavailable(f"OpenGL backend {backend} failed: {type(exc).__name__}: {exc}") from exc
         self.backend = backend
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
