@@ -2,8 +2,10 @@
 
 - Quaternions are w-x-y-z everywhere (MuJoCo's order); scipy and Pinocchio use x-y-z-w: convert only here.
 - Roll-pitch-yaw (URDF `rpy`) is the fixed-axis x-y-z sequence: R = Rz(yaw) Ry(pitch) Rx(roll).
-- Collision shapes are URDF primitives: box (size x, y, z m), sphere (radius m), cylinder (radius, length m, along
-  the shape's z axis); their extent along the world vertical is computed here for every consumer.
+- Collision shapes are URDF shapes: box (size x, y, z m), sphere (radius m), cylinder and capsule (radius, length m,
+  along the shape's z axis; a capsule's length is its cylinder's, between the centres of its end hemispheres), and
+  mesh, collided as its convex hull (`Shape.hull`, vertices in the shape's frame); their extent along the world
+  vertical is computed here for every consumer.
 - Recorded simulation rows (`retarget.sim.result.SimResult`): row k holds the state after step k and the sensors
   computed at the start of step k, i.e. at the state of row k - 1 (as `mujoco.rollout` records them). The state
   row that a sensor row describes is `state_row(k)`.
@@ -17,7 +19,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-SHAPE_KINDS = ("box", "sphere", "cylinder")
+SHAPE_KINDS = ("box", "sphere", "cylinder", "capsule", "mesh")
 
 
 def quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
@@ -72,33 +74,39 @@ def tilt_deg(quat_wxyz) -> float:
     return math.degrees(math.acos(zz))
 
 
-def shape_half_height(shape, up_shape: np.ndarray) -> np.ndarray:
-    """(T,) half extent (m) along the world vertical of a primitive shape whose world rotation has z row
-    `up_shape` (T, 3)."""
+def shape_vertical_extent(shape, up_shape: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(T,) lowest and (T,) highest offsets (m) along the world vertical of a shape's points from the shape's origin,
+    for world rotations of the shape whose z rows are `up_shape` (T, 3) (the vertical in the shape's frame)."""
     up_shape = np.atleast_2d(up_shape)
+    if shape.kind == "mesh":
+        heights = up_shape @ shape.hull.T  # (T, K)
+        return heights.min(axis=1), heights.max(axis=1)
     if shape.kind == "sphere":
-        return np.full(len(up_shape), shape.size[0])
-    if shape.kind == "box":
-        return 0.5 * np.abs(up_shape) @ np.asarray(shape.size)
-    if shape.kind == "cylinder":
+        half = np.full(len(up_shape), shape.size[0])
+    elif shape.kind == "box":
+        half = 0.5 * np.abs(up_shape) @ np.asarray(shape.size)
+    elif shape.kind in ("cylinder", "capsule"):
         r, h = shape.size
         az = np.abs(up_shape[:, 2])
-        return 0.5 * h * az + r * np.sqrt(np.maximum(0.0, 1.0 - az * az))
-    raise ValueError(f"unknown shape kind {shape.kind!r}: expected one of {SHAPE_KINDS}")
+        rim = r if shape.kind == "capsule" else r * np.sqrt(np.maximum(0.0, 1.0 - az * az))
+        half = 0.5 * h * az + rim
+    else:
+        raise ValueError(f"unknown shape kind {shape.kind!r}: expected one of {SHAPE_KINDS}")
+    return -half, half
 
 
 def shape_top_z(T_world_link: np.ndarray, shape) -> float:
-    """Highest world z (m) of a primitive shape on a link at pose `T_world_link` (4, 4)."""
+    """Highest world z (m) of a shape on a link at pose `T_world_link` (4, 4)."""
     R = T_world_link[:3, :3] @ rpy_matrix(shape.rpy)
     c = T_world_link[:3, :3] @ np.array(shape.xyz) + T_world_link[:3, 3]
-    return float(c[2] + shape_half_height(shape, R[2])[0])
+    return float(c[2] + shape_vertical_extent(shape, R[2])[1][0])
 
 
 def shape_lowest_z(shape, link_pos: np.ndarray, link_quat_wxyz: np.ndarray) -> np.ndarray:
-    """(T,) lowest world z (m) of a primitive shape on a link at positions (T, 3) and orientations (T, 4)."""
+    """(T,) lowest world z (m) of a shape on a link at positions (T, 3) and orientations (T, 4)."""
     up = up_row(link_quat_wxyz)
-    centre_z = np.asarray(link_pos)[:, 2] + up @ np.asarray(shape.xyz)
-    return centre_z - shape_half_height(shape, up @ rpy_matrix(shape.rpy))
+    origin_z = np.asarray(link_pos)[:, 2] + up @ np.asarray(shape.xyz)
+    return origin_z + shape_vertical_extent(shape, up @ rpy_matrix(shape.rpy))[0]
 
 
 def state_row(sensor_rows: np.ndarray) -> np.ndarray:

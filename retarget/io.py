@@ -8,6 +8,7 @@ import json
 import os
 import platform
 import tempfile
+from collections.abc import Callable
 from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
@@ -41,6 +42,17 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    return path
+
+
+def derived_file(kind: str, source: bytes, suffix: str, derive: Callable[[bytes], bytes]) -> Path:
+    """The file `derive(source)` (a URDF stripped for Pinocchio, a mesh converted for MuJoCo), written once per
+    `source` content into the user's cache folder (`XDG_CACHE_HOME` or ~/.cache, then retarget/`kind`/, named by the
+    source's SHA-256 and `suffix`)."""
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "retarget" / kind
+    path = cache / f"{hashlib.sha256(source).hexdigest()[:24]}{suffix}"
+    if not path.is_file():
+        write_bytes_atomic(path, derive(source))
     return path
 
 

@@ -1,6 +1,7 @@
 """Write robots/nao/nao.urdf and robots/h1/h1.urdf from the figures in robots/*/README.md.
 
-The URDFs are the single source of kinematics, inertia, limits and collision shapes; this script is how
+The URDFs are the single source of kinematics, inertia, limits and collision shapes (boxes, spheres, cylinders and
+capsules); this script is how
 they were written, so the tables below are the figures and the XML is derived.  Run
 ``python robots/generate.py`` after changing a figure; ``tests/test_robot_files.py`` checks that the
 committed URDFs equal this script's output.
@@ -27,7 +28,7 @@ class Link:
     com: tuple[float, float, float] = (0.0, 0.0, 0.0)
     # (ixx, iyy, izz, ixy, ixz, iyz)
     inertia: tuple[float, float, float, float, float, float] = (0.0,) * 6
-    # (kind, size, xyz, rpy): kind in box|sphere|cylinder; size as URDF wants it
+    # (kind, size, xyz, rpy): kind in box|sphere|cylinder|capsule; size as URDF wants it
     shapes: list[tuple[str, tuple[float, ...], tuple[float, ...], tuple[float, ...]]] = field(
         default_factory=list
     )
@@ -52,11 +53,39 @@ class Joint:
 
 
 def _f(x: float) -> str:
-    return f"{x:.15g}"
+    return f"{x + 0.0:.15g}"  # + 0.0: no "-0"
 
 
 def _v(xs: tuple[float, ...]) -> str:
     return " ".join(_f(x) for x in xs)
+
+
+Shape = tuple[str, tuple[float, ...], tuple[float, ...], tuple[float, ...]]
+
+
+def capsule(a: tuple[float, float, float], b: tuple[float, float, float], radius: float) -> Shape:
+    """A capsule of `radius` (m) whose end hemispheres are centred at a and b (3,) m (MuJoCo's `fromto`)."""
+    d = [q - p for p, q in zip(a, b)]
+    length = math.sqrt(sum(x * x for x in d))
+    ux, uy, uz = (x / length for x in d)
+    if uz < 0:  # a capsule is the same from either end: a vertical one needs no rotation
+        ux, uy, uz = -ux, -uy, -uz
+    # rpy turning z onto the axis: R = Ry(pitch) Rx(roll) takes z to (cos roll sin pitch, -sin roll, cos roll cos pitch)
+    rpy = (-math.asin(uy), math.atan2(ux, uz), 0.0)
+    return "capsule", (radius, length), tuple((p + q) / 2 for p, q in zip(a, b)), rpy
+
+
+def limb(end: tuple[float, float, float], radius: float) -> Shape:
+    """A capsule of `radius` (m) along a link from its origin (the joint) to `end` (3,) m, its surface touching both."""
+    norm = math.sqrt(sum(x * x for x in end))
+    inset = [radius * x / norm for x in end]
+    return capsule(tuple(inset), tuple(x - i for x, i in zip(end, inset)), radius)
+
+
+def mirror(shapes: list[Shape]) -> list[Shape]:
+    """The shapes mirrored through the x-z plane (the other side's link): y negated, roll and yaw negated (each
+    kind is symmetric about its own x-z plane)."""
+    return [(k, s, (x, -y, z), (-r, p, -w)) for k, s, (x, y, z), (r, p, w) in shapes]
 
 
 def urdf_text(name: str, links: list[Link], joints: list[Joint], header: str) -> str:
@@ -79,8 +108,8 @@ def urdf_text(name: str, links: list[Link], joints: list[Joint], header: str) ->
                 geo = f'<box size="{_v(size)}"/>'
             elif kind == "sphere":
                 geo = f'<sphere radius="{_f(size[0])}"/>'
-            else:
-                geo = f'<cylinder radius="{_f(size[0])}" length="{_f(size[1])}"/>'
+            else:  # cylinder or capsule (MuJoCo's URDF extension: length of the part between the end hemispheres)
+                geo = f'<{kind} radius="{_f(size[0])}" length="{_f(size[1])}"/>'
             for tag in ("visual", "collision"):
                 out += [
                     f"    <{tag}>",
@@ -171,6 +200,16 @@ UPPER_ARM, ELBOW_OFFSET_Y, LOWER_ARM = 0.105, 0.015, 0.05595
 HAND_OFFSET_X, HAND_OFFSET_Z = 0.05775, 0.01231
 HIP_OFFSET_Y, HIP_OFFSET_Z = 0.050, 0.085
 THIGH, TIBIA, FOOT_HEIGHT = 0.100, 0.1029, 0.04519
+# Points of the shells (m): the top camera (ros-naoqi V5 URDF CameraTop, torso frame at the zero pose) and the head's
+# top touch sensor (HeadTouchMiddle, above the HeadPitch axis); the torso's depth (SimRobot's torso box).
+CAMERA_TOP_X, CAMERA_TOP_Z, HEAD_TOP_Z = 0.05871, 0.19014, 0.1099
+TORSO_DEPTH = 0.10
+# The head sphere reaches the top camera in front, the top touch sensor above and the torso's back behind.
+HEAD_RADIUS = (CAMERA_TOP_X + TORSO_DEPTH / 2) / 2
+HEAD_CENTRE = (CAMERA_TOP_X - HEAD_RADIUS, 0.0, HEAD_TOP_Z - HEAD_RADIUS)
+# Limb capsules from joint to joint, radii from SimRobot's limb boxes (thigh and tibia 70 mm, upper arm 50 mm,
+# forearm 47 mm across).
+LEG_RADIUS, UPPER_ARM_RADIUS, FOREARM_RADIUS = 0.035, 0.025, 0.0235
 
 
 def _nao_joint(name: str, parent: str, child: str, xyz, axis) -> Joint:
@@ -188,20 +227,20 @@ def nao() -> tuple[list[Link], list[Joint]]:
     links = [
         Link("torso", 1.04956, (-0.00413, 0.0, 0.04342),
              (0.00308361, 0.0028835, 0.0015924, 1.43116e-05, -3.30211e-05, -2.70793e-05),
-             [("box", (0.10, 0.12, 0.19), (0.0, 0.0, 0.02), (0, 0, 0))]),
+             [("box", (TORSO_DEPTH, 0.12, 0.19), (0.0, 0.0, 0.02), (0, 0, 0))]),
         Link("Neck", 0.07842, (-1e-05, 0.0, -0.02742),
              (1.60324e-05, 1.70394e-05, 5.53372e-06, 1.57e-09, 3.16276e-09, -5.295e-08)),
         Link("Head", 0.60533, (-0.00112, 0.0, 0.05258),
              (0.000957766, 0.000816836, 0.000984976, 8.78814e-06, 5.33702e-06, -2.99579e-05),
-             [("sphere", (0.062,), (0.0, 0.0, 0.055), (0, 0, 0))]),
+             [("sphere", (HEAD_RADIUS,), HEAD_CENTRE, (0, 0, 0))]),
         Link("pelvis"), Link("CameraTop"), Link("l_sole"), Link("r_sole"), Link("l_gripper"), Link("r_gripper"),
     ]
     shapes = {
-        "Thigh": [("box", (0.07, 0.07, 0.09), (0.0, 0.0, -0.05), (0, 0, 0))],
-        "Tibia": [("box", (0.07, 0.07, 0.09), (0.0, 0.0, -0.05), (0, 0, 0))],
+        "Thigh": [limb((0, 0, -THIGH), LEG_RADIUS)],
+        "Tibia": [limb((0, 0, -TIBIA), LEG_RADIUS)],
         "ankle": [("box", (0.15, 0.075, 0.03), (0.02, 0.0, -(FOOT_HEIGHT - 0.015)), (0, 0, 0))],
-        "Bicep": [("cylinder", (0.025, 0.09), (0.05, 0.0, 0.0), (0, HALF_PI, 0))],
-        "ForeArm": [("cylinder", (0.0235, 0.05), (0.028, 0.0, 0.0), (0, HALF_PI, 0))],
+        "Bicep": [limb((UPPER_ARM, 0, 0), UPPER_ARM_RADIUS)],
+        "ForeArm": [limb((LOWER_ARM, 0, 0), FOREARM_RADIUS)],
         "wrist": [("box", (0.08, 0.05, 0.05), (0.04, 0.0, -0.005), (0, 0, 0))],
     }
     for table in (NAO_LEFT, NAO_RIGHT):
@@ -209,13 +248,13 @@ def nao() -> tuple[list[Link], list[Joint]]:
             key = name[1:] if name[0] in "LR" else name[2:]
             sh = list(shapes.get(key, []))
             if name[0] == "r" or name[0] == "R":
-                sh = [(k, s, (x, -y, z), r) for k, s, (x, y, z), r in sh]
+                sh = mirror(sh)
             links.append(Link(name, mass, com, inertia, sh))
 
     joints = [
         _nao_joint("HeadYaw", "torso", "Neck", (0, 0, NECK_OFFSET_Z), (0, 0, 1)),
         _nao_joint("HeadPitch", "Neck", "Head", (0, 0, 0), (0, 1, 0)),
-        Joint("CameraTop_joint", "Head", "CameraTop", (0.05871, 0.0, 0.19014 - NECK_OFFSET_Z), fixed=True),
+        Joint("CameraTop_joint", "Head", "CameraTop", (CAMERA_TOP_X, 0.0, CAMERA_TOP_Z - NECK_OFFSET_Z), fixed=True),
         Joint("pelvis_joint", "torso", "pelvis", (0.0, 0.0, -HIP_OFFSET_Z), fixed=True),
     ]
     for s, sign, lo in (("L", 1.0, "l"), ("R", -1.0, "r")):
@@ -300,7 +339,9 @@ def h1() -> tuple[list[Link], list[Joint]]:
     """The Unitree H1 model: 19 revolute joints, Unitree's joint and link names, primitive shapes."""
     y90 = (0.0, HALF_PI, 0.0)
     x90 = (HALF_PI, 0.0, 0.0)
-    shapes = {
+    # The mass model: the solids each link's mass is spread over (uniform density) for its CoM and inertia. They are
+    # the first collision shapes of this model, kept so that the dynamics stay those the H1 figures were made with.
+    solids = {
         "pelvis": [("cylinder", (0.05, 0.2), (0.0, 0.0, -0.05), x90)],
         "hip_yaw": [("cylinder", (0.06, 0.07), (-0.067, 0.0, 0.0), (0, 0, 0))],
         "hip_roll": [("cylinder", (0.05, 0.06), (0.0, 0.0, 0.0), y90)],
@@ -317,13 +358,32 @@ def h1() -> tuple[list[Link], list[Joint]]:
         "elbow": [("cylinder", (0.025, 0.28), (0.14, 0.0, -0.0075), y90),
                   ("sphere", (0.033,), (0.28, 0.0, -0.015), (0, 0, 0))],
     }
+    # The collision shapes: menagerie's primitives (left side; capsules by their end centres). The torso link's
+    # shapes keep their order (robot.json's valuable parts name them by index): box, head capsule, helmet.
+    foot = 0.014
+    shapes = {
+        "pelvis": [capsule((0, -0.1, -0.05), (0, 0.1, -0.05), 0.05)],
+        "hip_yaw": [("cylinder", (0.06, 0.07), (-0.067, 0.0, 0.0), y90)],
+        "hip_roll": [("cylinder", (0.05, 0.06), (0.0, -0.02, 0.0), x90)],
+        "hip_pitch": [capsule((0.02, 0, -0.4), (-0.02, 0, 0.02), 0.03), capsule((0.02, 0, -0.4), (0.02, 0, 0.02), 0.03),
+                      ("cylinder", (0.05, 0.04), (0.0, -0.07, 0.0), x90)],
+        "knee": [capsule((0.02, 0, -0.4), (0.02, 0, 0), 0.025), ("sphere", (0.05,), (0.0, 0.0, -0.115), (0, 0, 0))],
+        "ankle": [capsule((-0.035, 0, -0.056), (0.02, 0, -0.045), foot),
+                  capsule((0.02, 0, -0.045), (0.115, 0, -0.056), foot),
+                  capsule((0.14, -0.03, -0.056), (0.14, 0.03, -0.056), foot)],
+        "torso_link": [("box", (0.14, 0.2, 0.44), (0.0, 0.0, 0.25), (0, 0, 0)),
+                       capsule((0.05, 0, 0.6), (0.05, 0, 0.68), 0.06),
+                       ("sphere", (0.073,), (0.045, 0.0, 0.68), (0, 0, 0))],
+        "shoulder_pitch": [],
+        "shoulder_roll": [capsule((0, 0.01, 0.008), (0, -0.07, -0.02), 0.04)],
+        "shoulder_yaw": [capsule((0, 0, 0.15), (0, 0, -0.2), 0.03)],
+        "elbow": [capsule((0, 0, 0), (0.28, 0, -0.015), 0.025), ("sphere", (0.033,), (0.28, 0.0, -0.015), (0, 0, 0))],
+    }
 
-    def link(key: str, name: str, mirror: bool) -> Link:
-        sh = shapes[key]
-        if mirror:
-            sh = [(k, s, (x, -y, z), r) for k, s, (x, y, z), r in sh]
-        com, inertia = shape_inertial(H1_MASS[key], sh)
-        return Link(name, H1_MASS[key], com, inertia, sh)
+    def link(key: str, name: str, mirrored: bool) -> Link:
+        side = mirror if mirrored else list
+        com, inertia = shape_inertial(H1_MASS[key], side(solids[key]))
+        return Link(name, H1_MASS[key], com, inertia, side(shapes[key]))
 
     links = [link("pelvis", "pelvis", False), link("torso_link", "torso_link", False),
              Link("head_link"), Link("imu_link")]

@@ -9,6 +9,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering (before anythin
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from retarget.robots.model import load_robot
@@ -95,3 +96,99 @@ def write_robot(folder: Path, meta: dict | None = None, urdf: str | None = None)
 @pytest.fixture
 def tiny_robot_dir(tmp_path):
     return write_robot(tmp_path / "tiny")
+
+
+def box_corners(size: tuple[float, float, float]) -> np.ndarray:
+    """(8, 3) corners (m) of a box of full sizes (x, y, z) centred on the origin."""
+    return np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]) * np.asarray(size) / 2
+
+
+def box_triangles(size: tuple[float, float, float]) -> np.ndarray:
+    """(12, 3, 3) triangles of a box's surface (full sizes m, centred on the origin)."""
+    v = box_corners(size)
+    quads = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    return np.array([v[[a, b, c]] for a, b, c, d in quads] + [v[[a, c, d]] for a, b, c, d in quads])
+
+
+def write_binary_stl(path: Path, triangles: np.ndarray) -> None:
+    """Triangles (F, 3, 3) as a binary STL file (80-byte header, count, per triangle normal, corners, attribute)."""
+    rec = np.zeros(len(triangles), dtype=np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]))
+    rec["v"] = triangles
+    path.write_bytes(b"binary STL written by the tests".ljust(80) + len(triangles).to_bytes(4, "little")
+                     + rec.tobytes())
+
+
+def write_ascii_stl(path: Path, triangles: np.ndarray) -> None:
+    """Triangles (F, 3, 3) as an ASCII STL file."""
+    lines = ["solid test"]
+    for t in triangles:
+        lines += ["  facet normal 0 0 0", "    outer loop",
+                  *(f"      vertex {x:.17g} {y:.17g} {z:.17g}" for x, y, z in t), "    endloop", "  endfacet"]
+    path.write_text("\n".join(lines + ["endsolid test"]) + "\n")
+
+
+def icosphere_obj(path: Path) -> np.ndarray:
+    """Write a unit icosahedron with each face split in four (42 vertices on the unit sphere) as an OBJ file;
+    returns its vertices (42, 3)."""
+    g = (1 + 5 ** 0.5) / 2
+    v = [(-1, g, 0), (1, g, 0), (-1, -g, 0), (1, -g, 0), (0, -1, g), (0, 1, g), (0, -1, -g), (0, 1, -g),
+         (g, 0, -1), (g, 0, 1), (-g, 0, -1), (-g, 0, 1)]
+    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2), (10, 7, 6),
+             (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10),
+             (8, 6, 7), (9, 8, 1)]
+    verts = [np.array(p, dtype=float) / np.linalg.norm(p) for p in v]
+    mid: dict[tuple[int, int], int] = {}
+
+    def midpoint(a: int, b: int) -> int:
+        key = (min(a, b), max(a, b))
+        if key not in mid:
+            m = verts[a] + verts[b]
+            verts.append(m / np.linalg.norm(m))
+            mid[key] = len(verts) - 1
+        return mid[key]
+
+    split = []
+    for a, b, c in faces:
+        ab, bc, ca = midpoint(a, b), midpoint(b, c), midpoint(c, a)
+        split += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+    lines = ["# icosphere written by the tests"] + [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in verts]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in split]
+    path.write_text("\n".join(lines) + "\n")
+    return np.array(verts)
+
+
+HEAD_RADIUS_M = 0.05  # the mesh robot's head: the unit icosphere scaled to this radius
+ARM = """  <link name="arm_{s}"><inertial><origin xyz="0 0 -0.06"/><mass value="0.2"/>
+    <inertia ixx="0.0003" ixy="0" ixz="0" iyy="0.0003" iyz="0" izz="0.00005"/></inertial>
+    <collision><origin xyz="0 0 -0.06"/><geometry><capsule radius="0.02" length="0.08"/></geometry></collision></link>
+  <joint name="shoulder_{s}" type="revolute"><parent link="body"/><child link="arm_{s}"/><origin xyz="0 {y} 0.18"/>
+    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="5" velocity="8"/></joint>
+"""
+
+
+def write_mesh_robot(folder: Path) -> Path:
+    """The small robot of `write_robot` with mesh collision shapes (in a meshes/ subfolder) and one-joint arms: the
+    body a binary STL box, the head an OBJ icosphere scaled to HEAD_RADIUS_M, the feet ASCII STL boxes (the sizes
+    of `write_robot`'s primitives), the arms capsules with the hands at their ends. Returns the folder."""
+    meshes = folder / "meshes"
+    meshes.mkdir(parents=True, exist_ok=True)
+    write_binary_stl(meshes / "body.stl", box_triangles((0.1, 0.16, 0.2)))
+    write_ascii_stl(meshes / "foot.stl", box_triangles((0.12, 0.06, 0.04)))
+    icosphere_obj(meshes / "head.obj")
+    r = HEAD_RADIUS_M
+    limbs = (LEG.format(s="l", y=0.05) + LEG.format(s="r", y=-0.05)).replace(
+        '<box size="0.12 0.06 0.04"/>', '<mesh filename="meshes/foot.stl"/>')
+    limbs += ARM.format(s="l", y=0.1) + ARM.format(s="r", y=-0.1)
+    urdf = TINY_URDF.format(legs=limbs).replace('<box size="0.1 0.16 0.2"/>', '<mesh filename="meshes/body.stl"/>')
+    urdf = urdf.replace('<sphere radius="0.05"/>', f'<mesh filename="meshes/head.obj" scale="{r} {r} {r}"/>')
+    for s, y in (("l", "0.1"), ("r", "-0.1")):
+        urdf = urdf.replace(f'<parent link="body"/><child link="hand_{s}"/><origin xyz="0 {y} 0.1"/>',
+                            f'<parent link="arm_{s}"/><child link="hand_{s}"/><origin xyz="0 0 -0.12"/>')
+    meta = tiny_meta()
+    meta["standing"].update(shoulder_l=0.0, shoulder_r=0.0)
+    return write_robot(folder, meta, urdf)
+
+
+@pytest.fixture
+def mesh_robot_dir(tmp_path):
+    return write_mesh_robot(tmp_path / "mesh_robot")

@@ -172,8 +172,14 @@ def test_urdf_missing_a_joint_is_reported(tmp_path):
     ('<robot name="x"><link name="a"/><joint name="j" type="revolute"><parent link="a"/><child link="c"/>'
      '<axis xyz="0 1 0"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint></robot>',
      "names link 'c', which the URDF does not define"),
+    ('<robot name="x"><link name="a"><collision><geometry><cone radius="1"/></geometry></collision></link>'
+     '</robot>', "only box, sphere, cylinder, capsule, mesh shapes"),
     ('<robot name="x"><link name="a"><collision><geometry><mesh filename="a.stl"/></geometry></collision></link>'
-     '</robot>', "only box, sphere and cylinder"),
+     '</robot>', r"tiny\.urdf: link 'a' collision 0: cannot read mesh file '.*/a\.stl'"),
+    ('<robot name="x"><link name="a"><collision><geometry><mesh filename="package://x/a.stl"/></geometry>'
+     '</collision></link></robot>', "mesh filename 'package://x/a.stl' is not a path"),
+    ('<robot name="x"><link name="a"><collision><geometry><mesh filename="a.dae"/></geometry></collision></link>'
+     '</robot>', "neither STL nor OBJ"),
 ])
 def test_broken_urdf_is_reported(tmp_path, urdf, message):
     folder = write_robot(tmp_path / "bad", urdf=urdf)

@@ -99,3 +99,23 @@ def test_nao_paper_ids_cover_the_22_joints(nao):
     ids = nao.damage.paper_joint_ids
     assert sorted(int(k) for k in ids) == list(range(1, 23))
     assert set(ids.values()) == set(nao.joint_names) - {"LWristYaw", "RWristYaw"}
+
+
+def test_nao_head_shell_meets_the_published_points(nao):
+    """The head sphere reaches the top camera in front and the head's top touch sensor above (facts 1.1), and its
+    back is not behind the torso's back: the first model's sphere (r 62 mm) stood 12 mm behind it and alone took the
+    first contact of a fall backwards."""
+    from retarget.robots.pinocchio_model import frame_placements, pinocchio_model, to_pin_q
+
+    text = shared_or_skip(SHARED / "robot-facts" / "nao.md").read_text()
+    top_z = float(re.search(r"HeadTouchMiddle at z ([\d.]+) above HeadPitch", text).group(1))
+    model = pinocchio_model(nao)
+    qpin = to_pin_q(nao, model, np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(nao.n))
+    torso, head, camera = frame_placements(model, qpin, ["torso", "Head", "CameraTop"])
+    (sphere,), (box,) = nao.links["Head"][1], nao.links["torso"][1]
+    assert (sphere.kind, box.kind) == ("sphere", "box")
+    centre, r = (head @ [*sphere.xyz, 1.0])[:3], sphere.size[0]
+    torso_back = (torso @ [*box.xyz, 1.0])[0] - box.size[0] / 2
+    assert centre[0] + r == pytest.approx(camera[0, 3], abs=1e-9)
+    assert centre[2] + r - head[2, 3] == pytest.approx(top_z, abs=1e-9)
+    assert centre[0] - r >= torso_back - 1e-9

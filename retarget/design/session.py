@@ -30,6 +30,7 @@ from retarget.retargeting.sequence import (
     sequence_from_dict,
     sequence_to_dict,
 )
+from retarget.robots.meshes import convex_hull
 from retarget.robots.model import LOADS, Robot
 from retarget.robots.mujoco_model import KIND_OF_GEOM, MjIndex, standing_state
 from retarget.sim.result import SimResult
@@ -79,7 +80,8 @@ def current_sequence(s: Session) -> FallSequence:
 
 def robot_description(s: Session) -> dict[str, Any]:
     """What the page needs to draw and edit the robot: joints (ranges, speed limits, couplings), shapes (type,
-    size m, body), valuable-part shapes, scenarios."""
+    MuJoCo size m, body; a mesh also its convex hull, vertices m in the geom's frame and counter-clockwise triangles),
+    valuable-part shapes, scenarios."""
     r = s.robot
     model = scenario_model(r, s.scen)
     followers = dict(r.couplings)
@@ -90,10 +92,21 @@ def robot_description(s: Session) -> dict[str, Any]:
     for g in _robot_geoms(model):
         body = model.body(model.geom_bodyid[g]).name
         geoms.append({"type": KIND_OF_GEOM[int(model.geom_type[g])], "size": model.geom_size[g].tolist(),
-                      "body": body, "valuable": body in valuable})
+                      "body": body, "valuable": body in valuable, **_hull(model, g)})
     return {"robot": r.name, "description": r.description, "joints": joints, "geoms": geoms,
             "valuable_parts": [{"name": p.name, "link": p.link, "what": p.what} for p in r.valuable_parts],
             "scenarios": list(SCENARIOS), "loads": list(LOADS)}
+
+
+def _hull(model: mujoco.MjModel, g: int) -> dict[str, list]:
+    """A mesh geom's convex hull for drawing, {"vertices": (K, 3) m in the geom's frame, "faces": (F, 3) indices};
+    nothing for other geoms."""
+    mesh = int(model.geom_dataid[g])
+    if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH or mesh < 0:
+        return {}
+    start = int(model.mesh_vertadr[mesh])
+    verts, faces = convex_hull(model.mesh_vert[start:start + int(model.mesh_vertnum[mesh])].astype(float))
+    return {"vertices": verts.round(5).tolist(), "faces": faces.tolist()}
 
 
 def _robot_geoms(model: mujoco.MjModel) -> list[int]:

@@ -1,4 +1,4 @@
-"""Robot folders: one URDF (kinematics, inertia, limits, primitive shapes) plus robot.json (what a URDF
+"""Robot folders: one URDF (kinematics, inertia, limits, collision shapes) plus robot.json (what a URDF
 cannot hold: servo model, standing posture, semantic frames, valuable parts, damage parameters).
 
 `load_robot("nao")`, `load_robot("h1")` or `load_robot("path/to/my_robot")` return one `Robot`; the
@@ -20,8 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from retarget.conventions import SHAPE_KINDS
 from retarget.errors import RobotFileError
 from retarget.io import read_json, shipped_dir
+from retarget.robots.meshes import hull_vertices
 
 ROBOTS_DIR = shipped_dir("robots")
 FORMAT = "retarget-robot/1"
@@ -50,12 +52,22 @@ class JointSpec:
 
 @dataclass(frozen=True)
 class Shape:
-    """A primitive collision shape of a link: kind box|sphere|cylinder, URDF sizes (m), pose in the link."""
+    """A collision shape of a link, posed in the link at `xyz` (m), `rpy` (rad), with `size` (m): box (x, y, z),
+    sphere (radius,), cylinder and capsule (radius, length along the shape's z; a capsule's length is that of the
+    cylinder between its two hemispherical ends), as the URDF gives them; a mesh is collided as its convex hull, and
+    its size is the hull's vertices in the shape's frame, scaled, (x0, y0, z0, x1, ...) (`hull`)."""
 
     kind: str
     size: tuple[float, ...]
     xyz: tuple[float, float, float]
     rpy: tuple[float, float, float]
+
+    @cached_property
+    def hull(self) -> np.ndarray:
+        """(K, 3) a mesh's hull vertices (m, shape frame), read-only."""
+        out = np.reshape(np.array(self.size, dtype=float), (-1, 3))
+        out.flags.writeable = False
+        return out
 
 
 @dataclass(frozen=True)
@@ -169,6 +181,28 @@ class Robot:
         """Joints with their own motor (followers of a coupling are driven through their leader)."""
         return tuple(j.name for j in self.joints if not j.mimic)
 
+    def chain(self, link: str) -> tuple[str, ...]:
+        """The revolute joints from the root link down to `link`, root first."""
+        parent = {j.child: j for j in self.joints + self.fixed_joints}
+        out = []
+        while link in parent:
+            j = parent[link]
+            if j.kind == "revolute":
+                out.append(j.name)
+            link = j.parent
+        return tuple(reversed(out))
+
+    def joint_groups(self) -> dict[str, tuple[str, ...]]:
+        """The joints in three groups, by the chains they lie on: "legs" (root to the feet), "arms" (root to the
+        hands, but the joints the legs share) and "trunk" (the rest: waist, neck, head), robot joint order."""
+        legs = {j for f in ("left_foot", "right_foot") for j in self.chain(self.frames[f])}
+        arms = {j for f in ("left_hand", "right_hand") for j in self.chain(self.frames[f])} - legs
+        trunk_of_arms = set.intersection(*(set(self.chain(self.frames[f])) for f in ("left_hand", "right_hand")))
+        arms -= trunk_of_arms  # a waist joint both arms hang from belongs to the trunk
+        return {"legs": tuple(j for j in self.joint_names if j in legs),
+                "arms": tuple(j for j in self.joint_names if j in arms),
+                "trunk": tuple(j for j in self.joint_names if j not in legs | arms)}
+
     def adjacent_shaped_links(self) -> frozenset[tuple[str, str]]:
         """Pairs (sorted) of links with shapes joined through links without shapes only (the two halves of a 2- or
         3-axis joint, or parent and child): their shapes touch by construction, so they never count as
@@ -236,6 +270,26 @@ def _origin(el: ET.Element, file: Path, where: str) -> tuple[tuple[float, ...], 
             _floats(o.get("rpy"), 3, 0.0, file, where + " origin rpy"))
 
 
+def _shape(el: ET.Element, xyz: tuple[float, ...], rpy: tuple[float, ...], path: Path, where: str) -> Shape:
+    """The shape of a URDF `<geometry>` child element `el` (box, sphere, cylinder, capsule or mesh) at xyz, rpy."""
+    if el.tag == "mesh":
+        name = el.get("filename", "")
+        if "://" in name or not name:
+            raise RobotFileError(f"{where}: mesh filename {name!r} is not a path", file=path,
+                                 fix="give the mesh file's path relative to the URDF's folder (package:// and other "
+                                     "URIs cannot be resolved), e.g. meshes/head.stl")
+        scale = _floats(el.get("scale"), 3, 1.0, path, where + " mesh scale")
+        hull = hull_vertices(path.parent / name, scale, path, where)  # type: ignore[arg-type]
+        return Shape("mesh", tuple(hull.ravel().tolist()), xyz, rpy)  # type: ignore[arg-type]
+    if el.tag == "box":
+        return Shape("box", _floats(el.get("size"), 3, 0.0, path, where + " box size"), xyz, rpy)  # type: ignore[arg-type]
+    radius = _floats(el.get("radius"), 1, 0.0, path, where + " radius")
+    if el.tag == "sphere":
+        return Shape("sphere", radius, xyz, rpy)  # type: ignore[arg-type]
+    length = _floats(el.get("length"), 1, 0.0, path, where + " length")
+    return Shape(el.tag, (radius[0], length[0]), xyz, rpy)  # type: ignore[arg-type]  # cylinder or capsule
+
+
 def _parse_urdf(path: Path):
     try:
         root = ET.parse(path).getroot()
@@ -255,17 +309,10 @@ def _parse_urdf(path: Path):
             xyz, rpy = _origin(col, path, where)
             geo = col.find("geometry")
             el = geo[0] if geo is not None and len(geo) else None
-            if el is None or el.tag not in ("box", "sphere", "cylinder"):
-                raise RobotFileError(f"{where}: only box, sphere and cylinder shapes are supported",
-                                     file=path, fix="replace meshes by primitive collision shapes")
-            if el.tag == "box":
-                size = _floats(el.get("size"), 3, 0.0, path, where + " box size")
-            elif el.tag == "sphere":
-                size = _floats(el.get("radius"), 1, 0.0, path, where + " radius")
-            else:
-                size = (_floats(el.get("radius"), 1, 0.0, path, where + " radius")[0],
-                        _floats(el.get("length"), 1, 0.0, path, where + " length")[0])
-            shapes.append(Shape(el.tag, size, xyz, rpy))  # type: ignore[arg-type]
+            if el is None or el.tag not in SHAPE_KINDS:
+                raise RobotFileError(f"{where}: only {', '.join(SHAPE_KINDS)} shapes are supported", file=path,
+                                     fix="describe the shape as one of these (a mesh as an STL or OBJ file)")
+            shapes.append(_shape(el, xyz, rpy, path, where))
         links[name] = (mass, tuple(shapes))
     joints = []
     for j in root.findall("joint"):

@@ -24,6 +24,7 @@ import numpy as np
 
 from retarget.conventions import rpy_matrix, rpy_quat_wxyz, z_to_axis_quat_wxyz
 from retarget.robots import sensors
+from retarget.robots.meshes import simulator_mesh_file
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import standing_base_height
 
@@ -119,6 +120,8 @@ def build_spec(robot: Robot, *, timestep: float = DEFAULT_TIMESTEP, floor: Floor
                self_collisions: bool = True) -> mujoco.MjSpec:
     """The robot's MjSpec: its URDF plus floor, servos, sensors (see module doc)."""
     spec = mujoco.MjSpec.from_file(str(robot.urdf_path))
+    for mesh in spec.meshes:  # by absolute path, an ASCII STL through its binary copy
+        mesh.file = str(simulator_mesh_file(robot.urdf_path.parent / mesh.file))
     spec.compiler.fusestatic = False  # keep sole, hand and camera frames as bodies
     spec.modelname = robot.name
     spec.option.timestep = timestep

@@ -7,13 +7,32 @@ below are the only places that know it.
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from retarget.conventions import quat_wxyz_to_xyzw, shape_top_z
+from retarget.io import derived_file
 from retarget.robots.model import Robot
+
+
+def _without_shapes(urdf: bytes) -> bytes:
+    """URDF text less its links' `<visual>` and `<collision>` elements."""
+    root = ET.fromstring(urdf)
+    for link in root.iter("link"):
+        for el in link.findall("visual") + link.findall("collision"):
+            link.remove(el)
+    return ET.tostring(root, encoding="utf-8", xml_declaration=True)
+
+
+def kinematic_urdf(robot: Robot) -> Path:
+    """A copy of the robot's URDF without its `<visual>` and `<collision>` elements, for Pinocchio and PlaCo: their
+    URDF parser knows no capsule, and neither needs the URDF's shapes (the IK's collision model is built from
+    `Robot.links`, `retarget.robots.geometry`). Written once per URDF content into the user's cache folder."""
+    return derived_file("urdf", robot.urdf_path.read_bytes(), ".urdf", _without_shapes)
 
 
 @lru_cache(maxsize=8)
@@ -23,8 +42,8 @@ def _pin_model(urdf_path: str) -> pin.Model:
 
 def pinocchio_model(robot: Robot) -> pin.Model:
     """Pinocchio model with a free-flyer root (mimic joints are plain joints here; couplings are
-    enforced by the IK). Cached per URDF path; treat it as read-only."""
-    return _pin_model(str(robot.urdf_path))
+    enforced by the IK), from `kinematic_urdf`. Cached per URDF content; treat it as read-only."""
+    return _pin_model(str(kinematic_urdf(robot)))
 
 
 def pin_joint_q_index(robot: Robot, model: pin.Model) -> np.ndarray:
@@ -75,11 +94,11 @@ def robot_height(robot: Robot) -> float:
 
 
 def placo_robot(robot: Robot):
-    """A `placo.RobotWrapper` on the robot's URDF (floating base; mimic joints are free here and
-    tied by the IK's coupling constraint)."""
+    """A `placo.RobotWrapper` on the robot's URDF (`kinematic_urdf`: floating base; mimic joints are free here and
+    tied by the IK's coupling constraint; the collision model is the IK backend's to fill)."""
     import placo
 
-    return placo.RobotWrapper(str(robot.urdf_path), placo.Flags.ignore_collisions)
+    return placo.RobotWrapper(str(kinematic_urdf(robot)), placo.Flags.ignore_collisions)
 
 
 GRAVITY = 9.81  # m/s²

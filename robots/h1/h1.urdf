@@ -8,12 +8,12 @@
       <inertia ixx="0.0236827083333333" ixy="0" ixz="0" iyy="0.00747875" iyz="0" izz="0.0236827083333333"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.05" rpy="1.5707963267949 0 0"/>
-      <geometry><cylinder radius="0.05" length="0.2"/></geometry>
+      <origin xyz="0 0 -0.05" rpy="-1.5707963267949 0 0"/>
+      <geometry><capsule radius="0.05" length="0.2"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 0 -0.05" rpy="1.5707963267949 0 0"/>
-      <geometry><cylinder radius="0.05" length="0.2"/></geometry>
+      <origin xyz="0 0 -0.05" rpy="-1.5707963267949 0 0"/>
+      <geometry><capsule radius="0.05" length="0.2"/></geometry>
     </collision>
   </link>
   <link name="torso_link">
@@ -31,12 +31,12 @@
       <geometry><box size="0.14 0.2 0.44"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0 0 0.64" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.06" length="0.08"/></geometry>
+      <origin xyz="0.05 0 0.64" rpy="0 0 0"/>
+      <geometry><capsule radius="0.06" length="0.0800000000000001"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 0 0.64" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.06" length="0.08"/></geometry>
+      <origin xyz="0.05 0 0.64" rpy="0 0 0"/>
+      <geometry><capsule radius="0.06" length="0.0800000000000001"/></geometry>
     </collision>
     <visual>
       <origin xyz="0.045 0 0.68" rpy="0 0 0"/>
@@ -58,11 +58,11 @@
       <inertia ixx="0.00387920833333333" ixy="0" ixz="0" iyy="0.00387920833333333" iyz="0" izz="0.005337"/>
     </inertial>
     <visual>
-      <origin xyz="-0.067 0 0" rpy="0 0 0"/>
+      <origin xyz="-0.067 0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.06" length="0.07"/></geometry>
     </visual>
     <collision>
-      <origin xyz="-0.067 0 0" rpy="0 0 0"/>
+      <origin xyz="-0.067 0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.06" length="0.07"/></geometry>
     </collision>
   </link>
@@ -73,11 +73,11 @@
       <inertia ixx="0.00339375" ixy="0" ixz="0" iyy="0.002511375" iyz="0" izz="0.002511375"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0" rpy="0 1.5707963267949 0"/>
+      <origin xyz="0 -0.02 0" rpy="1.5707963267949 0 0"/>
       <geometry><cylinder radius="0.05" length="0.06"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="0 1.5707963267949 0"/>
+      <origin xyz="0 -0.02 0" rpy="1.5707963267949 0 0"/>
       <geometry><cylinder radius="0.05" length="0.06"/></geometry>
     </collision>
   </link>
@@ -88,12 +88,28 @@
       <inertia ixx="0.05599985625" ixy="0" ixz="0" iyy="0.05599985625" iyz="0" izz="0.0050149125"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.2" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.045" length="0.36"/></geometry>
+      <origin xyz="0 0 -0.19" rpy="0 -0.0949517063427563 0"/>
+      <geometry><capsule radius="0.03" length="0.42190046219458"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 0 -0.2" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.045" length="0.36"/></geometry>
+      <origin xyz="0 0 -0.19" rpy="0 -0.0949517063427563 0"/>
+      <geometry><capsule radius="0.03" length="0.42190046219458"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0.02 0 -0.19" rpy="0 0 0"/>
+      <geometry><capsule radius="0.03" length="0.42"/></geometry>
+    </visual>
+    <collision>
+      <origin xyz="0.02 0 -0.19" rpy="0 0 0"/>
+      <geometry><capsule radius="0.03" length="0.42"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 -0.07 0" rpy="1.5707963267949 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.04"/></geometry>
+    </visual>
+    <collision>
+      <origin xyz="0 -0.07 0" rpy="1.5707963267949 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.04"/></geometry>
     </collision>
   </link>
   <link name="left_knee_link">
@@ -104,11 +120,11 @@
     </inertial>
     <visual>
       <origin xyz="0.02 0 -0.2" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.03" length="0.34"/></geometry>
+      <geometry><capsule radius="0.025" length="0.4"/></geometry>
     </visual>
     <collision>
       <origin xyz="0.02 0 -0.2" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.03" length="0.34"/></geometry>
+      <geometry><capsule radius="0.025" length="0.4"/></geometry>
     </collision>
     <visual>
       <origin xyz="0 0 -0.115" rpy="0 0 0"/>
@@ -126,12 +142,28 @@
       <inertia ixx="0.000343408333333333" ixy="0" ixz="0" iyy="0.00253707708333333" iyz="0" izz="0.00278575208333333"/>
     </inertial>
     <visual>
-      <origin xyz="0.0525 0 -0.056" rpy="0 0 0"/>
-      <geometry><box size="0.203 0.07 0.028"/></geometry>
+      <origin xyz="-0.0075 0 -0.0505" rpy="0 1.37340076694502 0"/>
+      <geometry><capsule radius="0.014" length="0.0560892146495206"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.0525 0 -0.056" rpy="0 0 0"/>
-      <geometry><box size="0.203 0.07 0.028"/></geometry>
+      <origin xyz="-0.0075 0 -0.0505" rpy="0 1.37340076694502 0"/>
+      <geometry><capsule radius="0.014" length="0.0560892146495206"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0.0675 0 -0.0505" rpy="0 -1.45552020082394 0"/>
+      <geometry><capsule radius="0.014" length="0.0956347217280419"/></geometry>
+    </visual>
+    <collision>
+      <origin xyz="0.0675 0 -0.0505" rpy="0 -1.45552020082394 0"/>
+      <geometry><capsule radius="0.014" length="0.0956347217280419"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0.14 0 -0.056" rpy="-1.5707963267949 0 0"/>
+      <geometry><capsule radius="0.014" length="0.06"/></geometry>
+    </visual>
+    <collision>
+      <origin xyz="0.14 0 -0.056" rpy="-1.5707963267949 0 0"/>
+      <geometry><capsule radius="0.014" length="0.06"/></geometry>
     </collision>
   </link>
   <link name="left_shoulder_pitch_link">
@@ -140,14 +172,6 @@
       <mass value="1.142"/>
       <inertia ixx="0.00073088" ixy="0" ixz="0" iyy="0.00073088" iyz="0" izz="0.00073088"/>
     </inertial>
-    <visual>
-      <origin xyz="0 0.05 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.04"/></geometry>
-    </visual>
-    <collision>
-      <origin xyz="0 0.05 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.04"/></geometry>
-    </collision>
   </link>
   <link name="left_shoulder_roll_link">
     <inertial>
@@ -156,12 +180,12 @@
       <inertia ixx="0.00054528" ixy="0" ixz="0" iyy="0.00054528" iyz="0" izz="0.00054528"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.05" rpy="0 0 0"/>
-      <geometry><sphere radius="0.04"/></geometry>
+      <origin xyz="0 -0.03 -0.006" rpy="-1.23412150740817 0 0"/>
+      <geometry><capsule radius="0.04" length="0.0847584804016684"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 0 -0.05" rpy="0 0 0"/>
-      <geometry><sphere radius="0.04"/></geometry>
+      <origin xyz="0 -0.03 -0.006" rpy="-1.23412150740817 0 0"/>
+      <geometry><capsule radius="0.04" length="0.0847584804016684"/></geometry>
     </collision>
   </link>
   <link name="left_shoulder_yaw_link">
@@ -172,11 +196,11 @@
     </inertial>
     <visual>
       <origin xyz="0 0 -0.025" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.03" length="0.35"/></geometry>
+      <geometry><capsule radius="0.03" length="0.35"/></geometry>
     </visual>
     <collision>
       <origin xyz="0 0 -0.025" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.03" length="0.35"/></geometry>
+      <geometry><capsule radius="0.03" length="0.35"/></geometry>
     </collision>
   </link>
   <link name="left_elbow_link">
@@ -186,12 +210,12 @@
       <inertia ixx="0.000259597096660025" ixy="0" ixz="0.000132002359387549" iyy="0.00645335205919174" iyz="0" izz="0.00644628050422455"/>
     </inertial>
     <visual>
-      <origin xyz="0.14 0 -0.0075" rpy="0 1.5707963267949 0"/>
-      <geometry><cylinder radius="0.025" length="0.28"/></geometry>
+      <origin xyz="0.14 0 -0.0075" rpy="0 -1.51727605833558 0"/>
+      <geometry><capsule radius="0.025" length="0.280401497856199"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.14 0 -0.0075" rpy="0 1.5707963267949 0"/>
-      <geometry><cylinder radius="0.025" length="0.28"/></geometry>
+      <origin xyz="0.14 0 -0.0075" rpy="0 -1.51727605833558 0"/>
+      <geometry><capsule radius="0.025" length="0.280401497856199"/></geometry>
     </collision>
     <visual>
       <origin xyz="0.28 0 -0.015" rpy="0 0 0"/>
@@ -213,11 +237,11 @@
       <inertia ixx="0.00387920833333333" ixy="0" ixz="0" iyy="0.00387920833333333" iyz="0" izz="0.005337"/>
     </inertial>
     <visual>
-      <origin xyz="-0.067 -0 0" rpy="0 0 0"/>
+      <origin xyz="-0.067 0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.06" length="0.07"/></geometry>
     </visual>
     <collision>
-      <origin xyz="-0.067 -0 0" rpy="0 0 0"/>
+      <origin xyz="-0.067 0 0" rpy="0 1.5707963267949 0"/>
       <geometry><cylinder radius="0.06" length="0.07"/></geometry>
     </collision>
   </link>
@@ -228,11 +252,11 @@
       <inertia ixx="0.00339375" ixy="0" ixz="0" iyy="0.002511375" iyz="0" izz="0.002511375"/>
     </inertial>
     <visual>
-      <origin xyz="0 -0 0" rpy="0 1.5707963267949 0"/>
+      <origin xyz="0 0.02 0" rpy="-1.5707963267949 0 0"/>
       <geometry><cylinder radius="0.05" length="0.06"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 -0 0" rpy="0 1.5707963267949 0"/>
+      <origin xyz="0 0.02 0" rpy="-1.5707963267949 0 0"/>
       <geometry><cylinder radius="0.05" length="0.06"/></geometry>
     </collision>
   </link>
@@ -243,12 +267,28 @@
       <inertia ixx="0.05599985625" ixy="0" ixz="0" iyy="0.05599985625" iyz="0" izz="0.0050149125"/>
     </inertial>
     <visual>
-      <origin xyz="0 -0 -0.2" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.045" length="0.36"/></geometry>
+      <origin xyz="0 0 -0.19" rpy="0 -0.0949517063427563 0"/>
+      <geometry><capsule radius="0.03" length="0.42190046219458"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 -0 -0.2" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.045" length="0.36"/></geometry>
+      <origin xyz="0 0 -0.19" rpy="0 -0.0949517063427563 0"/>
+      <geometry><capsule radius="0.03" length="0.42190046219458"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0.02 0 -0.19" rpy="0 0 0"/>
+      <geometry><capsule radius="0.03" length="0.42"/></geometry>
+    </visual>
+    <collision>
+      <origin xyz="0.02 0 -0.19" rpy="0 0 0"/>
+      <geometry><capsule radius="0.03" length="0.42"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0 0.07 0" rpy="-1.5707963267949 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.04"/></geometry>
+    </visual>
+    <collision>
+      <origin xyz="0 0.07 0" rpy="-1.5707963267949 0 0"/>
+      <geometry><cylinder radius="0.05" length="0.04"/></geometry>
     </collision>
   </link>
   <link name="right_knee_link">
@@ -258,19 +298,19 @@
       <inertia ixx="0.0236766885850072" ixy="0" ixz="0.00109590734481709" iyy="0.0239345491367289" iyz="0" izz="0.00207633333028302"/>
     </inertial>
     <visual>
-      <origin xyz="0.02 -0 -0.2" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.03" length="0.34"/></geometry>
+      <origin xyz="0.02 0 -0.2" rpy="0 0 0"/>
+      <geometry><capsule radius="0.025" length="0.4"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.02 -0 -0.2" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.03" length="0.34"/></geometry>
+      <origin xyz="0.02 0 -0.2" rpy="0 0 0"/>
+      <geometry><capsule radius="0.025" length="0.4"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0 -0 -0.115" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.115" rpy="0 0 0"/>
       <geometry><sphere radius="0.05"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 -0 -0.115" rpy="0 0 0"/>
+      <origin xyz="0 0 -0.115" rpy="0 0 0"/>
       <geometry><sphere radius="0.05"/></geometry>
     </collision>
   </link>
@@ -281,12 +321,28 @@
       <inertia ixx="0.000343408333333333" ixy="0" ixz="0" iyy="0.00253707708333333" iyz="0" izz="0.00278575208333333"/>
     </inertial>
     <visual>
-      <origin xyz="0.0525 -0 -0.056" rpy="0 0 0"/>
-      <geometry><box size="0.203 0.07 0.028"/></geometry>
+      <origin xyz="-0.0075 0 -0.0505" rpy="0 1.37340076694502 0"/>
+      <geometry><capsule radius="0.014" length="0.0560892146495206"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.0525 -0 -0.056" rpy="0 0 0"/>
-      <geometry><box size="0.203 0.07 0.028"/></geometry>
+      <origin xyz="-0.0075 0 -0.0505" rpy="0 1.37340076694502 0"/>
+      <geometry><capsule radius="0.014" length="0.0560892146495206"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0.0675 0 -0.0505" rpy="0 -1.45552020082394 0"/>
+      <geometry><capsule radius="0.014" length="0.0956347217280419"/></geometry>
+    </visual>
+    <collision>
+      <origin xyz="0.0675 0 -0.0505" rpy="0 -1.45552020082394 0"/>
+      <geometry><capsule radius="0.014" length="0.0956347217280419"/></geometry>
+    </collision>
+    <visual>
+      <origin xyz="0.14 0 -0.056" rpy="1.5707963267949 0 0"/>
+      <geometry><capsule radius="0.014" length="0.06"/></geometry>
+    </visual>
+    <collision>
+      <origin xyz="0.14 0 -0.056" rpy="1.5707963267949 0 0"/>
+      <geometry><capsule radius="0.014" length="0.06"/></geometry>
     </collision>
   </link>
   <link name="right_shoulder_pitch_link">
@@ -295,14 +351,6 @@
       <mass value="1.142"/>
       <inertia ixx="0.00073088" ixy="0" ixz="0" iyy="0.00073088" iyz="0" izz="0.00073088"/>
     </inertial>
-    <visual>
-      <origin xyz="0 -0.05 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.04"/></geometry>
-    </visual>
-    <collision>
-      <origin xyz="0 -0.05 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.04"/></geometry>
-    </collision>
   </link>
   <link name="right_shoulder_roll_link">
     <inertial>
@@ -311,12 +359,12 @@
       <inertia ixx="0.00054528" ixy="0" ixz="0" iyy="0.00054528" iyz="0" izz="0.00054528"/>
     </inertial>
     <visual>
-      <origin xyz="0 -0 -0.05" rpy="0 0 0"/>
-      <geometry><sphere radius="0.04"/></geometry>
+      <origin xyz="0 0.03 -0.006" rpy="1.23412150740817 0 0"/>
+      <geometry><capsule radius="0.04" length="0.0847584804016684"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 -0 -0.05" rpy="0 0 0"/>
-      <geometry><sphere radius="0.04"/></geometry>
+      <origin xyz="0 0.03 -0.006" rpy="1.23412150740817 0 0"/>
+      <geometry><capsule radius="0.04" length="0.0847584804016684"/></geometry>
     </collision>
   </link>
   <link name="right_shoulder_yaw_link">
@@ -326,12 +374,12 @@
       <inertia ixx="0.00899353333333333" ixy="0" ixz="0" iyy="0.00899353333333333" iyz="0" izz="0.0003879"/>
     </inertial>
     <visual>
-      <origin xyz="0 -0 -0.025" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.03" length="0.35"/></geometry>
+      <origin xyz="0 0 -0.025" rpy="0 0 0"/>
+      <geometry><capsule radius="0.03" length="0.35"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 -0 -0.025" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.03" length="0.35"/></geometry>
+      <origin xyz="0 0 -0.025" rpy="0 0 0"/>
+      <geometry><capsule radius="0.03" length="0.35"/></geometry>
     </collision>
   </link>
   <link name="right_elbow_link">
@@ -341,19 +389,19 @@
       <inertia ixx="0.000259597096660025" ixy="0" ixz="0.000132002359387549" iyy="0.00645335205919174" iyz="0" izz="0.00644628050422455"/>
     </inertial>
     <visual>
-      <origin xyz="0.14 -0 -0.0075" rpy="0 1.5707963267949 0"/>
-      <geometry><cylinder radius="0.025" length="0.28"/></geometry>
+      <origin xyz="0.14 0 -0.0075" rpy="0 -1.51727605833558 0"/>
+      <geometry><capsule radius="0.025" length="0.280401497856199"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.14 -0 -0.0075" rpy="0 1.5707963267949 0"/>
-      <geometry><cylinder radius="0.025" length="0.28"/></geometry>
+      <origin xyz="0.14 0 -0.0075" rpy="0 -1.51727605833558 0"/>
+      <geometry><capsule radius="0.025" length="0.280401497856199"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0.28 -0 -0.015" rpy="0 0 0"/>
+      <origin xyz="0.28 0 -0.015" rpy="0 0 0"/>
       <geometry><sphere radius="0.033"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.28 -0 -0.015" rpy="0 0 0"/>
+      <origin xyz="0.28 0 -0.015" rpy="0 0 0"/>
       <geometry><sphere radius="0.033"/></geometry>
     </collision>
   </link>

@@ -30,12 +30,12 @@
       <inertia ixx="0.000957766" ixy="8.78814e-06" ixz="5.33702e-06" iyy="0.000816836" iyz="-2.99579e-05" izz="0.000984976"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.055" rpy="0 0 0"/>
-      <geometry><sphere radius="0.062"/></geometry>
+      <origin xyz="0.004355 0 0.055545" rpy="0 0 0"/>
+      <geometry><sphere radius="0.054355"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 0 0.055" rpy="0 0 0"/>
-      <geometry><sphere radius="0.062"/></geometry>
+      <origin xyz="0.004355 0 0.055545" rpy="0 0 0"/>
+      <geometry><sphere radius="0.054355"/></geometry>
     </collision>
   </link>
   <link name="pelvis">
@@ -72,11 +72,11 @@
     </inertial>
     <visual>
       <origin xyz="0 0 -0.05" rpy="0 0 0"/>
-      <geometry><box size="0.07 0.07 0.09"/></geometry>
+      <geometry><capsule radius="0.035" length="0.03"/></geometry>
     </visual>
     <collision>
       <origin xyz="0 0 -0.05" rpy="0 0 0"/>
-      <geometry><box size="0.07 0.07 0.09"/></geometry>
+      <geometry><capsule radius="0.035" length="0.03"/></geometry>
     </collision>
   </link>
   <link name="LTibia">
@@ -86,12 +86,12 @@
       <inertia ixx="0.000446171" ixy="3.70584e-06" ixz="-3.09008e-05" iyy="0.000388084" iyz="6.01953e-06" izz="0.000185516"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.05" rpy="0 0 0"/>
-      <geometry><box size="0.07 0.07 0.09"/></geometry>
+      <origin xyz="0 0 -0.05145" rpy="0 0 0"/>
+      <geometry><capsule radius="0.035" length="0.0329"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 0 -0.05" rpy="0 0 0"/>
-      <geometry><box size="0.07 0.07 0.09"/></geometry>
+      <origin xyz="0 0 -0.05145" rpy="0 0 0"/>
+      <geometry><capsule radius="0.035" length="0.0329"/></geometry>
     </collision>
   </link>
   <link name="LAnklePitch">
@@ -130,12 +130,12 @@
       <inertia ixx="8.7181e-05" ixy="-2.53381e-05" ixz="-1.4213e-05" iyy="0.000274712" iyz="4.71439e-07" izz="0.000241812"/>
     </inertial>
     <visual>
-      <origin xyz="0.05 0 0" rpy="0 1.5707963267949 0"/>
-      <geometry><cylinder radius="0.025" length="0.09"/></geometry>
+      <origin xyz="0.0525 0 0" rpy="0 1.5707963267949 0"/>
+      <geometry><capsule radius="0.025" length="0.055"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.05 0 0" rpy="0 1.5707963267949 0"/>
-      <geometry><cylinder radius="0.025" length="0.09"/></geometry>
+      <origin xyz="0.0525 0 0" rpy="0 1.5707963267949 0"/>
+      <geometry><capsule radius="0.025" length="0.055"/></geometry>
     </collision>
   </link>
   <link name="LElbow">
@@ -152,12 +152,12 @@
       <inertia ixx="2.46746e-05" ixy="3.23152e-06" ixz="1.58221e-06" iyy="3.83837e-05" iyz="1.39194e-07" izz="3.59708e-05"/>
     </inertial>
     <visual>
-      <origin xyz="0.028 0 0" rpy="0 1.5707963267949 0"/>
-      <geometry><cylinder radius="0.0235" length="0.05"/></geometry>
+      <origin xyz="0.027975 0 0" rpy="0 1.5707963267949 0"/>
+      <geometry><capsule radius="0.0235" length="0.00895"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.028 0 0" rpy="0 1.5707963267949 0"/>
-      <geometry><cylinder radius="0.0235" length="0.05"/></geometry>
+      <origin xyz="0.027975 0 0" rpy="0 1.5707963267949 0"/>
+      <geometry><capsule radius="0.0235" length="0.00895"/></geometry>
     </collision>
   </link>
   <link name="l_wrist">
@@ -196,12 +196,12 @@
       <inertia ixx="0.000510607" ixy="-2.02799e-06" ixz="5.69893e-05" iyy="0.0004665" iyz="7.09563e-06" izz="0.000301333"/>
     </inertial>
     <visual>
-      <origin xyz="0 -0 -0.05" rpy="0 0 0"/>
-      <geometry><box size="0.07 0.07 0.09"/></geometry>
+      <origin xyz="0 0 -0.05" rpy="0 0 0"/>
+      <geometry><capsule radius="0.035" length="0.03"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 -0 -0.05" rpy="0 0 0"/>
-      <geometry><box size="0.07 0.07 0.09"/></geometry>
+      <origin xyz="0 0 -0.05" rpy="0 0 0"/>
+      <geometry><capsule radius="0.035" length="0.03"/></geometry>
     </collision>
   </link>
   <link name="RTibia">
@@ -211,12 +211,12 @@
       <inertia ixx="0.000446921" ixy="-3.96872e-06" ixz="-3.94009e-05" iyy="0.000387711" iyz="-5.00034e-06" izz="0.000183741"/>
     </inertial>
     <visual>
-      <origin xyz="0 -0 -0.05" rpy="0 0 0"/>
-      <geometry><box size="0.07 0.07 0.09"/></geometry>
+      <origin xyz="0 0 -0.05145" rpy="0 0 0"/>
+      <geometry><capsule radius="0.035" length="0.0329"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0 -0 -0.05" rpy="0 0 0"/>
-      <geometry><box size="0.07 0.07 0.09"/></geometry>
+      <origin xyz="0 0 -0.05145" rpy="0 0 0"/>
+      <geometry><capsule radius="0.035" length="0.0329"/></geometry>
     </collision>
   </link>
   <link name="RAnklePitch">
@@ -233,11 +233,11 @@
       <inertia ixx="8.71513e-05" ixy="-8.53992e-06" ixz="-2.35184e-06" iyy="0.000352156" iyz="-4.81708e-07" izz="0.000412125"/>
     </inertial>
     <visual>
-      <origin xyz="0.02 -0 -0.03019" rpy="0 0 0"/>
+      <origin xyz="0.02 0 -0.03019" rpy="0 0 0"/>
       <geometry><box size="0.15 0.075 0.03"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.02 -0 -0.03019" rpy="0 0 0"/>
+      <origin xyz="0.02 0 -0.03019" rpy="0 0 0"/>
       <geometry><box size="0.15 0.075 0.03"/></geometry>
     </collision>
   </link>
@@ -255,12 +255,12 @@
       <inertia ixx="0.000103401" ixy="5.48849e-05" ixz="-1.32643e-05" iyy="0.00027077" iyz="9.16707e-06" izz="0.000254529"/>
     </inertial>
     <visual>
-      <origin xyz="0.05 -0 0" rpy="0 1.5707963267949 0"/>
-      <geometry><cylinder radius="0.025" length="0.09"/></geometry>
+      <origin xyz="0.0525 0 0" rpy="0 1.5707963267949 0"/>
+      <geometry><capsule radius="0.025" length="0.055"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.05 -0 0" rpy="0 1.5707963267949 0"/>
-      <geometry><cylinder radius="0.025" length="0.09"/></geometry>
+      <origin xyz="0.0525 0 0" rpy="0 1.5707963267949 0"/>
+      <geometry><capsule radius="0.025" length="0.055"/></geometry>
     </collision>
   </link>
   <link name="RElbow">
@@ -277,12 +277,12 @@
       <inertia ixx="2.47331e-05" ixy="-3.2418e-06" ixz="9.06451e-07" iyy="3.84719e-05" iyz="-1.38804e-07" izz="3.59319e-05"/>
     </inertial>
     <visual>
-      <origin xyz="0.028 -0 0" rpy="0 1.5707963267949 0"/>
-      <geometry><cylinder radius="0.0235" length="0.05"/></geometry>
+      <origin xyz="0.027975 0 0" rpy="0 1.5707963267949 0"/>
+      <geometry><capsule radius="0.0235" length="0.00895"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.028 -0 0" rpy="0 1.5707963267949 0"/>
-      <geometry><cylinder radius="0.0235" length="0.05"/></geometry>
+      <origin xyz="0.027975 0 0" rpy="0 1.5707963267949 0"/>
+      <geometry><capsule radius="0.0235" length="0.00895"/></geometry>
     </collision>
   </link>
   <link name="r_wrist">
@@ -292,11 +292,11 @@
       <inertia ixx="6.86477e-05" ixy="1.13165e-05" ixz="-2.87254e-06" iyy="0.000135756" iyz="3.68003e-06" izz="0.000133228"/>
     </inertial>
     <visual>
-      <origin xyz="0.04 -0 -0.005" rpy="0 0 0"/>
+      <origin xyz="0.04 0 -0.005" rpy="0 0 0"/>
       <geometry><box size="0.08 0.05 0.05"/></geometry>
     </visual>
     <collision>
-      <origin xyz="0.04 -0 -0.005" rpy="0 0 0"/>
+      <origin xyz="0.04 0 -0.005" rpy="0 0 0"/>
       <geometry><box size="0.08 0.05 0.05"/></geometry>
     </collision>
   </link>

@@ -1,5 +1,6 @@
 // A small 3D view of the robot on a 2D canvas (no WebGL, no libraries): the robot's shapes (boxes, spheres,
-// cylinders in MuJoCo's sizes, metres) as flat-shaded triangles, depth-sorted, over a floor grid.
+// cylinders, capsules in MuJoCo's sizes, metres; meshes as their convex hulls) as flat-shaded triangles,
+// depth-sorted, over a floor grid.
 // World frame: z up, metres. Drag to orbit, wheel to zoom.
 
 const SEG = 14; // facets around a round shape
@@ -41,6 +42,9 @@ export function shapeMesh(g) {
   const [r, h] = g.size;
   if (g.type === "box") return boxMesh(g.size);
   if (g.type === "sphere") return lathe(arc(r, 0, -Math.PI / 2, Math.PI / 2, 8));
+  // capsule along local z: hemispheres of radius r centred at z = -h and z = h
+  if (g.type === "capsule") return lathe([...arc(r, -h, -Math.PI / 2, 0, 4), ...arc(r, h, 0, Math.PI / 2, 4)]);
+  if (g.type === "mesh") return g.faces.map((f) => f.map((i) => g.vertices[i])); // its convex hull
   return lathe([[0, -h], [r, -h], [r, h], [0, h]]); // cylinder along local z, half-length h
 }
 
