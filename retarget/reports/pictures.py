@@ -167,6 +167,10 @@ class _Scene:
         floor.material, floor.rgba = "checker", [1, 1, 1, 1]
         spec.visual.headlight.ambient = [0.45] * 3
         spec.visual.headlight.diffuse = [0.5] * 3
+        # on a software renderer, MuJoCo's 4x multisampling triples a frame's time and its 4096-pixel shadow map
+        # doubles a shadowed one's; without the one and with a 1024-pixel map the pictures cost a third
+        spec.visual.quality.offsamples = 0
+        spec.visual.quality.shadowsize = 1024
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         self.robot_geoms = np.nonzero(self.model.geom_bodyid > 0)[0]
