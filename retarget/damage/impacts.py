@@ -118,6 +118,8 @@ def window_weights(times: np.ndarray, impacts: list[Impact | SelfImpact], window
 
 
 def first_contact(robot: Robot, impacts: list[Impact]) -> Impact | None:
-    """The first impact of a link that is not a foot (the feet stand on the floor before the fall)."""
+    """The first impact of a link that is not a foot (the feet stand on the floor before the fall); of links that
+    strike in the same step, the fastest (`impacts` are in time order)."""
     feet = foot_links(robot)
-    return next((imp for imp in impacts if imp.link not in feet), None)
+    hits = [imp for imp in impacts if imp.link not in feet]
+    return max((imp for imp in hits if imp.time == hits[0].time), key=lambda imp: imp.speed) if hits else None
