@@ -1,5 +1,5 @@
 """The falls as pictures: score no reaction and servos off (limp) after a push from behind, write the report with
-the spread of their ratio over three push speeds, and list what the filmstrips show. Open
+the spread of their unit-free ratio over three push speeds, and list what the filmstrips show. Open
 out/example_pictures/report.html; fall.gif and bodymap.png lie beside it."""
 
 import statistics
@@ -12,11 +12,12 @@ from retarget.sim.scenarios import scenario
 
 nao = load_robot("nao")
 falls = [evaluate_named(nao, scenario("push-front"), what) for what in ("hold", "limp")]
-# the ratio f(no reaction) / f(limp) at other push speeds: its spread goes beside the ratio in the headline card
+# the unit-free ratio f*(no reaction) / f*(limp) at other push speeds: its spread goes beside that ratio in the
+# headline card (retarget score --spread passes one over the model's uncertainty set)
 ratios = []
 for speed in (0.8, 1.0, 1.2):
     hold, limp = (evaluate_named(nao, scenario("push-front", speed=speed), what).damage for what in ("hold", "limp"))
-    ratios.append(hold.objective / limp.objective)
+    ratios.append(hold.objective_unit_free / limp.objective_unit_free)
 spread = {"limp": {"min": min(ratios), "median": statistics.median(ratios), "max": max(ratios), "n": len(ratios)}}
 summary = write_report(nao, falls, "out/example_pictures", spread=spread)
 for f in falls:

@@ -148,16 +148,21 @@ def test_thresholds_are_grouped_per_joint_and_collapsed(report, falls):
     assert joints_table.count("background:rgb(") == sum(len(f.damage.joints) * 4 for f in falls)
 
 
-def test_spread_is_shown_and_checked(nao, falls, tmp_path):
-    spread = {"limp": {"min": 0.9, "median": 1.05, "max": 1.2, "n": 5}}
-    write_report(nao, falls, tmp_path, pictures=False, spread=spread)
-    page = (tmp_path / "report.html").read_text()
-    assert "spread: min 0.900 · median 1.050 · max 1.200 (n = 5)" in page
-    assert page.count("spread: ") == 1
-    with pytest.raises(ValueError, match="'seed', which is not one of the falls"):
-        write_report(nao, falls, tmp_path, pictures=False, spread={"seed": spread["limp"]})
-    with pytest.raises(ValueError, match="needs finite min, median, max"):
-        write_report(nao, falls, tmp_path, pictures=False, spread={"limp": {"min": 1.0, "max": 2.0}})
+def test_spread_is_shown_beside_its_ratio_and_checked(nao, falls, tmp_path):
+    rng = {"min": 0.9, "median": 1.05, "max": 1.2, "n": 5}
+    text = "spread: min 0.900 · median 1.050 · max 1.200 (n = 5)"
+    for spread, key in (({"limp": rng}, "ratio:objective_unit_free"),  # by default f*'s ratio
+                        ({"limp": {**rng, "objective": "objective"}}, "ratio")):
+        write_report(nao, falls, tmp_path, pictures=False, spread=spread)
+        page = (tmp_path / "report.html").read_text()
+        cell = re.search(rf'<td data-fall="1" data-key="{key}"[^>]*>(.*?)</td>', page).group(1)
+        assert text in cell and page.count("spread: ") == 1
+    for spread, why in (({"seed": rng}, "'seed', which is not one of the falls"),
+                        ({"limp": {"min": 1.0, "max": 2.0}}, "needs finite min, median, max"),
+                        ({"limp": {**rng, "median": None}}, "needs finite min, median, max"),
+                        ({"limp": {**rng, "objective": "f_star"}}, "objective 'f_star', which its report does not")):
+        with pytest.raises(ValueError, match=why):
+            write_report(nao, falls, tmp_path, pictures=False, spread=spread)
 
 
 def test_the_card_takes_any_objective_and_measure(nao, falls, monkeypatch):
@@ -254,8 +259,9 @@ def test_key_frames_trigger_impacts_rest(falls):
     rest = frames[-1].row
     ke = energies(r)[0]
     peak = ke[r.times >= r.trigger_time].max()
-    assert r.times[rest] >= d.impacts[-1].time
-    assert ke[rest:].max() < REST_FRACTION * peak <= ke[rest - 1:].max()  # the first row that stays still
+    assert r.times[rest] >= d.impacts[-1].time and ke[rest:].max() < REST_FRACTION * peak
+    # the first such row: the one before is before the last impact, or moves again later
+    assert r.times[rest - 1] < d.impacts[-1].time or ke[rest - 1:].max() >= REST_FRACTION * peak
     assert [k.kind for k in key_frames(f, max_impacts=1)] == ["trigger", "impact", "rest"]
     # impacts that start within SAME_FRAME_S of a frame's first share it
     first = d.impacts[0]

@@ -217,12 +217,13 @@ def _pictures(robot: Robot, falls: list[ScoredFall], wanted: bool) -> tuple[Fall
 
 
 def write_report(robot: Robot, falls: list[ScoredFall], out: str | Path, *, provenance: dict | None = None,
-                 pictures: bool = True, spread: Mapping[str, Mapping[str, float]] | None = None) -> dict:
+                 pictures: bool = True, spread: Mapping[str, Mapping] | None = None) -> dict:
     """Write table.md, table.csv, impulses.png, contact.png, damage.json, report.html into `out`, and with
     `pictures` (where a renderer works) fall.gif (the falls side by side) and bodymap.png; the page embeds
     every image. With two falls, the comparison (ratios of the first over the second) is included. `spread`: per
-    fall label, the spread of its ratio f(first fall) / f over repeated runs or scenarios ({"min", "median",
-    "max"}, optionally "n"), shown beside the ratio."""
+    fall label, the spread of its ratio to the first fall over an uncertainty set or repeated runs ({"min",
+    "median", "max"}, optionally "n" the count and "objective" whose ratio: by default the unit-free f*'s,
+    `report_page.SPREAD_OBJECTIVE`), shown beside that ratio."""
     check_spread(falls, spread)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -35,6 +35,9 @@ VIOLATION_WHAT = {"impulse": "{load} impulse", "impact_speed": "first impact spe
                   "valuable_speed": "touch-down speed", "joint_range": "out of its range by"}
 VIOLATION_UNITS = {"impact_speed": "m/s", "valuable_speed": "m/s", "joint_range": "rad"}
 SPREAD_KEYS = ("min", "median", "max")
+# a spread is that of the ratio of this objective unless it names another ("objective": key): the unit-free f*, the
+# one the toolkit compares falls with (what `retarget score --spread` passes)
+SPREAD_OBJECTIVE = "objective_unit_free"
 HEAT_SATURATION = 2.0  # heat-table colour saturates at this many times the threshold
 
 STYLE = """
@@ -97,14 +100,19 @@ def ratio(ref: DamageReport, d: DamageReport, key: str) -> float | None:
     return a / b if a is not None and b else None
 
 
-def check_spread(falls: list[ScoredFall], spread: Mapping[str, Mapping[str, float]] | None) -> None:
-    """Refuse a spread for a label that is no fall's, or one without finite min, median and max."""
-    labels = {f.label for f in falls}
+def check_spread(falls: list[ScoredFall], spread: Mapping[str, Mapping] | None) -> None:
+    """Refuse a spread for a label that is no fall's, one without finite min, median and max, or one of an
+    objective the fall's report does not carry."""
+    by_label = {f.label: f for f in falls}
     for label, s in (spread or {}).items():
-        if label not in labels:
-            raise ValueError(f"spread given for {label!r}, which is not one of the falls ({', '.join(sorted(labels))})")
-        if not all(k in s and np.isfinite(s[k]) for k in SPREAD_KEYS):
+        if label not in by_label:
+            raise ValueError(f"spread given for {label!r}, which is not one of the falls "
+                             f"({', '.join(sorted(by_label))})")
+        if not all(k in s and s[k] is not None and np.isfinite(s[k]) for k in SPREAD_KEYS):
             raise ValueError(f"the spread of {label!r} needs finite {', '.join(SPREAD_KEYS)}; got {dict(s)}")
+        key = s.get("objective", SPREAD_OBJECTIVE)
+        if key not in objectives(by_label[label].damage):
+            raise ValueError(f"the spread of {label!r} is of the objective {key!r}, which its report does not carry")
 
 
 def _symbol(key: str) -> str:
@@ -162,7 +170,7 @@ def _row(name: str, falls: list[ScoredFall], best: int | None,
     return f'<tr class="{cls}"><td{tip}>{name}</td>{cells}</tr>'
 
 
-def headline(robot: Robot, falls: list[ScoredFall], spread: Mapping[str, Mapping[str, float]] | None) -> str:
+def headline(robot: Robot, falls: list[ScoredFall], spread: Mapping[str, Mapping] | None) -> str:
     """The headline card: one column per fall, the best one marked; objectives, ratio to the first fall (with its
     spread where given), first contact, valuable parts touching, every measure with its change against the first
     fall, the count of crossed thresholds."""
@@ -180,7 +188,8 @@ def headline(robot: Robot, falls: list[ScoredFall], spread: Mapping[str, Mapping
 
         def ratio_cell(i, f, key=key):
             r = ratio(ref.damage, f.damage, key)
-            s = (spread or {}).get(f.label) if key == "objective" else None
+            s = (spread or {}).get(f.label)
+            s = s if s and s.get("objective", SPREAD_OBJECTIVE) == key else None
             extra = ('<span class="spread">spread: ' + " · ".join(f"{k} {s[k]:.3f}" for k in SPREAD_KEYS)
                      + (f" (n = {int(s['n'])})" if "n" in s else "") + "</span>") if s else ""
             return ("ratio" if key == "objective" else f"ratio:{key}"), r, ("n/a" if r is None else f"{r:.3f}") + extra
@@ -310,7 +319,7 @@ def heat_table(robot: Robot, falls: list[ScoredFall], joints: list[str]) -> str:
 
 def page(robot: Robot, falls: list[ScoredFall], summary: dict, *, joints: list[str], plots: Mapping[str, bytes],
          pictures: FallPictures | None, bodymap_png: bytes | None, missing: str | None,
-         spread: Mapping[str, Mapping[str, float]] | None) -> str:
+         spread: Mapping[str, Mapping] | None) -> str:
     """The whole page (module doc). `plots`: title -> PNG, shown after the table; `missing`: why there are no
     pictures (when `pictures` is None)."""
     scen = falls[0].result.scenario.get("name", "")
