@@ -18,6 +18,7 @@ from retarget.errors import RetargetError
 from retarget.mocap.falls import find_falls
 from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
+from retarget.retargeting.contacts import GROUPS
 from retarget.retargeting.ik import BACKENDS, FrameTargets
 from retarget.retargeting.pipeline import retarget, retarget_fall, retarget_file, sequence_frame_positions
 from retarget.retargeting.quality import FloorContact, KeypointErrors, QualityReport
@@ -250,6 +251,7 @@ class StandingIK:
 
     def solve(self, targets: FrameTargets, dt: float, iterations: int = 2):
         assert targets.pelvis_pos.shape == (3,) and targets.left_foot_rot.shape == (3, 3)
+        assert targets.touching.shape == (len(GROUPS),) and targets.touching.dtype == bool
         return targets.pelvis_pos.copy(), quat_wxyz_from_matrix(targets.pelvis_rot), self.robot.standing.copy()
 
 

@@ -36,6 +36,7 @@ import pinocchio as pin
 
 from retarget.errors import RobotFileError
 from retarget.io import read_json
+from retarget.retargeting.contacts import contact_groups
 from retarget.retargeting.targets import robot_geometry
 from retarget.robots.geometry import bounding_spheres, floor_pieces, frame_poses
 from retarget.robots.model import Robot
@@ -96,8 +97,9 @@ def collision_params(robot: Robot) -> CollisionParams:
 
 class FrameConstraints:
     """What enters the QP during one frame, set at its start: each floor piece's floor (the height it must stay
-    above, m; -inf where its row is left out) and the shape pairs of a collision model to measure (indices into its
-    collision pairs, whose objects are the shapes in `shapes_on_links` order)."""
+    above, m; -inf where its row is left out), the shape pairs of a collision model to measure (indices into its
+    collision pairs, whose objects are the shapes in `shapes_on_links` order), and the floor pieces the contact
+    task pulls to the floor (the lowest of each contact group the human touches the floor with)."""
 
     def __init__(self, robot: Robot, geom: pin.GeometryModel) -> None:
         self.params = collision_params(robot)
@@ -107,14 +109,19 @@ class FrameConstraints:
         self.floor = np.full(len(self.pieces.pieces), -np.inf)
         self.pairs = np.arange(len(self.pair_shapes))
         self.reach = np.inf
+        self.group_pieces = tuple(np.flatnonzero(np.isin(self.pieces.shape, g)) for g in contact_groups(robot))
+        self.pull = np.zeros(0, dtype=int)
 
-    def start_frame(self, data: pin.Data, dt: float) -> None:
-        """Set the floors and the pairs for a frame of dt s from the frame placements in `data`."""
+    def start_frame(self, data: pin.Data, dt: float, touching: np.ndarray) -> None:
+        """Set the floors, the pairs and the pulled pieces for a frame of dt s from the frame placements in `data`
+        and the contact groups the human touches the floor with (G,)."""
         poses = frame_poses(data, self.pieces.frame_ids)
         z = self.pieces.lowest(data, poses)[:, 2]
         allowed = self.params.allowed_descent(z, dt)
         self.reach = self.params.reach(dt)
         self.floor = np.where(allowed < self.reach, z - allowed, -np.inf)
+        self.pull = np.unique([k[np.argmin(z[k])] for k, on in zip(self.group_pieces, touching) if on and len(k)])
+        self.pull = self.pull.astype(int)
         c = self.spheres.centres(poses)
         i, j = self.pair_shapes.T
         gap = np.linalg.norm(c[i] - c[j], axis=1) - self.spheres.radius[i] - self.spheres.radius[j]

@@ -3,8 +3,10 @@ registry of backends.
 
 A backend solves one frame at a time, warm-started from the previous frame, with the same tasks and weights:
 frame tasks (position + orientation) for pelvis, torso and feet, position tasks for hands and head, a weak posture
-task towards the standing posture; joint limits as hard constraints, joint speed limits over the frame's duration,
-and coupled joints (the NAO's HipYawPitch) as a hard equality.
+task towards the standing posture, a floor-contact task for the groups the human touches the floor with
+(`retarget.retargeting.contacts`); joint limits as hard constraints, joint speed limits over the frame's duration,
+coupled joints (the NAO's HipYawPitch) as a hard equality, and the floor and self-collisions as hard inequalities
+(`retarget.retargeting.constraints`).
 
 All poses are in the world frame (z up, floor at z = 0): positions in m, rotations as (3, 3) matrices R_world_frame,
 quaternions w-x-y-z. Joint angles are in `Robot.joint_names` order, rad.
@@ -46,12 +48,15 @@ class IKWeights:
     hand_position: float = 3.0
     head_position: float = 1.0
     posture: float = 5e-2
+    floor_contact: float = 5.0  # pulls a group's lowest point to the floor where the human's touches it (m)
 
 
 @dataclass(frozen=True)
 class FrameTargets:
     """World targets of the task frames: positions p_world_frame (m) and rotations R_world_frame, either for one
-    frame (positions (3,), rotations (3, 3)) or along a clip (positions (T, 3), rotations (T, 3, 3))."""
+    frame (positions (3,), rotations (3, 3)) or along a clip (positions (T, 3), rotations (T, 3, 3)); and which
+    contact groups (`retarget.retargeting.contacts.GROUPS`) the human touches the floor with ((G,) or (T, G)
+    bool)."""
 
     pelvis_pos: np.ndarray
     pelvis_rot: np.ndarray
@@ -63,6 +68,7 @@ class FrameTargets:
     left_foot_rot: np.ndarray
     right_foot_pos: np.ndarray
     right_foot_rot: np.ndarray
+    touching: np.ndarray
 
     def at(self, t: int) -> FrameTargets:
         """The targets of frame t of a clip's targets."""

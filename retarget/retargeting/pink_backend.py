@@ -1,11 +1,11 @@
 """pink IK backend: differential IK on the robot's Pinocchio model, one QP per step solved by daqp.
 
-Tasks are pink `FrameTask`s (costs of `IKWeights`) and a `PostureTask`; joint and speed limits come from the URDF
-(`ConfigurationLimit`, `VelocityLimit`); a coupling (follower = leader) is a `JointCouplingTask` used as a
-constraint. The floor and self-collisions (`retarget.retargeting.constraints`) are a `CollisionLimit`: the same
-rows as PlaCo's avoid-self-collisions constraint in the PlaCo backend. (pink's own `SelfCollisionBarrier` is not
-used: its distance gradient keeps the witness direction inside an overlap, where it points the wrong way, and
-it keeps a fixed number of pairs.)
+Tasks are pink `FrameTask`s (costs of `IKWeights`), a `PostureTask` and a `FloorContactTask`; joint and speed
+limits come from the URDF (`ConfigurationLimit`, `VelocityLimit`); a coupling (follower = leader) is a
+`JointCouplingTask` used as a constraint. The floor and self-collisions (`retarget.retargeting.constraints`) are a
+`CollisionLimit`: the same rows as PlaCo's avoid-self-collisions constraint in the PlaCo backend. (pink's own
+`SelfCollisionBarrier` is not used: its distance gradient keeps the witness direction inside an overlap, where it
+points the wrong way, and it keeps a fixed number of pairs.)
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import pink
 import pinocchio as pin
 from pink.exceptions import NoSolutionFound
 from pink.limits import ConfigurationLimit, Limit, VelocityLimit
-from pink.tasks import FrameTask, JointCouplingTask, PostureTask
+from pink.tasks import FrameTask, JointCouplingTask, PostureTask, Task
 
 from retarget.conventions import quat_wxyz_from_matrix, quat_xyzw_to_wxyz
 from retarget.retargeting.constraints import MAX_ITERATIONS, FrameConstraints
@@ -32,6 +32,39 @@ def _point_rows(J: np.ndarray, origin: np.ndarray, points: np.ndarray, normals: 
     taken at `origin` (3,) m with world-aligned axes, along normals n (K, 3)."""
     r = points - origin
     return normals @ J[:3] + np.cross(r, normals) @ J[3:]
+
+
+def _floor_rows(f: FrameConstraints, model: pin.Model, data: pin.Data, pieces: np.ndarray, low: np.ndarray
+                ) -> np.ndarray:
+    """(K, nv) rows of the vertical speed of the lowest points `low` (P, 3) m of floor pieces (K indices)."""
+    rows = np.zeros((len(pieces), model.nv))
+    up = np.array([0.0, 0.0, 1.0])
+    for link in np.unique(f.pieces.link[pieces]):
+        at = np.flatnonzero(f.pieces.link[pieces] == link)
+        fid = f.pieces.frame_ids[link]
+        J = pin.getFrameJacobian(model, data, fid, WORLD)
+        rows[at] = _point_rows(J, data.oMf[fid].translation, low[pieces[at]], np.tile(up, (len(at), 1)))
+    return rows
+
+
+class FloorContactTask(Task):
+    """Pulls the frame's pulled floor pieces (`FrameConstraints.pull`) down to the floor: error their heights (m)."""
+
+    def __init__(self, frame: FrameConstraints, cost: float) -> None:
+        super().__init__(cost=cost)
+        self.frame = frame
+
+    def compute_error(self, configuration: pink.Configuration) -> np.ndarray:
+        """(K,) heights (m) of the pulled pieces' lowest points."""
+        return self.frame.pieces.lowest(configuration.data)[self.frame.pull, 2]
+
+    def compute_jacobian(self, configuration: pink.Configuration) -> np.ndarray:
+        """(K, nv) rows of their vertical speed."""
+        low = self.frame.pieces.lowest(configuration.data)
+        return _floor_rows(self.frame, configuration.model, configuration.data, self.frame.pull, low)
+
+    def __repr__(self) -> str:
+        return f"FloorContactTask(cost={self.cost}, pulled={self.frame.pull.tolist()})"
 
 
 class CollisionLimit(Limit):
@@ -56,13 +89,8 @@ class CollisionLimit(Limit):
         near = np.flatnonzero(np.isfinite(f.floor))
         if len(near):
             low = f.pieces.lowest(data)
-            up = np.array([0.0, 0.0, 1.0])
-            for link in np.unique(f.pieces.link[near]):
-                k = near[f.pieces.link[near] == link]
-                fid = f.pieces.frame_ids[link]
-                J = pin.getFrameJacobian(model, data, fid, WORLD)
-                G.append(-_point_rows(J, data.oMf[fid].translation, low[k], np.tile(up, (len(k), 1))))
-                h.append(low[k, 2] - f.floor[k])
+            G.append(-_floor_rows(f, model, data, near, low))
+            h.append(low[near, 2] - f.floor[near])
         pin.updateGeometryPlacements(model, data, self.geom, self.geom_data)
         margin = f.params.self_margin
         for k in f.pairs.tolist():
@@ -115,6 +143,7 @@ class PinkIK:
         self.tasks = [self.pelvis, self.torso, *self.feet, *self.hands, self.head, self.posture]
         self.couplings: list[JointCouplingTask] = []
         self.collisions = CollisionLimit(robot, self.model)
+        self.tasks.append(FloorContactTask(self.collisions.frame, w.floor_contact))
         self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model), self.collisions]
         self.conf: pink.Configuration | None = None
 
@@ -154,7 +183,7 @@ class PinkIK:
         self.hands[1].set_target(pin.SE3(R_identity, targets.right_hand_pos))
         self.head.set_target(pin.SE3(R_identity, targets.head_pos))
         frame = self.collisions.frame
-        frame.start_frame(self.conf.data, dt)
+        frame.start_frame(self.conf.data, dt, targets.touching)
         q_start = self.conf.q.copy()
         while True:
             h = dt / iterations

@@ -49,6 +49,7 @@ from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import pinocchio_model, to_pin_q
 
 DEFAULT_WEIGHTS = IKWeights()
+TIME_SCALES = (0.1, 10.0)  # robot time / human time; the Froude scale is 0.58 for the NAO, 1.0 for the H1
 SETTLE_SOLVES = 30  # IK solves onto the first frame before the fall starts (no speed limit: dt = 1 s)
 
 Progress = Callable[[int, int], None]
@@ -68,8 +69,10 @@ def retarget(motion: Motion, robot: Robot, first: int = 0, last: int | None = No
     targets, scaling = human_targets(motion, robot, first, last)
     geo_scale = scaling["robot_pelvis_height_m"] / scaling["human_pelvis_height_m"]
     ts = float(np.sqrt(geo_scale)) if time_scale is None else float(time_scale)
-    if not ts > 0:
-        raise RetargetError(f"time scale must be positive, got {ts}")
+    if not TIME_SCALES[0] <= ts <= TIME_SCALES[1]:
+        raise RetargetError(f"time scale {ts:g} is outside {TIME_SCALES[0]:g}..{TIME_SCALES[1]:g} (robot time / "
+                            "human time)", where="time scale", fix="give --time-scale in that range (or leave it out "
+                            "for the Froude time scale)")
     dt = motion.frame_time * ts
     T = last - first
     ik.reset(targets.pelvis_pos[0], targets.pelvis_rot[0], robot.standing)
@@ -80,7 +83,12 @@ def retarget(motion: Motion, robot: Robot, first: int = 0, last: int | None = No
     q = np.zeros((T, robot.n))
     t0 = time.perf_counter()
     for t in range(T):
-        p_world_base[t], quat_world_base[t], q[t] = ik.solve(targets.at(t), dt, iterations)
+        try:
+            p_world_base[t], quat_world_base[t], q[t] = ik.solve(targets.at(t), dt, iterations)
+        except RuntimeError as exc:  # the QP solver's "infeasible" (hard joint-speed and floor constraints)
+            raise RetargetError(f"the {backend} IK found no solution at frame {first + t} (t = {t * dt:.3f} s): "
+                                f"{exc}", file=motion.source.get("file"),
+                                fix="check the clip's keypoints at that frame, or try the other --backend") from None
         if not (np.isfinite(q[t]).all() and np.isfinite(p_world_base[t]).all()):
             raise RetargetError(f"the {backend} IK diverged at frame {first + t} (t = {t * dt:.3f} s)",
                                 file=motion.source.get("file"),

@@ -25,6 +25,7 @@ from retarget.robots.geometry import collision_model, piece_geometry, shapes_on_
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import pin_joint_q_index, placo_robot
 
+RELAXED_WEIGHT = 1e6  # weight of the collision constraint in a step where it cannot hold (PlaCo: squared error)
 PARKED_M = -1e3  # height of the half-space of a floor piece whose row is left out of the step
 
 
@@ -51,8 +52,7 @@ class PlacoIK:
         for j in robot.joints:
             self.bot.set_velocity_limit(j.name, j.velocity)
         f = robot.frames
-        weights = weights or IKWeights()
-        w = IKWeights(**{k: v * v for k, v in weights.__dict__.items()})  # PlaCo weighs squared errors
+        w = IKWeights(**{k: v * v for k, v in (weights or IKWeights()).__dict__.items()})  # PlaCo: squared errors
         self.pelvis = s.add_frame_task(f["pelvis"], np.eye(4))
         self.pelvis.configure("pelvis", "soft", w.pelvis_position, w.pelvis_orientation)
         self.torso = s.add_orientation_task(f["torso"], np.eye(3))
@@ -81,6 +81,14 @@ class PlacoIK:
             c.configure("coupling", "hard")
         self.data = self.bot.model.createData()  # our own kinematics of PlaCo's state, for the frame's bounds
         self._collision_model()
+        self.contact_weight = w.floor_contact
+        self.contacts = []  # per link with floor pieces, a task on its height (weight 0 while not pulled)
+        for fid in self.frame.pieces.frame_ids:
+            t = s.add_position_task(self.bot.model.frames[fid].name, np.zeros(3))
+            t.mask.set_axises("z")
+            t.configure("floor contact", "soft", 0.0)
+            self.contacts.append(t)
+        self.pulled: set[int] = set()
         self.near = np.zeros(len(self.floors), dtype=bool)
         self.collisions = s.add_avoid_self_collisions_constraint()
         self.collisions.configure("collisions", "hard")
@@ -117,12 +125,25 @@ class PlacoIK:
             self.floor_pairs.append(pin.CollisionPair(i, j))
         self.floors = [geom.geometryObjects[p.second] for p in self.floor_pairs]
 
-    def _start_frame(self, dt: float) -> None:
-        """Set the frame's bounds (`FrameConstraints`): place each kept floor piece's half-space (park the others)
-        and keep the pairs to measure."""
+    def _start_frame(self, dt: float, touching: np.ndarray) -> None:
+        """Set the frame's bounds (`FrameConstraints`): place each kept floor piece's half-space (park the others),
+        keep the pairs to measure, and aim the contact tasks of the pulled pieces' links at the height that puts
+        the piece on the floor."""
         pin.framesForwardKinematics(self.bot.model, self.data, self.bot.state.q)
         f = self.frame
-        f.start_frame(self.data, dt)
+        f.start_frame(self.data, dt, touching)
+        low = f.pieces.lowest(self.data)[:, 2]
+        pulled = {}
+        for k in f.pull:
+            link = int(f.pieces.link[k])
+            pulled[link] = min(pulled.get(link, np.inf), low[k])
+        for link in self.pulled - set(pulled):
+            self.contacts[link].configure("floor contact", "soft", 0.0)
+        for link, z in pulled.items():
+            height = self.data.oMf[f.pieces.frame_ids[link]].translation[2] - z
+            self.contacts[link].target_world = np.array([0.0, 0.0, height])
+            self.contacts[link].configure("floor contact", "soft", self.contact_weight)
+        self.pulled = set(pulled)
         near = np.isfinite(f.floor)
         height = f.floor - f.params.self_margin
         for k in np.flatnonzero(near | self.near):
@@ -135,6 +156,22 @@ class PlacoIK:
         for k in np.flatnonzero(near):
             geom.addCollisionPair(self.floor_pairs[k])
         self.collisions.self_collisions_trigger = f.reach + f.params.self_margin
+
+    def _step(self) -> None:
+        """One QP step. Where shapes are already too deep in each other or the floor for the limits to get them
+        out in one step (an infeasible QP), the collision constraint is soft for that step, with a weight far above
+        the tasks'."""
+        try:
+            self.solver.solve(True)
+        except RuntimeError as exc:
+            if "Infeasible" not in str(exc):
+                raise
+            self.collisions.configure("collisions", "soft", RELAXED_WEIGHT)
+            try:
+                self.solver.solve(True)
+            finally:
+                self.collisions.configure("collisions", "hard")
+        self.bot.update_kinematics()
 
     def reset(self, p_world_base: np.ndarray, R_world_base: np.ndarray, q: np.ndarray) -> None:
         """Start from a configuration: base position (3,) m, base rotation (3, 3), joints (n,) rad."""
@@ -154,13 +191,12 @@ class PlacoIK:
         self.hands[0].target_world = targets.left_hand_pos
         self.hands[1].target_world = targets.right_hand_pos
         self.head.target_world = targets.head_pos
-        self._start_frame(dt)
+        self._start_frame(dt, targets.touching)
         q_start = self.bot.state.q.copy()
         while True:
             self.solver.dt = dt / iterations
             for _ in range(iterations):
-                self.solver.solve(True)
-                self.bot.update_kinematics()
+                self._step()
             pin.framesForwardKinematics(self.bot.model, self.data, self.bot.state.q)
             if iterations >= MAX_ITERATIONS or not self.frame.in_floor(self.data):
                 break

@@ -213,20 +213,21 @@ def keypoint_errors(robot: Robot, targets: FrameTargets, qpins: np.ndarray) -> K
 
 def robot_parts(robot: Robot) -> tuple[str, ...]:
     """The body part (`PARTS`) of each shape (`shapes_on_links` order): "hands" and "feet" are the shapes of the
-    link of the hand and foot frames or, where that link has none, of its nearest ancestor with shapes; the rest is
-    "body"."""
+    link of the hand and foot frames or, where that link has none, of its nearest ancestor with shapes, unless that
+    link also carries the pelvis, torso or head frame; the rest is "body"."""
     parent = {j.child: j.parent for j in robot.joints + robot.fixed_joints}
     shapes = shapes_on_links(robot)
     shaped = {s.link for s in shapes}
 
-    def carrier(link: str) -> str | None:
+    def carrier(link: str | None) -> str | None:
         while link is not None and link not in shaped:
             link = parent.get(link)
         return link
 
-    part = {carrier(robot.frames[f"{side}_{kind}"]): f"{kind}s" if kind == "hand" else "feet"
+    trunk = {carrier(robot.frames[k]) for k in ("pelvis", "torso", "head")}
+    part = {carrier(robot.frames[f"{side}_{kind}"]): "hands" if kind == "hand" else "feet"
             for side in ("left", "right") for kind in ("hand", "foot")}
-    return tuple(part.get(s.link, "body") for s in shapes)
+    return tuple("body" if s.link in trunk else part.get(s.link, "body") for s in shapes)
 
 
 def human_floor_frames(motion: Motion, first: int, last: int) -> dict[str, np.ndarray]:

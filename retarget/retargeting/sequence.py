@@ -48,6 +48,37 @@ class BaseTrajectory:
 
 
 @dataclass(frozen=True)
+class Stiffness:
+    """A servo stiffness timeline per joint group: `groups` maps each group name to its joints; `values` (T, G) is
+    the scale (0: limp, 1: the robot's fall gains) applied to kp and kv of the group's joints at the sequence's
+    times, in the order of `groups`, interpolated linearly between them."""
+
+    groups: Mapping[str, tuple[str, ...]]
+    values: np.ndarray
+
+    def __post_init__(self) -> None:
+        v = np.asarray(self.values, dtype=float)
+        if v.ndim != 2 or v.shape[1] != len(self.groups):
+            raise ValueError(f"stiffness values (T, {len(self.groups)}) expected, got {v.shape}")
+        if not (np.isfinite(v).all() and (v >= 0).all() and (v <= 1).all()):
+            raise ValueError("stiffness scales must lie in [0, 1]")
+        object.__setattr__(self, "values", v)
+        object.__setattr__(self, "groups", {g: tuple(j) for g, j in self.groups.items()})
+
+    def per_joint(self, joint_names: tuple[str, ...], times: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """(len(t), len(joint_names)) scale of each joint at times t (s), from the timeline at `times` (T,) s;
+        joints in no group keep scale 1."""
+        out = np.ones((len(t), len(joint_names)))
+        for g, joints in enumerate(self.groups.values()):
+            cols = [joint_names.index(j) for j in joints if j in joint_names]
+            out[:, cols] = np.interp(t, times, self.values[:, g])[:, None]
+        return out
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"groups": {g: list(j) for g, j in self.groups.items()}, "values": np.round(self.values, 6).tolist()}
+
+
+@dataclass(frozen=True)
 class FallSequence:
     """A robot fall: times (T,) s, strictly increasing from 0; targets (T, n) rad; for a retargeted fall, the
     base trajectory over the same T frames (None for a designed one)."""
@@ -60,6 +91,7 @@ class FallSequence:
     provenance: Mapping[str, Any] = field(default_factory=dict)
     diagnostics: Mapping[str, Any] = field(default_factory=dict)
     base: BaseTrajectory | None = None
+    stiffness: Stiffness | None = None  # None: the robot's fall gains throughout
 
     def __post_init__(self) -> None:
         t, q = np.asarray(self.times, dtype=float), np.asarray(self.targets, dtype=float)
@@ -71,6 +103,8 @@ class FallSequence:
             raise ValueError("times and targets must be finite")
         if self.base is not None and len(self.base.position) != len(t):
             raise ValueError(f"the base trajectory has {len(self.base.position)} frames, the sequence {len(t)}")
+        if self.stiffness is not None and len(self.stiffness.values) != len(t):
+            raise ValueError(f"the stiffness timeline has {len(self.stiffness.values)} rows, the sequence {len(t)}")
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "targets", q)
 
@@ -101,6 +135,8 @@ def sequence_to_dict(seq: FallSequence) -> dict[str, Any]:
          "keyframes": list(seq.keyframes)}
     if seq.base is not None:
         d["base_trajectory"] = seq.base.as_dict()
+    if seq.stiffness is not None:
+        d["stiffness"] = seq.stiffness.as_dict()
     return {**d, "provenance": dict(seq.provenance), "diagnostics": dict(seq.diagnostics)}
 
 
@@ -128,10 +164,19 @@ def sequence_from_dict(d: Any, file: str | Path | None = None) -> FallSequence:
     provenance = dict(d.get("provenance", {}))
     older = provenance.pop("base_trajectory", None)  # where files kept it before it had its own field
     base = _base_from_dict(d.get("base_trajectory", older), file)
+    stiffness = None
+    if d.get("stiffness") is not None:
+        try:
+            st = d["stiffness"]
+            stiffness = Stiffness({g: tuple(j) for g, j in st["groups"].items()}, np.array(st["values"], dtype=float))
+        except (KeyError, AttributeError, ValueError, TypeError) as exc:
+            raise RetargetError(f"bad stiffness timeline: {exc}", file=file, where="stiffness",
+                                fix='give "groups": {name: [joints]} and "values": [[scale per group] per time]'
+                                ) from None
     try:
         return FallSequence(d["robot"], tuple(d["joint_names"]), np.array(d["times"], dtype=float),
                             np.array(d["targets"], dtype=float), tuple(d.get("keyframes", ())),
-                            provenance, d.get("diagnostics", {}), base)
+                            provenance, d.get("diagnostics", {}), base, stiffness)
     except (ValueError, TypeError) as exc:
         raise RetargetError(str(exc), file=file, where="times/targets") from None
 
@@ -156,6 +201,7 @@ def extract_keyframes(seq: FallSequence, *, count: int | None = None, max_error:
         approx = np.stack([np.interp(seq.times, seq.times[k], seq.targets[k, j]) for j in range(seq.targets.shape[1])],
                           axis=1)
         err = np.abs(approx - seq.targets).max(axis=1)
+        err[k] = -1.0  # a frame already chosen is never chosen again (with every error 0, the next one in time)
         worst = int(np.argmax(err))
         if count is not None:
             if len(keys) >= min(count, T):
@@ -170,7 +216,9 @@ def keyframe_sequence(seq: FallSequence, keyframes: tuple[int, ...]) -> FallSequ
     """The sequence reduced to its keyframes."""
     k = list(keyframes)
     base = None if seq.base is None else BaseTrajectory(seq.base.position[k], seq.base.quaternion_wxyz[k])
-    return replace(seq, times=seq.times[k], targets=seq.targets[k], keyframes=tuple(range(len(k))), base=base)
+    stiffness = None if seq.stiffness is None else Stiffness(seq.stiffness.groups, seq.stiffness.values[k])
+    return replace(seq, times=seq.times[k], targets=seq.targets[k], keyframes=tuple(range(len(k))), base=base,
+                   stiffness=stiffness)
 
 
 def to_csv(seq: FallSequence) -> str:
@@ -192,12 +240,33 @@ def to_naoqi(seq: FallSequence) -> dict[str, Any]:
     if t[0] <= 0:
         t = t + (t[1] if len(t) > 1 else 0.02)  # NAOqi wants strictly positive times
     idx = [seq.joint_names.index(n) for n in names]
-    return {"names": names, "angleLists": [seq.targets[:, i].round(6).tolist() for i in idx],
-            "timeLists": [t.round(6).tolist() for _ in idx], "isAbsolute": True}
+    out = {"names": names, "angleLists": [seq.targets[:, i].round(6).tolist() for i in idx],
+           "timeLists": [t.round(6).tolist() for _ in idx], "isAbsolute": True}
+    if seq.stiffness is not None:  # ALMotion.stiffnessInterpolation(names, stiffnessLists, timeLists)
+        scale = seq.stiffness.per_joint(seq.joint_names, seq.times, seq.times)
+        out["stiffness"] = {"names": names, "stiffnessLists": [scale[:, i].round(4).tolist() for i in idx],
+                            "timeLists": [t.round(6).tolist() for _ in idx]}
+    return out
+
+
+def servo_table(seq: FallSequence, kp: np.ndarray, kv: np.ndarray, dt: float) -> str:
+    """CSV of per-step servo commands for any robot: time_s, then per joint its target (rad), kp (N m/rad) and
+    kd (N m s/rad), sampled every `dt` s; kp, kv (n,) the robot's fall gains, scaled by the stiffness timeline."""
+    t = np.arange(0.0, seq.times[-1] + 1e-12, dt)
+    q = seq.sample(t)
+    s = seq.stiffness.per_joint(seq.joint_names, seq.times, t) if seq.stiffness else np.ones_like(q)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["time_s", *(f"{j}_{k}" for j in seq.joint_names for k in ("target_rad", "kp", "kd"))])
+    for k in range(len(t)):
+        w.writerow([f"{t[k]:.6f}", *(f"{v:.6g}" for j in range(len(seq.joint_names))
+                                     for v in (q[k, j], kp[j] * s[k, j], kv[j] * s[k, j]))])
+    return buf.getvalue()
 
 
 def export_sequence(seq: FallSequence, path: str | Path) -> Path:
-    """Export by extension: .csv (CSV table) or .naoqi.json / .json (NAOqi timeline)."""
+    """Export by extension: .csv (CSV table) or .naoqi.json / .json (NAOqi timeline, with the stiffness timeline
+    where the sequence has one)."""
     path = Path(path)
     if path.suffix == ".csv":
         return write_text_atomic(path, to_csv(seq))

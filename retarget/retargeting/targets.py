@@ -5,7 +5,8 @@ Targets (world, m): the human keypoints scaled by s = robot pelvis height / huma
 over the origin. Hands are placed from the scaled shoulder with the arm scaled by robot arm length / human arm
 length, so a robot with relatively longer or shorter arms still reaches where the human's hands point. Orientation
 targets for pelvis and torso come from the hip and shoulder lines; feet from the ankle→toe line (flat-foot pitch
-taken where the foot is on the ground)."""
+taken where the foot is on the ground). The contact groups the human touches the floor with come along
+(`retarget.retargeting.contacts.human_contacts`)."""
 
 from __future__ import annotations
 
@@ -15,8 +16,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
-from retarget.errors import RetargetError
 from retarget.mocap.motion import Motion
+from retarget.retargeting.contacts import human_contacts
 from retarget.retargeting.ik import FrameTargets
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import frame_placements, pinocchio_model, to_pin_q
@@ -50,26 +51,25 @@ class RobotGeometry:
 
 
 def robot_geometry(robot: Robot) -> RobotGeometry:
+    """The robot's pelvis height above the sole and left arm length (shoulder joint to hand frame) in the zero
+    pose; a hand fixed to the torso (no joint between them) has an arm of length 0."""
     model = pinocchio_model(robot)
     q = to_pin_q(robot, model, np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(robot.n))
     f = robot.frames
     pel, lfoot = frame_placements(model, q, [f["pelvis"], f["left_foot"]])
     parents = {j.child: j for j in robot.joints + robot.fixed_joints}
     torso_links = {f["torso"], f["pelvis"], robot.root_link}
-    shoulders = []
-    for side in ("left", "right"):
-        link, first = f[f"{side}_hand"], None
-        while link in parents and link not in torso_links:
-            j = parents[link]
-            if j.kind == "revolute":
-                first = j
-            link = j.parent
-        if first is None:
-            raise RetargetError(f"no joint between the torso and the {side} hand frame", file=robot.urdf_path)
-        shoulders.append(first.name)
+    link, shoulder = f["left_hand"], None
+    while link in parents and link not in torso_links:
+        j = parents[link]
+        if j.kind == "revolute":
+            shoulder = j
+        link = j.parent
+    if shoulder is None:
+        return RobotGeometry(float(pel[2, 3] - lfoot[2, 3]), 0.0)
     data = model.createData()
     pin.framesForwardKinematics(model, data, q)
-    sh = data.oMi[model.getJointId(shoulders[0])].translation
+    sh = data.oMi[model.getJointId(shoulder.name)].translation
     hand = data.oMf[model.getFrameId(f["left_hand"], pin.FrameType.BODY)].translation
     return RobotGeometry(float(pel[2, 3] - lfoot[2, 3]), float(np.linalg.norm(hand - sh)))
 
@@ -129,4 +129,4 @@ def human_targets(motion: Motion, robot: Robot, first: int, last: int) -> tuple[
     scaling = {"scale": s, "arm_scale": s_arm, "human_pelvis_height_m": h_stand,
                "robot_pelvis_height_m": geo.pelvis_height, "human_arm_length_m": arm_h,
                "robot_arm_length_m": geo.arm_length, "heading_rad": float(yaw0)}
-    return FrameTargets(**out), scaling
+    return FrameTargets(**out, touching=human_contacts(motion, first, last)), scaling

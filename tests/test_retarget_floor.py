@@ -1,0 +1,226 @@
+"""The floor and the robot's own body inside the IK: exact lowest points for every shape kind, the simulator's
+collision pairs, the approach-speed bound and where it comes from, both backends on any robot folder, the quality
+report's floor and self-collision fields (older files still read), and the LAFAN1 falls of the issue."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from functools import cache
+from itertools import combinations
+
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import BVH_DIR, shared_or_skip, tiny_meta, write_robot
+
+from retarget.errors import RobotFileError
+from retarget.mocap.motion import load_motion
+from retarget.mocap.shipped import shipped_clip
+from retarget.retargeting.constraints import (
+    FLOOR_CONTACT_M,
+    HUMAN_FLOOR_APPROACH_SPEED,
+    HUMAN_PELVIS_HEIGHT_M,
+    CollisionParams,
+    collision_params,
+)
+from retarget.retargeting.pipeline import retarget, retarget_file
+from retarget.retargeting.quality import QualityReport
+from retarget.retargeting.targets import robot_geometry
+from retarget.robots.geometry import (
+    SHAPE_KINDS,
+    collision_model,
+    excluded_pairs,
+    lowest_points,
+    shape_kind,
+    shapes_on_links,
+)
+from retarget.robots.model import Shape, load_robot
+from retarget.robots.mujoco_model import build_spec, standing_overlaps
+from retarget.robots.pinocchio_model import pinocchio_model, to_pin_q
+
+# the tiny robot's head as a capsule lying along y: radius 0.03 m, 0.06 m between the centres of its ends
+CAPSULE_HEAD = '<origin xyz="0 0 0.05" rpy="1.5707963 0 0"/><geometry><capsule radius="0.03" length="0.06"/>'
+
+
+def _capsule_robot(folder):
+    from conftest import LEG, TINY_URDF
+
+    legs = LEG.format(s="l", y=0.05) + LEG.format(s="r", y=-0.05)
+    urdf = TINY_URDF.format(legs=legs).replace('<origin xyz="0 0 0.05"/><geometry><sphere radius="0.05"/>',
+                                               CAPSULE_HEAD)
+    assert "capsule" in urdf
+    return load_robot(write_robot(folder, urdf=urdf))
+
+
+def _random_configurations(robot, n, seed=0):
+    rng = np.random.default_rng(seed)
+    model = pinocchio_model(robot)
+    out = []
+    for _ in range(n):
+        quat = rng.normal(size=4)
+        out.append(to_pin_q(robot, model, rng.normal(size=3), quat / np.linalg.norm(quat),
+                            rng.uniform(robot.lower, robot.upper)))
+    return np.array(out)
+
+
+def test_lowest_points_are_exact_for_every_kind(tmp_path, nao, h1):
+    """The lowest point from the floor pieces equals coal's distance from each shape (its own collision object) to
+    the floor half-space, for boxes, spheres, cylinders and capsules in random postures."""
+    floor = coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0)
+    for robot in (nao, h1, _capsule_robot(tmp_path / "capsule")):
+        kinds = {s.shape.kind for s in shapes_on_links(robot)}
+        model = pinocchio_model(robot)
+        data = model.createData()
+        qs = _random_configurations(robot, 50)
+        expected = []
+        for q in qs:
+            pin.framesForwardKinematics(model, data, q)
+            low = np.inf
+            for s in shapes_on_links(robot):
+                T = data.oMf[s.frame_id].homogeneous @ s.T_link_shape
+                res = coal.DistanceResult()
+                d = coal.distance(floor, coal.Transform3s(), shape_kind(s.shape).collision_geometry(s.shape.size),
+                                  coal.Transform3s(T[:3, :3], T[:3, 3]), coal.DistanceRequest(), res)
+                low = min(low, d)
+            expected.append(low)
+        np.testing.assert_allclose(lowest_points(robot, qs), expected, atol=1e-9)
+        assert kinds <= set(SHAPE_KINDS)
+    assert "capsule" in {s.shape.kind for s in shapes_on_links(_capsule_robot(tmp_path / "capsule2"))}
+
+
+def test_a_mesh_kind_is_its_hull():
+    """A mesh's floor pieces are its hull's vertices; its collision object and bounding sphere hold them all."""
+    rng = np.random.default_rng(1)
+    vertices = rng.normal(size=(20, 3)) * 0.05
+    kind = SHAPE_KINDS["mesh"]
+    size = tuple(vertices.ravel())
+    pieces = kind.floor_pieces(size)
+    np.testing.assert_allclose([p.centre for p in pieces], vertices)
+    assert all(p.radius == 0 and not p.disc for p in pieces)
+    assert kind.bounding_radius(size) == pytest.approx(np.linalg.norm(vertices, axis=1).max())
+    res = coal.DistanceResult()
+    d = coal.distance(coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0), coal.Transform3s(), kind.collision_geometry(size),
+                      coal.Transform3s(np.eye(3), np.array([0.0, 0.0, 1.0])), coal.DistanceRequest(), res)
+    assert d == pytest.approx(1.0 + vertices[:, 2].min())
+    with pytest.raises(RobotFileError, match="shape kind 'cone' has no geometry"):
+        shape_kind(Shape("cone", (0.1,), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+
+
+def test_the_ik_avoids_the_pairs_the_simulator_collides(robot):
+    """The collision model's pairs are all pairs of shaped links but those the simulator excludes (joined through
+    shapeless links, overlapping when standing), which are exactly the MuJoCo model's excludes."""
+    shaped = sorted({s.link for s in shapes_on_links(robot)})
+    geom = collision_model(robot, pinocchio_model(robot))
+    names = [g.name.split(":")[0] for g in geom.geometryObjects]
+    pairs = {tuple(sorted((names[p.first], names[p.second]))) for p in geom.collisionPairs}
+    excluded = excluded_pairs(robot)
+    assert pairs == {p for p in combinations(shaped, 2) if p not in excluded}
+    assert excluded == robot.adjacent_shaped_links() | set(standing_overlaps(robot))
+    assert {tuple(sorted((e.bodyname1, e.bodyname2))) for e in build_spec(robot).excludes} == excluded
+
+
+def test_approach_speed_reaches_the_floor_no_faster_than_the_limit():
+    """Over a frame, a piece may go down to the floor, never below it; one that comes within contact distance of the
+    floor does so at most at the limit, whatever its height and the frame's length; a piece below the floor
+    rises."""
+    params = CollisionParams(max_floor_approach_speed=1.0, braking_distance=0.025)
+    z = np.linspace(-0.02, 1.0, 20001)
+    for dt in (1 / 240, 1 / 60, 0.0183, 1 / 30, 0.1):
+        allowed = params.allowed_descent(z, dt)
+        end = z - allowed
+        assert (end >= -1e-15).all() and (end[z < 0] == 0).all()
+        arrives = (z > FLOOR_CONTACT_M) & (end <= FLOOR_CONTACT_M)
+        assert (allowed[arrives] / dt <= 1.0 + 1e-9).all()
+        # far from the floor the bound grows with the height: it only brakes near the floor
+        assert allowed[-1] / dt > 5.0
+    assert (np.diff(params.allowed_descent(z, 1 / 30)) >= -1e-12).all()
+
+
+def test_the_approach_speed_comes_from_robot_json_or_froude_scaling(tmp_path, nao, h1):
+    for robot, speed in ((nao, 1.02), (h1, 2.10)):
+        pelvis = robot_geometry(robot).pelvis_height
+        default = HUMAN_FLOOR_APPROACH_SPEED * math.sqrt(pelvis / HUMAN_PELVIS_HEIGHT_M)
+        assert collision_params(robot).max_floor_approach_speed == pytest.approx(default)
+        assert default == pytest.approx(speed, abs=0.01)
+    meta = tiny_meta()
+    meta["retargeting"] = {"max_floor_approach_speed": 0.3}
+    tiny = load_robot(write_robot(tmp_path / "slow", meta))
+    assert collision_params(tiny).max_floor_approach_speed == 0.3
+    for bad in (-1, 0, "fast", True, float("inf")):
+        meta["retargeting"] = {"max_floor_approach_speed": bad}
+        folder = write_robot(tmp_path / f"bad_{bad}", json.loads(json.dumps(meta, allow_nan=True)))
+        with pytest.raises(RobotFileError, match="retargeting.max_floor_approach_speed: max_floor_approach_speed"):
+            collision_params(load_robot(folder))
+    meta["retargeting"] = [1.0]
+    with pytest.raises(RobotFileError, match="retargeting: retargeting must be an object"):
+        collision_params(load_robot(write_robot(tmp_path / "list", meta)))
+
+
+@cache
+def _tiny_falls(folder: str, backend: str) -> QualityReport:
+    seq = retarget_file(shipped_clip(), load_robot(folder), backend=backend)
+    return QualityReport.from_dict(seq.diagnostics)
+
+
+@pytest.mark.parametrize("backend", ["placo", "pink"])
+def test_any_robot_folder_falls_onto_the_floor_clear_of_itself(tmp_path_factory, backend):
+    """The tiny test robot (a capsule head here) retargeted with either backend: nothing in the floor, contact no
+    faster than its limit, no self-collision, and its body lies on the floor where the human's does."""
+    folder = tmp_path_factory.mktemp("robots") / "tiny"
+    _capsule_robot(folder)
+    report = _tiny_falls(str(folder), backend)
+    assert not report.floor_lifted and report.floor_penetration_frames == 0
+    assert report.floor_penetration_max_m < FLOOR_CONTACT_M
+    assert report.joint_limit_violations == 0 and report.speed_limit_violations == 0
+    for part in report.floor_contact.values():
+        assert part.approach_speed_max <= 1.01 * report.max_floor_approach_speed
+    assert report.self_collisions == () and report.self_collision_frames == 0
+    body = report.floor_contact["body"]
+    assert body.human_frames > 0 and body.both_frames >= 0.8 * body.human_frames
+
+
+def test_the_shipped_dive_keeps_the_nao_s_legs_apart(nao):
+    """The issue: the CMU dive had the NAO's thighs overlapping in 60 of 63 frames and its shins in 48."""
+    report = QualityReport.from_dict(retarget_file(shipped_clip(), nao).diagnostics)
+    assert report.frames == 63 and report.self_collisions == () and report.self_collision_frames == 0
+    assert report.floor_penetration_frames == 0
+
+
+def test_an_older_report_reads_with_its_lift(tmp_path):
+    """Files from before the floor was a constraint of the IK kept the lift applied afterwards."""
+    seq = retarget(load_motion(shipped_clip()), load_robot("nao"), 40, 50, check_self_collisions=False)
+    d = dict(seq.diagnostics)
+    for key in ("floor_penetration_max_m", "floor_penetration_frames", "lowest_point_m", "floor_lifted",
+                "floor_contact", "max_floor_approach_speed"):
+        del d[key]
+    d.update(floor_lift_max_m=0.0156, floor_lift_frames=7, lowest_point_after_lift_m=0.0)
+    older = QualityReport.from_dict(d)
+    assert older.floor_lifted and older.floor_penetration_max_m == 0.0156 and older.floor_penetration_frames is None
+    assert older.floor_contact is None and older.self_collisions is None
+    assert "floor: robot lifted after the IK by up to 15.6 mm; lowest point 0.0 mm" in older.summary_lines()
+    assert QualityReport.from_dict(older.as_dict()) == older
+    new = QualityReport.from_dict(seq.diagnostics)
+    assert QualityReport.from_dict(new.as_dict()) == new and not new.floor_lifted
+    assert replace(new, floor_lifted=True).summary_lines()[3].startswith("floor: robot lifted")
+
+
+ISSUE_CLIPS = [("lafan1_pushAndFall1_subject1.bvh", 1500, 2500), ("lafan1_fallAndGetUp1_subject4.bvh", 0, 2000)]
+
+
+@pytest.mark.parametrize("robot_name", ["nao", "h1"])
+@pytest.mark.parametrize("clip", ISSUE_CLIPS, ids=lambda c: f"{c[0][:-4]}[{c[1]}:{c[2]}]")
+def test_the_issue_s_clips_stay_out_of_the_floor_and_of_themselves(clip, robot_name):
+    """The issue's frames: before, the NAO was lifted by up to 156 mm in 966 of 1,000 frames, the H1 by 344 mm in
+    703; now nothing is lifted and no shape is more than 5 mm in the floor or in another."""
+    name, first, last = clip
+    motion = load_motion(shared_or_skip(BVH_DIR / name))
+    robot = load_robot(robot_name)
+    report = QualityReport.from_dict(retarget(motion, robot, first, last).diagnostics)
+    assert report.floor_penetration_frames == 0 and report.floor_penetration_max_m < FLOOR_CONTACT_M
+    assert report.self_collision_frames == 0
+    assert report.joint_limit_violations == 0 and report.speed_limit_violations == 0
+    for part in report.floor_contact.values():
+        assert part.approach_speed_max <= 1.01 * report.max_floor_approach_speed
