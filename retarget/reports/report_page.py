@@ -34,6 +34,8 @@ OBJECTIVE_NAMES = {"objective": ("damage f (paper's Eq. 6)", "f", ".3f"),
 VIOLATION_WHAT = {"impulse": "{load} impulse", "impact_speed": "first impact speed",
                   "valuable_speed": "touch-down speed", "joint_range": "out of its range by"}
 VIOLATION_UNITS = {"impact_speed": "m/s", "valuable_speed": "m/s", "joint_range": "rad"}
+# the objective that names the least damaging fall and leads the answer: the paper's f, as the CLI's first ratio
+HEADLINE = "objective"
 SPREAD_KEYS = ("min", "median", "max")
 # a spread is that of the ratio of this objective unless it names another ("objective": key): the unit-free f*, the
 # one the toolkit compares falls with (what `retarget score --spread` passes)
@@ -88,9 +90,9 @@ def objectives(d: DamageReport) -> dict[str, float | None]:
 
 
 def best_fall(falls: list[ScoredFall]) -> int | None:
-    """Index of the scored fall with the smallest paper's objective f (None with fewer than two falls or none
-    scored): the headline's "least damage", as the CLI's ratio reads."""
-    scored = [(f.damage.objective, i) for i, f in enumerate(falls) if f.damage.objective is not None]
+    """Index of the scored fall with the smallest HEADLINE objective (None with fewer than two falls or none
+    scored): the headline's "least damage"."""
+    scored = [(v, i) for i, f in enumerate(falls) if (v := objectives(f.damage).get(HEADLINE)) is not None]
     return min(scored)[1] if len(falls) > 1 and scored else None
 
 
@@ -125,29 +127,31 @@ def _objective_text(key: str, v: float | None) -> str:
 
 
 def answer(falls: list[ScoredFall]) -> str:
-    """The report's answer: the least damaging fall by f and how the other falls compare with it (the ratio to the
-    first fall), then that ratio by every other objective the reports carry."""
+    """The report's answer: the least damaging fall by the HEADLINE objective and how the other falls compare with
+    it (the ratio to the first fall), then that ratio by every other objective the reports carry."""
     ref = falls[0]
     best = best_fall(falls)
+    sym = html.escape(_symbol(HEADLINE))
+
+    def value(f: ScoredFall) -> str:
+        return _objective_text(HEADLINE, objectives(f.damage).get(HEADLINE))
+
     if best is None:
-        d = ref.damage
-        return (f"<b>{html.escape(ref.label)}</b>: damage f = {_objective_text('objective', d.objective)}"
-                if d.objective is not None else f"<b>{html.escape(ref.label)}</b> was not scored: {d.status}")
+        return (f"<b>{html.escape(ref.label)}</b>: damage {sym} = {value(ref)}" if ref.damage.status == "ok"
+                else f"<b>{html.escape(ref.label)}</b> was not scored: {ref.damage.status}")
     b = falls[best]
-    f_best = _objective_text("objective", b.damage.objective)
-    text = f"<b>{html.escape(b.label)}</b> does the least damage (f = {f_best})"
+    text = f"<b>{html.escape(b.label)}</b> does the least damage ({sym} = {value(b)})"
     if best == 0:
-        others = [(f, ratio(f.damage, ref.damage, "objective")) for f in falls[1:]]
+        others = [(f, ratio(f.damage, ref.damage, HEADLINE)) for f in falls[1:]]
         return text + "; " + ", ".join(
             f"{html.escape(f.label)} {r:.3f}× as much" for f, r in others if r is not None) + "."
-    r = ratio(ref.damage, b.damage, "objective")
+    r = ratio(ref.damage, b.damage, HEADLINE)
     if r is None:
         return text + "."
-    text += (f": <b>{r:.3f}×</b> less than {html.escape(ref.label)} "
-             f"(f = {_objective_text('objective', ref.damage.objective)}).")
+    text += f": <b>{r:.3f}×</b> less than {html.escape(ref.label)} ({sym} = {value(ref)})."
     for key in objectives(b.damage):
         other = ratio(ref.damage, b.damage, key)
-        if key != "objective" and other is not None:
+        if key != HEADLINE and other is not None:
             text += (f" By {html.escape(_symbol(key))} the same ratio is {other:.3f} "
                      f"({'above' if other > 1 else 'below'} 1: {'less' if other > 1 else 'more'} damage than "
                      f"{html.escape(ref.label)}).")
@@ -194,9 +198,9 @@ def headline(robot: Robot, falls: list[ScoredFall], spread: Mapping[str, Mapping
                      + (f" (n = {int(s['n'])})" if "n" in s else "") + "</span>") if s else ""
             return ("ratio" if key == "objective" else f"ratio:{key}"), r, ("n/a" if r is None else f"{r:.3f}") + extra
         name = OBJECTIVE_NAMES[key][0] if key in OBJECTIVE_NAMES else key.replace("_", " ")
-        rows.append(_row(html.escape(name), falls, best, value_cell, cls="big" if key == "objective" else ""))
+        rows.append(_row(html.escape(name), falls, best, value_cell, cls="big" if key == HEADLINE else ""))
         rows.append(_row(f"{sym}({html.escape(ref.label)}) / {sym} (&gt; 1: less damage)", falls, best, ratio_cell,
-                         cls="big" if key == "objective" else ""))
+                         cls="big" if key == HEADLINE else ""))
     v_max = robot.damage.max_impact_speed
 
     def contact_cell(i, f):
