@@ -36,7 +36,7 @@ import pinocchio as pin
 
 from retarget.errors import RobotFileError
 from retarget.io import read_json
-from retarget.retargeting.contacts import contact_groups
+from retarget.retargeting.contacts import GROUPS, PULLED, contact_groups
 from retarget.retargeting.targets import robot_geometry
 from retarget.robots.geometry import bounding_spheres, floor_pieces, frame_poses
 from retarget.robots.model import Robot
@@ -99,7 +99,7 @@ class FrameConstraints:
     """What enters the QP during one frame, set at its start: each floor piece's floor (the height it must stay
     above, m; -inf where its row is left out), the shape pairs of a collision model to measure (indices into its
     collision pairs, whose objects are the shapes in `shapes_on_links` order), and the floor pieces the contact
-    task pulls to the floor (the lowest of each contact group the human touches the floor with)."""
+    task pulls to the floor (the lowest of each `PULLED` contact group the human touches the floor with)."""
 
     def __init__(self, robot: Robot, geom: pin.GeometryModel) -> None:
         self.params = collision_params(robot)
@@ -109,7 +109,8 @@ class FrameConstraints:
         self.floor = np.full(len(self.pieces.pieces), -np.inf)
         self.pairs = np.arange(len(self.pair_shapes))
         self.reach = np.inf
-        self.group_pieces = tuple(np.flatnonzero(np.isin(self.pieces.shape, g)) for g in contact_groups(robot))
+        self.group_pieces = tuple(np.flatnonzero(np.isin(self.pieces.shape, shapes) & (g in PULLED))
+                                  for g, shapes in zip(GROUPS, contact_groups(robot)))
         self.pull = np.zeros(0, dtype=int)
 
     def start_frame(self, data: pin.Data, dt: float, touching: np.ndarray) -> None:

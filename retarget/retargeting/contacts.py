@@ -4,8 +4,11 @@ The body is split into contact groups that every robot folder has: head, torso a
 of those frames), hands and feet (the shapes of the link of the hand or foot frame or, where that link has none,
 of its nearest ancestor with shapes), knees and elbows (the nearest shapes on both sides of the joint halfway along
 the leg or arm in the zero pose). A human group touches the floor where one of its keypoints is
-within its contact height, as `retarget.mocap.falls` finds impacts; the IK then pulls the lowest point of the
-robot's group down to the floor (a soft task, `IKWeights.floor_contact`; the floor constraint stops it there).
+within its contact height, as `retarget.mocap.falls` finds impacts; for the groups in `PULLED` (torso, knees,
+elbows, which have no target of their own, and feet) the IK then pulls the lowest point of the robot's group down to
+the floor (a soft task, `IKWeights.floor_contact`; the floor constraint stops it there). Head, pelvis and hands
+follow their targets, which hold the human's own height above the floor (pulling them too tracks the human worse
+on the LAFAN1 falls).
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ GROUP_KEYPOINTS: dict[str, tuple[str, ...]] = {
     "left_elbow": ("l_elbow",), "right_elbow": ("r_elbow",)}
 """Contact group → the human keypoints that touch the floor for it."""
 GROUPS = tuple(GROUP_KEYPOINTS)
+PULLED = ("torso", "left_knee", "right_knee", "left_elbow", "right_elbow", "left_foot", "right_foot")
+"""The groups the IK pulls to the floor where the human touches it with them."""
 
 
 def human_contacts(motion: Motion, first: int, last: int) -> np.ndarray:
