@@ -2,11 +2,32 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import click
+import numpy as np
 
-from retarget.errors import RetargetError
+from retarget.cli.group import recorded_warnings
+from retarget.errors import FallNotScored, RetargetError, warn
+from retarget.io import provenance
+
+RANGE_TOL = 1e-6  # rad: a target this far outside its joint's range counts as inside (rounding in files)
+
+
+class FiniteFloat(click.FloatRange):
+    """A finite number, optionally inside a range: click's FLOAT (and FloatRange) accept nan and inf."""
+
+    name = "finite number"
+
+    def convert(self, value, param, ctx):
+        rv = super().convert(value, param, ctx)
+        if not math.isfinite(rv):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return rv
+
+
+FINITE = FiniteFloat()
 
 
 def print_falls(falls) -> None:
@@ -32,35 +53,77 @@ SCENARIO_HELP = ("push-back (pushed from the front, falls backwards), push-front
 
 def scenario_options(f):
     f = click.option("--scenario", "scenario_name", default="push-back", show_default=True, help=SCENARIO_HELP)(f)
-    f = click.option("--push-speed", type=float, default=None,
+    f = click.option("--push-speed", type=FINITE, default=None,
                      help="Push strength as the whole-body speed it would give (m/s); default 1.0.")(f)
-    f = click.option("--timestep", type=float, default=None, help="Simulation timestep (s), at most 0.002.")(f)
+    f = click.option("--timestep", type=FINITE, default=None, help="Simulation timestep (s), at most 0.002.")(f)
+    f = click.option("--after", type=FINITE, default=None,
+                     help="Seconds simulated after the reaction starts (default 2.5); a longer sequence is cut.")(f)
     f = click.option("--floor", type=click.Choice(["hard", "carpet"]), default="hard", show_default=True,
                      help="Floor type: hard (lab floor: concrete, tiles) or carpet (artificial turf).")(f)
-    return click.option("--friction", type=float, default=None,
+    return click.option("--friction", type=FINITE, default=None,
                         help="Floor friction coefficient; default: the floor type's (hard 0.7, carpet 0.9).")(f)
 
 
-def make_scenario(name: str, push_speed, timestep, friction, floor="hard"):
+def make_scenario(name: str, push_speed, timestep, friction, floor="hard", after=None):
     from retarget.sim.scenarios import scenario
 
-    return scenario(name, speed=push_speed, timestep=timestep, friction=friction, floor=floor)
+    return scenario(name, speed=push_speed, timestep=timestep, friction=friction, floor=floor, after=after)
 
 
-def load_fall(arg: str, robot):
-    """A sequence file, or a baseline name (hold, limp)."""
+def load_fall(arg: str, robot, scen=None):
+    """A sequence file, or a baseline name (hold, limp). A sequence is checked against the robot and, where given,
+    the scenario (`check_sequence`)."""
     from retarget.damage.evaluate import BASELINES
     from retarget.retargeting.sequence import load_sequence
 
     if arg in BASELINES:
         return arg
     seq = load_sequence(arg)
-    if seq.robot != robot.name:
-        from retarget.errors import RetargetError
-
-        raise RetargetError(f"the sequence is for robot {seq.robot!r}, not {robot.name!r}", file=arg,
-                            fix=f"pass --robot {seq.robot} or retarget the fall onto {robot.name}")
+    check_sequence(seq, robot, scen, arg)
     return seq
+
+
+def check_sequence(seq, robot, scen, file) -> None:
+    """Refuse a sequence for another robot or without targets for some of its joints; warn where it is doubtful
+    but usable: targets outside the joint ranges (the servos stop at the limits), or a sequence longer than the
+    scenario's simulated span `after` (only its start is scored)."""
+    if seq.robot != robot.name:
+        raise RetargetError(f"the sequence is for robot {seq.robot!r}, not {robot.name!r}", file=file, where="robot",
+                            fix=f"pass --robot {seq.robot} or retarget the fall onto {robot.name}")
+    missing = [j for j in robot.joint_names if j not in seq.joint_names]
+    if missing:
+        raise RetargetError(f"no targets for the joints {', '.join(missing)} of {robot.name}", file=file,
+                            where="joint_names", fix=f"retarget the fall onto {robot.name}")
+    q = seq.for_robot(robot.joint_names)
+    outside = (q < robot.lower - RANGE_TOL) | (q > robot.upper + RANGE_TOL)
+    if outside.any():
+        k, j = (int(i) for i in np.argwhere(outside)[0])
+        warn(f"{robot.joint_names[j]} target {q[k, j]:.4g} rad is outside its range [{robot.lower[j]:.3f}, "
+             f"{robot.upper[j]:.3f}] rad: the servo stops at the limit ({int(outside.sum())} targets outside "
+             "their ranges in all)", file=file, where=f"frame {k} (t = {seq.times[k]:.3f} s)",
+             fix="keep the targets inside the joint ranges (retarget seed does)")
+    if scen is not None and seq.duration > scen.after + 1e-9:
+        from retarget.sim.scenarios import MAX_STEPS
+
+        longest = MAX_STEPS * scen.timestep
+        warn(f"the sequence lasts {seq.duration:.3f} s; only its first {scen.after:g} s after the reaction starts are "
+             "simulated and scored (the scenario's after)", file=file, where="times",
+             fix=f"pass --after {math.ceil(seq.duration)} to simulate all of it" if seq.duration <= longest else
+             f"at most {longest:g} s can be simulated at this timestep (--after {longest:g}): shorten the sequence")
+
+
+def command_provenance(inputs=None, **parameters) -> dict:
+    """`retarget.io.provenance` with the warnings the command has printed so far."""
+    return {**provenance(inputs, **parameters), "warnings": recorded_warnings()}
+
+
+def with_warnings(seq):
+    """The sequence with the warnings the command has printed so far added to those of its provenance."""
+    from dataclasses import replace
+
+    kept = seq.provenance.get("warnings")
+    kept = [w for w in kept if isinstance(w, str)] if isinstance(kept, list) else []
+    return replace(seq, provenance={**seq.provenance, "warnings": list(dict.fromkeys(kept + recorded_warnings()))})
 
 
 def spread_over_uncertainty(robot, scen, fall, baseline: str, out, prov) -> dict:
@@ -87,30 +150,40 @@ def spread_over_uncertainty(robot, scen, fall, baseline: str, out, prov) -> dict
     return {"min": r.min, "median": r.median, "max": r.max, "n": len(variants)} if r.median is not None else {}
 
 
+def fall_line(f) -> str:
+    """One line on a scored fall: its objectives, first contact and flags, or why it was not scored."""
+    d = f.damage
+    if d.status != "ok":
+        return f"{f.label:>14}: {d.status}: {'; '.join(d.messages)}"
+    touched = ", ".join(c.part for c in d.valuable_contacts) or "none"
+    return (f"{f.label:>14}: f = {d.objective:9.3f}, f* = {d.objective_unit_free:.4f}; first contact "
+            f"{d.first_contact} at {d.impact_speed:.2f} m/s; valuable parts on the ground: {touched}; "
+            f"{len(d.violations)} threshold/constraint flags")
+
+
 def report(robot, falls, out, prov, spread: dict | None = None) -> None:
     from retarget.reports.damage_report import write_report
 
     summary = write_report(robot, falls, out, provenance=prov, spread=spread)
     for f in falls:
-        d = f.damage
-        if d.status == "ok":
-            touched = ", ".join(c.part for c in d.valuable_contacts) or "none"
-            click.echo(f"{f.label:>14}: f = {d.objective:9.3f}, f* = {d.objective_unit_free:.4f}; first contact "
-                       f"{d.first_contact} at {d.impact_speed:.2f} m/s; valuable parts on the ground: {touched}; "
-                       f"{len(d.violations)} threshold/constraint flags")
-        else:
-            click.echo(f"{f.label:>14}: {d.status}: {'; '.join(d.messages)}")
+        click.echo(fall_line(f))
     if "comparison" in summary and summary["comparison"]["objective"]["ratio_a_over_b"] is not None:
         click.echo(f"ratio f({falls[0].label}) / f({falls[1].label}) = "
                    f"{summary['comparison']['objective']['ratio_a_over_b']:.3f}")
         click.echo(f"unit-free ratio f*({falls[0].label}) / f*({falls[1].label}) = "
                    f"{summary['comparison']['objective_unit_free']['ratio_a_over_b']:.3f}")
     click.echo(f"report written to {out}/report.html (tables, plots, damage.json)")
-    bad = [f for f in falls if f.damage.status == "diverged"]
+    bad = [f for f in falls if f.damage.status != "ok"]
     if bad:
-        raise RetargetError(f"the simulation of {bad[0].label!r} diverged and was not scored: "
-                            + "; ".join(bad[0].damage.messages),
-                            fix="check the sequence (joint speeds, targets) or use a smaller --timestep")
+        statuses = dict.fromkeys(f.damage.status for f in bad)
+        raise FallNotScored("not scored: " + "; ".join(f"{f.label}: {NOT_SCORED[f.damage.status][0]}" for f in bad),
+                            file=Path(out) / "damage.json", fix="; ".join(NOT_SCORED[s][1] for s in statuses))
+
+
+NOT_SCORED = {  # status of a fall that was not scored -> (what happened, what to do)
+    "no_fall": ("the robot did not fall", "push harder (--push-speed) or choose another --scenario"),
+    "diverged": ("the simulation diverged", "check the sequence (joint speeds, targets) or give a smaller --timestep"),
+}
 
 
 def pair(text: str, what: str, n: int) -> list[float]:

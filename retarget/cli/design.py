@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from retarget.cli.common import make_scenario, scenario_options
+from retarget.cli.common import check_sequence, make_scenario, scenario_options, with_warnings
 from retarget.cli.group import cli
 
 
@@ -15,10 +15,11 @@ from retarget.cli.group import cli
 @click.option("--robot", "robot_name", default=None,
               help="Robot name or folder (default: the sequence's robot; nao for a BVH file).")
 @scenario_options
-@click.option("--port", type=int, default=8765, show_default=True, help="Local port (0: any free port).")
+@click.option("--port", type=click.IntRange(0, 65535), default=8765, show_default=True,
+              help="Local port (0: any free port).")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/design", show_default=True,
               help="Folder for saved sequences, exports and optimizer runs.")
-def design(fall, robot_name, scenario_name, push_speed, timestep, floor, friction, port, output):
+def design(fall, robot_name, scenario_name, push_speed, timestep, after, floor, friction, port, output):
     """The interactive fall designer: a local web app (127.0.0.1 only, works offline) to edit the keyframes of
     FALL (a sequence file, or a BVH file whose first fall is retargeted), run the fall and see its damage.
     It answers only its own page: open the address it prints, whose ?token= is new each time."""
@@ -27,6 +28,7 @@ def design(fall, robot_name, scenario_name, push_speed, timestep, floor, frictio
     from retarget.retargeting.sequence import load_sequence
     from retarget.robots.model import load_robot
 
+    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor, after)
     if Path(fall).suffix.lower() == ".bvh":
         from retarget.retargeting.pipeline import retarget_file
 
@@ -36,8 +38,8 @@ def design(fall, robot_name, scenario_name, push_speed, timestep, floor, frictio
     else:
         seq = load_sequence(fall)
         robot = load_robot(robot_name or seq.robot)
-    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor)
-    session = designer.new_session(robot, seq, scen, output)
+    check_sequence(seq, robot, scen, fall)
+    session = designer.new_session(robot, with_warnings(seq), scen, output)
     try:
         server = make_server(session, port)
     except OSError as exc:

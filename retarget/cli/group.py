@@ -1,27 +1,56 @@
-"""The `retarget` command group: every expected error (`RetargetError`) is printed as one readable message,
-exit status 2, without a traceback; anything else is a bug and keeps its traceback."""
+"""The `retarget` command group: every expected error (`RetargetError`) is printed as one readable message, without
+a traceback, and the command exits with its exit code; anything else is a bug and keeps its traceback.
+
+Exit codes: 0 done; 2 bad input (nothing written; click's own usage errors are 2 too); 3 a fall was simulated but
+not scored (the robot did not fall, or the simulation diverged): the report is written and says so; 130
+interrupted. Each `RetargetWarning` (doubtful but usable input) is printed once as `warning: ...` on stderr when it
+is raised and kept for the provenance of the files the command writes (`recorded_warnings`)."""
 
 from __future__ import annotations
 
 import sys
+import warnings
 
 import click
 
 from retarget import __version__
-from retarget.errors import RetargetError
+from retarget.errors import RetargetError, RetargetWarning
+
+_WARNINGS = "retarget.warnings"  # key of the command's warnings in click's shared context meta
+
+
+def recorded_warnings() -> list[str]:
+    """The warnings the running command has printed so far (for the provenance of the files it writes)."""
+    return list(click.get_current_context().meta.get(_WARNINGS, []))
+
+
+def _printing(caught: list[str], others):
+    """A `warnings.showwarning` that prints each new `RetargetWarning` as `warning: ...` on stderr and appends it to
+    `caught`; other warnings go to `others`."""
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        if not issubclass(category, RetargetWarning):
+            others(message, category, filename, lineno, file, line)
+        elif str(message) not in caught:
+            caught.append(str(message))
+            click.echo(f"warning: {message}", err=True)
+    return show
 
 
 class _Group(click.Group):
     def invoke(self, ctx: click.Context):
-        try:
-            return super().invoke(ctx)
-        except RetargetError as exc:
-            click.echo(f"error: {exc.render()}", err=True)
-            sys.exit(2)
-        except KeyboardInterrupt:
-            click.echo("interrupted: the files already written are kept (optimize resumes from its checkpoint "
-                       "when run again with the same options)", err=True)
-            sys.exit(130)
+        caught: list[str] = ctx.meta.setdefault(_WARNINGS, [])
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", RetargetWarning)
+            warnings.showwarning = _printing(caught, warnings.showwarning)
+            try:
+                return super().invoke(ctx)
+            except RetargetError as exc:
+                click.echo(f"error: {exc.render()}", err=True)
+                sys.exit(exc.exit_code)
+            except KeyboardInterrupt:
+                click.echo("interrupted: the files already written are kept (optimize resumes from its "
+                           "history.jsonl when run again with the same options)", err=True)
+                sys.exit(130)
 
 
 @click.group(cls=_Group)

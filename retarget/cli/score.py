@@ -8,6 +8,7 @@ import click
 
 from retarget.cli.common import (
     SCENARIO_HELP,
+    command_provenance,
     load_fall,
     make_scenario,
     print_falls,
@@ -15,6 +16,7 @@ from retarget.cli.common import (
     report,
     scenario_options,
     spread_over_uncertainty,
+    with_warnings,
 )
 from retarget.cli.group import cli
 
@@ -29,23 +31,25 @@ from retarget.cli.group import cli
               help="Also score the fall and the baseline over the model's uncertainty set (pushes, floors, friction, "
                    "damping, time step, start): min / median / max of f and of the ratio (spread.json).")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/score", show_default=True)
-def score(fall, robot_name, scenario_name, push_speed, timestep, floor, friction, baseline, with_spread, output):
-    """Simulate a fall sequence in a scenario and score its damage (report with tables and plots)."""
+def score(fall, robot_name, scenario_name, push_speed, timestep, after, floor, friction, baseline, with_spread,
+          output):
+    """Simulate a fall sequence in a scenario and score its damage (report with tables and plots). Exit status 3
+    where a fall was not scored (the robot did not fall, or the simulation diverged): the report says why."""
     from retarget.damage.evaluate import evaluate_named
-    from retarget.io import provenance
     from retarget.retargeting.sequence import load_sequence
     from retarget.robots.model import load_robot
 
     robot = load_robot(robot_name or load_sequence(fall).robot)
-    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor)
-    falls = [evaluate_named(robot, scen, load_fall(fall, robot), "sequence")]
+    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor, after)
+    seq = load_fall(fall, robot, scen)
+    falls = [evaluate_named(robot, scen, seq, "sequence")]
     if baseline != "none":
         falls.insert(0, evaluate_named(robot, scen, baseline))
-    prov = provenance({"fall": fall}, scenario=scen.as_dict(), baseline=baseline)
+    prov = command_provenance({"fall": fall}, scenario=scen.as_dict(), baseline=baseline)
     spread = None
     if with_spread:
         base = "hold" if baseline == "none" else baseline
-        spread = spread_over_uncertainty(robot, scen, load_fall(fall, robot), base, output, prov)
+        spread = spread_over_uncertainty(robot, scen, seq, base, output, prov)
     report(robot, falls, output, prov, spread={"sequence": spread} if spread and baseline != "none" else None)
 
 
@@ -55,18 +59,19 @@ def score(fall, robot_name, scenario_name, push_speed, timestep, floor, friction
 @click.option("--robot", "robot_name", default="nao", show_default=True)
 @scenario_options
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/compare", show_default=True)
-def compare(a, b, robot_name, scenario_name, push_speed, timestep, floor, friction, output):
-    """Compare two falls (sequence files, or the baselines hold / limp) side by side, with ratios."""
+def compare(a, b, robot_name, scenario_name, push_speed, timestep, after, floor, friction, output):
+    """Compare two falls (sequence files, or the baselines hold / limp) side by side, with ratios (exit status 3
+    where one was not scored)."""
 
     from retarget.damage.evaluate import evaluate_named
-    from retarget.io import provenance
     from retarget.robots.model import load_robot
 
     robot = load_robot(robot_name)
-    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor)
-    falls = [evaluate_named(robot, scen, load_fall(x, robot), Path(x).stem) for x in (a, b)]
+    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor, after)
+    seqs = [load_fall(x, robot, scen) for x in (a, b)]
+    falls = [evaluate_named(robot, scen, seq, Path(x).stem) for x, seq in zip((a, b), seqs)]
     inputs = {k: v for k, v in (("a", a), ("b", b)) if Path(v).is_file()}
-    report(robot, falls, output, provenance(inputs, scenario=scen.as_dict()))
+    report(robot, falls, output, command_provenance(inputs, scenario=scen.as_dict()))
 
 
 @cli.command()
@@ -79,7 +84,6 @@ def demo(robot_name, clip, scenario_name, output):
     no reaction, report written."""
 
     from retarget.damage.evaluate import evaluate_named
-    from retarget.io import provenance
     from retarget.mocap.motion import load_motion
     from retarget.mocap.shipped import DEFAULT_CLIP, shipped_clip
     from retarget.retargeting.pipeline import retarget_fall
@@ -89,12 +93,12 @@ def demo(robot_name, clip, scenario_name, output):
 
     path = Path(clip) if clip and Path(clip).is_file() else shipped_clip(clip or DEFAULT_CLIP)
     robot = load_robot(robot_name)
+    scen = scenario(scenario_name)
     run = retarget_fall(load_motion(path), robot)
     print_falls(run.falls)
-    seq = run.sequence
+    seq = with_warnings(run.sequence)
     click.echo(quality_summary(seq))
     save_sequence(seq, Path(output) / "fall.json")
-    scen = scenario(scenario_name)
     click.echo(f"simulating {scenario_name} on {robot.name}: no reaction, then the retargeted fall")
     result = [evaluate_named(robot, scen, "hold"), evaluate_named(robot, scen, seq, "retargeted")]
-    report(robot, result, output, provenance({"clip": path}, scenario=scen.as_dict()))
+    report(robot, result, output, command_provenance({"clip": path}, scenario=scen.as_dict()))

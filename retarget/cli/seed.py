@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from retarget.cli.common import print_falls, quality_summary
+from retarget.cli.common import FINITE, print_falls, quality_summary, with_warnings
 from retarget.cli.group import cli
 from retarget.retargeting.ik import BACKENDS
 
@@ -20,14 +20,16 @@ if TYPE_CHECKING:
 @click.argument("source", type=click.Path())
 @click.option("--robot", "robot_name", default="nao", show_default=True, help="Robot name or robot folder.")
 @click.option("--fall", "fall_index", type=int, default=None, help="Index of the fall to use (default: the first).")
-@click.option("--start", type=float, default=None, help="Start of the range to retarget (s), instead of --fall.")
-@click.option("--end", type=float, default=None, help="End of the range to retarget (s).")
+@click.option("--start", type=FINITE, default=None, help="Start of the range to retarget (s), instead of --fall.")
+@click.option("--end", type=FINITE, default=None, help="End of the range to retarget (s).")
 @click.option("--backend", type=click.Choice(list(BACKENDS)), default="placo", show_default=True)
-@click.option("--time-scale", type=float, default=None, help="Robot time / human time (default sqrt(L_robot/L_human)).")
+@click.option("--time-scale", type=FINITE, default=None,
+              help="Robot time / human time, 0.1 to 10 (default sqrt(L_robot/L_human)).")
 @click.option("--units", default="auto", show_default=True, help="BVH units: auto, m, cm, mm, inch, cmu.")
 @click.option("--up", default="auto", show_default=True, help="BVH up axis: auto, x, y, z, -x, -y, -z.")
 @click.option("--mapping", type=click.Path(dir_okay=False), default=None, help="Skeleton mapping file (JSON).")
-@click.option("--keyframes", type=int, default=None, help="Keep this many keyframes (default: error bound).")
+@click.option("--keyframes", type=click.IntRange(min=2), default=None,
+              help="Keep this many keyframes (at least 2; default: error bound).")
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False), default=None, help="Also export a CSV table.")
 @click.option("--naoqi", "naoqi_path", type=click.Path(dir_okay=False), default=None,
               help="Also export a NAOqi angleInterpolation timeline (JSON).")
@@ -62,7 +64,7 @@ def seed(source, robot_name, fall_index, start, end, backend, time_scale, units,
                             time_scale=time_scale, progress=advance)
     print_falls(run.falls)
     click.echo(f"retargeted frames {run.first}..{run.last - 1} onto {robot.name} with {backend}")
-    seq = run.sequence
+    seq = with_warnings(run.sequence)
     if keyframes is not None:
         seq = replace(seq, keyframes=extract_keyframes(seq, count=keyframes))
     save_sequence(seq, output)

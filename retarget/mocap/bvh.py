@@ -3,7 +3,8 @@
 Handles per-joint channel orders (any of the six Euler orders, rotation channels before or after
 position channels), 3- and 6-channel joints, End Sites, the file's own Frame Time, CRLF line endings,
 trailing spaces, and a header frame count one more or one less than the rows that follow (a warning).
-Anything else malformed (truncated motion, a row with the wrong number of values, a NaN, a bad hierarchy)
+Anything else malformed (truncated motion, a row with the wrong number of values, a NaN, a bad hierarchy, a joint
+name used twice, a Frame Time outside 10 µs..1 s, a value too large to be a position or an angle in any unit)
 raises `BvhError` with the file name and line number.
 
 Conventions: a joint's rotation channels compose intrinsically in the order listed (``Zrotation Yrotation
@@ -15,16 +16,17 @@ expect). Positions are returned in the file's units and axes: `retarget.motion` 
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from retarget.errors import RetargetError
+from retarget.errors import RetargetError, warn
 
 CHANNELS = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
+FRAME_TIMES = (1e-5, 1.0)  # s: 100,000 to 1 frames per second
+MAX_MAGNITUDE = 1e6  # the largest OFFSET or motion value: a kilometre in mm, a thousand turns in degrees
 
 
 class BvhError(RetargetError):
@@ -52,12 +54,18 @@ class BvhSkeleton:
 
 @dataclass(frozen=True)
 class BvhData:
-    """A parsed BVH file: skeleton, frame time (s) and the raw motion values (T, n_channels)."""
+    """A parsed BVH file: skeleton, frame time (s), the raw motion values (T, n_channels) and the line number
+    (1-based) of the first motion row."""
 
     path: Path
     skeleton: BvhSkeleton
     frame_time: float
     values: np.ndarray
+    first_line: int = 1
+
+    def line_of(self, frame: int) -> str:
+        """Where motion frame `frame` (0-based) is in the file: "line N (frame k)"."""
+        return f"line {self.first_line + frame} (frame {frame})"
 
 
 def _fail(path: Path, line: int, what: str, fix: str | None = None) -> BvhError:
@@ -73,6 +81,7 @@ def _parse_hierarchy(path: Path, lines: list[str]) -> tuple[BvhSkeleton, int]:
     end_site: list[bool] = []
     stack: list[int] = []
     pending: int | None = None  # joint declared, waiting for its "{"
+    declared: dict[str, int] = {}  # joint name -> line of its ROOT/JOINT
     i = 0
     while i < len(lines) and not lines[i].strip():
         i += 1
@@ -93,7 +102,12 @@ def _parse_hierarchy(path: Path, lines: list[str]) -> tuple[BvhSkeleton, int]:
                 raise _fail(path, ln, "JOINT outside any ROOT")
             if len(tok) < 2:
                 raise _fail(path, ln, f"{key} without a name")
-            names.append(" ".join(tok[1:]))
+            name = " ".join(tok[1:])
+            if name in declared:
+                raise _fail(path, ln, f"joint {name!r} is declared twice (first at line {declared[name]})",
+                            "give every joint its own name")
+            declared[name] = ln
+            names.append(name)
             parents.append(stack[-1] if stack else -1)
             offsets.append([math.nan] * 3)
             channels.append(())
@@ -128,6 +142,9 @@ def _parse_hierarchy(path: Path, lines: list[str]) -> tuple[BvhSkeleton, int]:
                 off = []
             if len(off) != 3 or not all(math.isfinite(v) for v in off):
                 raise _fail(path, ln, f"OFFSET needs 3 finite numbers, got {' '.join(tok[1:])!r}")
+            if max(map(abs, off)) > MAX_MAGNITUDE:
+                raise _fail(path, ln, f"OFFSET {' '.join(tok[1:])} is larger than {MAX_MAGNITUDE:g} (in any unit "
+                            "a bone is shorter)", "check the exporter's units")
             offsets[stack[-1]] = off
         elif key == "CHANNELS":
             if not stack or end_site[stack[-1]]:
@@ -191,6 +208,10 @@ def read_bvh(path: str | Path) -> BvhData:
         raise _fail(path, m + 3, "Frame Time is not a number") from None
     if not (math.isfinite(frame_time) and frame_time > 0):
         raise _fail(path, m + 3, f"Frame Time must be a positive number of seconds, got {frame_time}")
+    if not FRAME_TIMES[0] <= frame_time <= FRAME_TIMES[1]:
+        raise _fail(path, m + 3, f"Frame Time {frame_time:g} s is outside {FRAME_TIMES[0]:g}..{FRAME_TIMES[1]:g} s "
+                    f"({1 / FRAME_TIMES[0]:,.0f} to {1 / FRAME_TIMES[1]:g} frames per second)",
+                    "write the time between frames in seconds (0.008333 at 120 fps)")
     first = m + 3
     rows = lines[first:]
     while rows and not rows[-1].strip():
@@ -212,8 +233,8 @@ def read_bvh(path: str | Path) -> BvhData:
         raise _fail(path, m + 2, f"the header says {n_frames} frames but {len(rows)} rows follow",
                     "set 'Frames:' to the number of motion rows")
     if len(rows) != n_frames:
-        warnings.warn(f"{path}: header says {n_frames} frames, {len(rows)} rows follow; using the rows",
-                      stacklevel=2)
+        warn(f"header says {n_frames} frames, {len(rows)} rows follow; using the rows", file=path,
+             where=f"line {m + 2}", fix=f"set 'Frames: {len(rows)}'")
     try:
         values = np.array(" ".join(rows).split(), dtype=float).reshape(len(rows), nc)
     except ValueError:
@@ -223,13 +244,15 @@ def read_bvh(path: str | Path) -> BvhData:
             except ValueError as exc:
                 raise _fail(path, first + k + 1, f"not a number: {exc}") from None
         raise
-    bad = ~np.isfinite(values)
-    if bad.any():
-        k, c = np.argwhere(bad)[0]
-        joint = int(np.searchsorted(skel.channel_start, c, side="right") - 1)
-        raise _fail(path, first + int(k) + 1, f"value {values[k, c]} in channel {c + 1} "
-                    f"(joint {skel.names[joint]!r})", "motion values must be finite numbers")
-    return BvhData(path, skel, frame_time, values)
+    for bad, what, fix in ((~np.isfinite(values), "", "motion values must be finite numbers"),
+                           (np.abs(values) > MAX_MAGNITUDE, f" is larger than {MAX_MAGNITUDE:g}: not a position or "
+                            "an angle in any unit", "repair or delete that frame")):
+        if bad.any():
+            k, c = np.argwhere(bad)[0]
+            joint = skel.names[int(np.searchsorted(skel.channel_start, c, side="right") - 1)]
+            raise _fail(path, first + int(k) + 1, f"value {values[k, c]:g} in channel {c + 1} (joint {joint!r}){what}",
+                        fix)
+    return BvhData(path, skel, frame_time, values, first + 1)
 
 
 def forward_kinematics(data: BvhData, frames: slice | None = None) -> tuple[np.ndarray, np.ndarray]:

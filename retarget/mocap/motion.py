@@ -2,12 +2,14 @@
 
 `load_motion` reads a BVH file (or a tracked-video motion saved by `save_motion`), detects units from the
 skeleton's size (override with `units=`), turns a Y-up (or any-axis-up) source Z-up keeping it right-handed,
-and puts the floor (lowest foot joint, 5th percentile over the clip) at z = 0.
+and puts the floor (lowest foot joint, 5th percentile over the clip) at z = 0. A clip of fewer than `MIN_FRAMES`
+frames, or where a body point moves faster than `MAX_BODY_SPEED` (scaled to the skeleton's height) between two
+frames (a spike, a swapped marker), is refused naming the frame.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,6 +22,8 @@ from retarget.mocap.skeleton import map_skeleton
 
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu": 0.0254 / 0.45}
 HUMAN_HEIGHT_M = 1.7  # the size units are judged against
+MIN_FRAMES = 2  # a fall is a movement: one pose cannot hold it
+MAX_BODY_SPEED = 50.0  # m/s for a 1.7 m body, in proportion for others: a pitcher's hand reaches about 30 m/s
 MOTION_FORMAT = "retarget-motion/1"
 
 
@@ -89,14 +93,16 @@ def _path_length(parents: np.ndarray, offsets: np.ndarray, a: int, b: int) -> fl
     return float(sum(np.linalg.norm(offsets[j]) for j in bones))
 
 
-def detect_units(parents: np.ndarray, offsets: np.ndarray, keypoints: Mapping[str, int]) -> tuple[str, float]:
+def detect_units(parents: np.ndarray, offsets: np.ndarray, keypoints: Mapping[str, int],
+                 file: str | Path | None = None) -> tuple[str, float]:
     """The unit whose reading of the skeleton gives the height closest to a human's; returns (unit, height
     in file units). Height ≈ 1.1 × (hip–ankle + pelvis–head) bone lengths."""
     leg = np.mean([_path_length(parents, offsets, keypoints[f"{s}_hip"], keypoints[f"{s}_ankle"]) for s in "lr"])
     spine = _path_length(parents, offsets, keypoints["pelvis"], keypoints["head"])
     height = 1.1 * (leg + spine)
     if height <= 0:
-        raise RetargetError("the skeleton has zero size", fix="check the OFFSETs")
+        raise RetargetError("the skeleton has zero size (its legs and spine have no length)", file=file,
+                            where="HIERARCHY", fix="check the OFFSETs")
     unit = min(UNITS, key=lambda u: abs(np.log(height * UNITS[u] / HUMAN_HEIGHT_M)))
     return unit, float(height)
 
@@ -162,19 +168,20 @@ def load_motion(path: str | Path, *, units: str = "auto", up: str = "auto", mapp
     kps = map_skeleton(sk.names, mapping, source=path)
     pos, _ = forward_kinematics(data)
     if units == "auto":
-        unit, height = detect_units(sk.parents, sk.offsets, kps)
+        unit, height = detect_units(sk.parents, sk.offsets, kps, path)
     elif units in UNITS:
-        unit, height = units, detect_units(sk.parents, sk.offsets, kps)[1]
+        unit, height = units, detect_units(sk.parents, sk.offsets, kps, path)[1]
     else:
-        raise RetargetError(f"unknown units {units!r}", fix=f"use one of auto, {', '.join(UNITS)}")
+        raise RetargetError(f"unknown units {units!r}", where="units", fix=f"use one of auto, {', '.join(UNITS)}")
     up_axis = detect_up(sk.parents, sk.offsets, pos, kps) if up == "auto" else up
     if up_axis not in ("x", "y", "z", "-x", "-y", "-z"):
-        raise RetargetError(f"unknown up axis {up!r}", fix="use auto, x, y, z, -x, -y or -z")
+        raise RetargetError(f"unknown up axis {up!r}", where="up", fix="use auto, x, y, z, -x, -y or -z")
     scale = UNITS[unit]
     pos = np.einsum("ij,tkj->tki", up_rotation(up_axis), pos) * scale
     z0 = floor_height(pos, kps)
     pos[..., 2] -= z0
     frame_time = 1.0 / fps if fps else data.frame_time
+    check_plausible(pos, frame_time, sk.names, kps, height * scale, path, data.line_of)
     source = {"file": str(path), "format": "bvh", "units": unit, "scale_m_per_unit": scale, "up_axis": up_axis,
               "floor_offset_m": z0, "skeleton_height_m": height * scale, "file_frame_time_s": data.frame_time,
               "first_frame": 0, "mapping": {k: sk.names[v] for k, v in kps.items()}}
@@ -199,7 +206,31 @@ def read_motion_json(path: Path) -> Motion:
     if not isinstance(d, dict) or d.get("format") != MOTION_FORMAT:
         raise RetargetError("not a motion file", file=path, fix=f'the format field must be "{MOTION_FORMAT}"')
     try:
-        return Motion(tuple(d["names"]), np.array(d["parents"]), float(d["frame_time"]),
-                      np.array(d["positions"], dtype=float), dict(d["keypoints"]), d.get("source", {}))
+        motion = Motion(tuple(d["names"]), np.array(d["parents"]), float(d["frame_time"]),
+                        np.array(d["positions"], dtype=float), dict(d["keypoints"]), d.get("source", {}))
     except (KeyError, ValueError, TypeError) as exc:
         raise RetargetError(f"invalid motion file: {exc}", file=path) from None
+    check_plausible(motion.positions, motion.frame_time, motion.names, motion.keypoints,
+                    float(motion.source.get("skeleton_height_m", HUMAN_HEIGHT_M)), path, lambda k: f"positions[{k}]")
+    return motion
+
+
+def check_plausible(positions: np.ndarray, frame_time: float, names: tuple[str, ...], keypoints: Mapping[str, int],
+                    height_m: float, file: Path, where: Callable[[int], str]) -> None:
+    """Refuse a clip that cannot be a human fall: fewer than `MIN_FRAMES` frames, or a keypoint moving faster than
+    `MAX_BODY_SPEED` × height_m / `HUMAN_HEIGHT_M` between two frames. positions (T, J, 3) m; frame_time s;
+    height_m the skeleton's height (m); `where(k)` names frame k's place in the file."""
+    if len(positions) < MIN_FRAMES:
+        raise RetargetError(f"the clip has {len(positions)} frame(s): a fall needs at least {MIN_FRAMES}", file=file,
+                            where=where(0), fix="give a clip of the whole fall")
+    kp = sorted(set(keypoints.values()))
+    speed = np.linalg.norm(np.diff(positions[:, kp], axis=0), axis=2) / frame_time  # (T - 1, K) m/s
+    limit = MAX_BODY_SPEED * height_m / HUMAN_HEIGHT_M
+    fast = np.argwhere(speed > limit)
+    if len(fast):
+        k, j = fast[0]  # the first frame that jumps
+        name = next(n for n, i in keypoints.items() if i == kp[j])
+        raise RetargetError(f"joint {names[kp[j]]!r} ({name}) moves {speed[k, j] * frame_time:.3g} m in one frame, "
+                            f"{speed[k, j]:,.0f} m/s: no point of a {height_m:.2f} m body moves faster than "
+                            f"{limit:.0f} m/s, so the data is bad (a spike or a swapped marker)", file=file,
+                            where=where(int(k) + 1), fix="repair or delete that frame, or check the Frame Time")

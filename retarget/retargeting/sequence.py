@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from retarget.errors import RetargetError
+from retarget.errors import RetargetError, warn
 from retarget.io import read_json, write_json_atomic, write_text_atomic
 
 SEQUENCE_FORMAT = "retarget-fall/1"
@@ -144,6 +144,9 @@ def _base_from_dict(bt: Any, file: str | Path | None) -> BaseTrajectory | None:
     """The base trajectory of a file's "base_trajectory" object (None: the sequence has none)."""
     if bt is None:
         return None
+    if not isinstance(bt, dict):
+        raise RetargetError(f"expected an object with position and quaternion_wxyz, not {_shown(bt)}", file=file,
+                            where="base_trajectory")
     try:
         return BaseTrajectory(np.array(bt["position"], dtype=float), np.array(bt["quaternion_wxyz"], dtype=float))
     except KeyError as exc:
@@ -161,6 +164,31 @@ def sequence_from_dict(d: Any, file: str | Path | None = None) -> FallSequence:
     for key in ("robot", "joint_names", "times", "targets"):
         if key not in d:
             raise RetargetError(f"missing field {key!r}", file=file, where=key)
+    if not isinstance(d["robot"], str) or not d["robot"]:
+        raise RetargetError(f"the robot's name must be text, not {_shown(d['robot'])}", file=file, where="robot")
+    names = d["joint_names"]
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise RetargetError("joint_names must be a list of joint names (text)", file=file, where="joint_names")
+    twice = next((k for k, n in enumerate(names) if n in names[:k]), None)
+    if twice is not None:
+        raise RetargetError(f"joint {names[twice]!r} is listed twice (joint_names[{names.index(names[twice])}] and "
+                            f"[{twice}])", file=file, where=f"joint_names[{twice}]", fix="list each joint once")
+    times = _number_array(d["times"], "times", file, (None,))
+    targets = _number_array(d["targets"], "targets", file, (len(times), len(names)), tuple(names))
+    keyframes = _keyframes(d.get("keyframes", []), len(times), file)
+    for key in ("provenance", "diagnostics"):
+        if not isinstance(d.get(key, {}), dict):
+            raise RetargetError(f"{key} must be a JSON object, not {_shown(d[key])}", file=file, where=key,
+                                fix=f"write {key} as {{...}} or leave it out")
+    back = np.nonzero(np.diff(times) <= 0)[0]
+    if len(back):
+        k = int(back[0]) + 1
+        raise RetargetError(f"time {times[k]:g} s is not after the one before it ({times[k - 1]:g} s)", file=file,
+                            where=f"times[{k}]", fix="the times of a sequence increase strictly")
+    if len(times) and times[0] != 0:
+        warn(f"the times start at {times[0]:.6g} s, not at 0 (the reaction's start): the sequence is shifted to "
+             "start at 0", file=file, where="times[0]", fix=f"subtract {times[0]:.6g} s from every time")
+        times = times - times[0]
     provenance = dict(d.get("provenance", {}))
     older = provenance.pop("base_trajectory", None)  # where files kept it before it had its own field
     base = _base_from_dict(d.get("base_trajectory", older), file)
@@ -174,11 +202,51 @@ def sequence_from_dict(d: Any, file: str | Path | None = None) -> FallSequence:
                                 fix='give "groups": {name: [joints]} and "values": [[scale per group] per time]'
                                 ) from None
     try:
-        return FallSequence(d["robot"], tuple(d["joint_names"]), np.array(d["times"], dtype=float),
-                            np.array(d["targets"], dtype=float), tuple(d.get("keyframes", ())),
-                            provenance, d.get("diagnostics", {}), base, stiffness)
-    except (ValueError, TypeError) as exc:
+        return FallSequence(d["robot"], tuple(names), times, targets, keyframes, provenance, d.get("diagnostics", {}),
+                            base, stiffness)
+    except ValueError as exc:
         raise RetargetError(str(exc), file=file, where="times/targets") from None
+
+
+def _shown(value: Any) -> str:
+    """A JSON value as a short text for a message."""
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _number_array(value: Any, key: str, file: str | Path | None, shape: tuple[int | None, ...],
+                  columns: tuple[str, ...] = ()) -> np.ndarray:
+    """The JSON array `value` of finite numbers as a float array of `shape` (None: any length); text, booleans,
+    null, NaN and rows of another length get a `RetargetError` naming the place (`key[i][j]`, and the column's
+    name from `columns`)."""
+    def check(v: Any, place: str, dims: tuple[int | None, ...], index: tuple[int, ...]) -> None:
+        if not dims:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+                column = f" ({columns[index[-1]]})" if columns else ""
+                raise RetargetError(f"{_shown(v)} is not a finite number", file=file, where=place + column,
+                                    fix="write every value as a number (no quotes, no true/false, null or NaN)")
+            return
+        if not isinstance(v, list) or dims[0] is not None and len(v) != dims[0]:
+            size = f"{dims[0]} values" if dims[0] is not None else "values"
+            got = f"{len(v)} values" if isinstance(v, list) else _shown(v)
+            raise RetargetError(f"expected a list of {size}, got {got}", file=file, where=place)
+        for i, x in enumerate(v):
+            check(x, f"{place}[{i}]", dims[1:], (*index, i))
+
+    check(value, key, shape, ())
+    return np.array(value, dtype=float).reshape(-1, *shape[1:])
+
+
+def _keyframes(value: Any, n_frames: int, file: str | Path | None) -> tuple[int, ...]:
+    """A file's keyframe indices: empty, or whole numbers increasing from frame 0 to the last frame."""
+    fix = f"list frame indices increasing from 0 to {n_frames - 1}, or leave keyframes out"
+    if not isinstance(value, list) or any(isinstance(k, bool) or not isinstance(k, int) for k in value):
+        raise RetargetError(f"keyframes must be a list of frame indices, not {_shown(value)}", file=file,
+                            where="keyframes", fix=fix)
+    if value and (value[0] != 0 or value[-1] != n_frames - 1 or any(b <= a for a, b in zip(value, value[1:]))):
+        raise RetargetError(f"keyframes {_shown(value)} must increase from frame 0 to the last frame, "
+                            f"{n_frames - 1}", file=file, where="keyframes", fix=fix)
+    return tuple(value)
 
 
 def save_sequence(seq: FallSequence, path: str | Path) -> Path:

@@ -127,7 +127,10 @@ def run_to_trigger(robot: Robot, scen: Scenario) -> TriggerState:
     problems: list[str] = []
     trigger = 0.0 if scen.intentional else None
     limit = (scen.push.start + scen.push.duration if scen.push else 0.0) + scen.max_wait
-    while True:
+    # MuJoCo resets the state (and its time) after an instability, so the time limit alone may never be reached:
+    # the steps are counted too
+    max_steps = math.ceil((limit + scen.detector.latency) / model.opt.timestep) + 2
+    for _ in range(max_steps):
         if trigger is not None and data.time >= trigger + (0.0 if scen.intentional else scen.detector.latency) - 1e-12:
             break
         if data.time > limit:
@@ -144,6 +147,9 @@ def run_to_trigger(robot: Robot, scen: Scenario) -> TriggerState:
             tilt, rate = _tilt_and_rate(data.sensordata, idx.sensors[sensors.IMU_QUAT], idx.sensors[sensors.IMU_GYRO])
             if data.time > (scen.push.start if scen.push else 0.0) and scen.detector.fires(tilt, rate):
                 trigger = data.time
+    else:
+        problems.append(f"the simulation did not reach {limit:.3f} s in {max_steps} steps: MuJoCo reset the state "
+                        "after an instability")
     problems += _warnings(data)
     state = np.empty(mujoco.mj_stateSize(model, STATE_SPEC))
     mujoco.mj_getState(model, data, state, STATE_SPEC)

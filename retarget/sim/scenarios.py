@@ -29,6 +29,8 @@ def _finite(what: str, value) -> None:
 
 DIRECTIONS = {"front": (1.0, 0.0), "back": (-1.0, 0.0), "left": (0.0, 1.0), "right": (0.0, -1.0)}
 REACTIONS = ("sequence", "hold", "limp")
+MIN_TIMESTEP = 1e-4  # s
+MAX_STEPS = 30_000  # steps of `after` and of `max_wait` each (15 s at 0.5 ms): the record is kept in memory
 
 
 @dataclass(frozen=True)
@@ -106,12 +108,17 @@ class Scenario:
         if self.friction is not None and self.friction <= 0:
             raise RetargetError(f"floor friction {self.friction} must be positive", where="friction",
                                 fix="use a friction coefficient such as 0.5 to 1.0")
-        if self.after <= 0 or self.max_wait <= 0:
-            raise RetargetError("the simulated durations (after, max_wait) must be positive seconds")
         if self.reaction not in REACTIONS:
             raise RetargetError(f"unknown reaction {self.reaction!r}", fix=f"use one of {', '.join(REACTIONS)}")
-        if not 0 < self.timestep <= 0.002:
-            raise RetargetError(f"timestep {self.timestep} s: damage impulses need a timestep of at most 2 ms")
+        if not MIN_TIMESTEP <= self.timestep <= 0.002:
+            raise RetargetError(f"timestep {self.timestep} s: damage impulses need a timestep of at most 2 ms (and "
+                                f"at least {MIN_TIMESTEP:g} s)", where="timestep")
+        for key in ("after", "max_wait"):
+            span = getattr(self, key)
+            if not 0 < span <= MAX_STEPS * self.timestep:
+                raise RetargetError(f"{key} {span} s: a simulated span must be positive and at most {MAX_STEPS} "
+                                    f"steps ({MAX_STEPS * self.timestep:g} s at the timestep {self.timestep} s)",
+                                    where=key, fix="give a shorter span (--after) or a longer --timestep")
         if self.push is not None and self.push.direction not in DIRECTIONS:
             raise RetargetError(f"unknown push direction {self.push.direction!r}",
                                 fix=f"use one of {', '.join(DIRECTIONS)}")
