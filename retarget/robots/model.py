@@ -30,6 +30,8 @@ FORMAT = "retarget-robot/1"
 SEMANTIC_FRAMES = ("pelvis", "torso", "head", "left_hand", "right_hand", "left_foot", "right_foot")
 LOADS = ("axial", "radial", "rotational", "radial_torque")
 SERVO_FIELDS = ("kp", "kv", "damping", "armature", "frictionloss")
+MIN_INERTIA = 1e-12  # kg m^2: the smallest principal moment of a link with mass
+MIN_INERTIA = 1e-12  # kg m^2: the smallest principal moment of a link with mass
 
 
 @dataclass(frozen=True)
@@ -297,12 +299,21 @@ def _parse_urdf(path: Path):
         raise RobotFileError(f"cannot read URDF: {exc}", file=path,
                              fix="check that the file exists and is well-formed XML") from None
     links: dict[str, tuple[float, tuple[Shape, ...]]] = {}
+    inertias: dict[str, np.ndarray] = {}  # link -> (3, 3) kg m^2
     for ln in root.findall("link"):
         name = ln.get("name")
         if not name:
             raise RobotFileError("a <link> has no name", file=path)
+        if name in links:
+            raise RobotFileError(f"link {name!r} is defined twice", file=path, where=f"link {name!r}",
+                                 fix="give every link its own name")
         mass_el = ln.find("inertial/mass")
-        mass = float(mass_el.get("value", "0")) if mass_el is not None else 0.0
+        mass = _floats(mass_el.get("value", "0"), 1, 0.0, path, f"link {name!r} mass")[0] if mass_el is not None \
+            else 0.0
+        if mass < 0:
+            raise RobotFileError(f"mass {mass} kg is negative", file=path, where=f"link {name!r} mass",
+                                 fix="give the link's mass in kg (>= 0)")
+        inertias[name] = _inertia(ln.find("inertial/inertia"), path, f"link {name!r} inertia")
         shapes = []
         for k, col in enumerate(ln.findall("collision")):
             where = f"link {name!r} collision {k}"
@@ -318,6 +329,12 @@ def _parse_urdf(path: Path):
     for j in root.findall("joint"):
         name, kind = j.get("name", ""), j.get("type", "")
         where = f"joint {name!r}"
+        if any(other.name == name for other in joints):
+            raise RobotFileError(f"{where} is defined twice", file=path, where=where,
+                                 fix="give every joint its own name")
+        if any(other.name == name for other in joints):
+            raise RobotFileError(f"{where} is defined twice", file=path, where=where,
+                                 fix="give every joint its own name")
         if kind not in ("revolute", "fixed"):
             raise RobotFileError(f"{where}: type {kind!r} is not supported", file=path,
                                  fix="use revolute joints (with limits) or fixed joints")
@@ -332,7 +349,8 @@ def _parse_urdf(path: Path):
             if lim is None or any(lim.get(a) is None for a in ("lower", "upper", "effort", "velocity")):
                 raise RobotFileError(f"{where}: <limit> needs lower, upper, effort and velocity", file=path,
                                      fix="add the official joint range, torque and speed limits")
-            lower, upper, effort, vel = (float(lim.get(a)) for a in ("lower", "upper", "effort", "velocity"))
+            lower, upper, effort, vel = (_floats(lim.get(a), 1, 0.0, path, f"{where} limit {a}")[0]
+                                         for a in ("lower", "upper", "effort", "velocity"))
             if not lower < upper or effort <= 0 or vel <= 0:
                 raise RobotFileError(f"{where}: limits must satisfy lower < upper, effort > 0, velocity > 0",
                                      file=path)
@@ -341,7 +359,8 @@ def _parse_urdf(path: Path):
         else:
             lower = upper = effort = vel = 0.0
         mim = j.find("mimic")
-        if mim is not None and (float(mim.get("multiplier", "1")) != 1.0 or float(mim.get("offset", "0")) != 0):
+        if mim is not None and (_floats(mim.get("multiplier"), 1, 1.0, path, f"{where} mimic multiplier") != (1.0,)
+                                or _floats(mim.get("offset"), 1, 0.0, path, f"{where} mimic offset") != (0.0,)):
             raise RobotFileError(f"{where}: only mimic with multiplier 1 and offset 0 is supported", file=path)
         joints.append(JointSpec(name, kind, parent.get("link", ""), child.get("link", ""), xyz, rpy,  # type: ignore[arg-type]
                                 axis, lower, upper, effort, vel, mim.get("joint") if mim is not None else None))  # type: ignore[arg-type]
@@ -350,7 +369,76 @@ def _parse_urdf(path: Path):
             if ln not in links:
                 raise RobotFileError(f"joint {j.name!r} names link {ln!r}, which the URDF does not define",
                                      file=path)
+        first = next(o for o in joints if o.child == j.child)
+        if first is not j:
+            raise RobotFileError(f"link {j.child!r} has two parents, through joints {first.name!r} and {j.name!r} "
+                                 "(a loop)", file=path, where=f"joint {j.name!r}",
+                                 fix="a robot is a tree: attach each link by one joint")
+    _check_inertia(links, inertias, joints, path)
     return links, joints
+
+
+def _inertia(el: ET.Element | None, file: Path, where: str) -> np.ndarray:
+    """(3, 3) inertia matrix (kg m^2) of a URDF <inertia> element (zero where it has none)."""
+    if el is None:
+        return np.zeros((3, 3))
+    ixx, ixy, ixz, iyy, iyz, izz = (_floats(el.get(k), 1, 0.0, file, f"{where} {k}")[0]
+                                    for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"))
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+
+def _physical(inertia: np.ndarray) -> bool:
+    """True for the inertia of a solid body: positive principal moments, each at most the sum of the other two."""
+    moments = np.linalg.eigvalsh(inertia)
+    return bool(moments[0] > MIN_INERTIA and moments[2] <= moments[0] + moments[1] + 1e-12)
+
+
+def _check_inertia(links: Mapping[str, tuple[float, tuple[Shape, ...]]], inertias: Mapping[str, np.ndarray],
+                   joints: list[JointSpec], path: Path) -> None:
+    """Every link with mass needs the inertia of a solid body, and every link a revolute joint moves needs mass
+    and inertia, its own or that of a link fixed to it (the simulator cannot move a body without them)."""
+    for name, (mass, _) in links.items():
+        if mass > 0 and not _physical(inertias[name]):
+            raise RobotFileError(f"the inertia of link {name!r} is not that of a solid body (its principal moments "
+                                 "must be positive, each at most the sum of the other two)", file=path,
+                                 where=f"link {name!r} inertia", fix="give the link's inertia tensor (kg m^2)")
+    if sum(mass for mass, _ in links.values()) <= 0:
+        raise RobotFileError("the robot has no mass", file=path, fix="give each link's <inertial> mass (kg)")
+    fixed = {}
+    for j in joints:
+        if j.kind == "fixed":
+            fixed.setdefault(j.parent, []).append(j.child)
+    for j in joints:
+        if j.kind != "revolute":
+            continue
+        group, k = [j.child], 0
+        while k < len(group):
+            group += fixed.get(group[k], [])
+            k += 1
+        if not any(links[ln][0] > 0 for ln in group):
+            raise RobotFileError(f"link {j.child!r}, moved by joint {j.name!r}, has no mass (nor any link fixed to it)",
+                                 file=path, where=f"link {j.child!r} inertial",
+                                 fix="give the link its mass (kg) and inertia (kg m^2)")
+
+
+def _is_number(value: Any, minimum: float = -math.inf) -> bool:
+    """True for a finite JSON number (not a boolean) >= minimum."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value >= minimum
+
+
+def _number(value: Any, file: Path, where: str, *, positive: bool = False) -> float:
+    """A robot.json value that must be a finite number (and > 0 where `positive`)."""
+    if not _is_number(value) or positive and value <= 0:
+        raise RobotFileError(f"{value!r} is not a {'positive ' if positive else ''}finite number", file=file,
+                             where=where, fix="write the value as a number (no quotes)")
+    return float(value)
+
+
+def _object(value: Any, file: Path, where: str) -> dict:
+    """A robot.json value that must be a JSON object."""
+    if not isinstance(value, dict):
+        raise RobotFileError(f"expected an object {{...}}, got {value!r}", file=file, where=where)
+    return value
 
 
 def _require(meta: dict, key: str, kind: type | tuple[type, ...], file: Path, expected: str) -> Any:
@@ -405,6 +493,13 @@ def load_robot(name_or_path: str | Path) -> Robot:
     if roots != [root_link]:
         raise RobotFileError(f"root_link is {root_link!r} but the URDF's root link is {roots}",
                              file=meta_path, where="root_link", fix="name the URDF's one root link")
+    reached = [root_link]
+    for ln in reached:
+        reached += [j.child for j in all_joints if j.parent == ln]
+    cut_off = [ln for ln in links if ln not in reached]
+    if cut_off:
+        raise RobotFileError(f"links {cut_off} are joined to each other in a loop, not to {root_link!r}",
+                             file=urdf_path, fix="a robot is a tree: attach each link by one joint to the robot")
     for j in joints:
         if j.mimic and j.mimic not in names:
             raise RobotFileError(f"joint {j.name!r} mimics unknown joint {j.mimic!r}", file=urdf_path)
@@ -430,7 +525,8 @@ def load_robot(name_or_path: str | Path) -> Robot:
             raise RobotFileError(f"shape_index must pick shapes 0..{n_shapes - 1} of link {vp['link']!r}",
                                  file=meta_path, where=where)
         parts.append(ValuablePart(str(vp.get("name", vp["link"])), vp["link"], idx, str(vp.get("what", "")),
-                                  float(vp.get("max_vertical_speed", 0.5))))
+                                  _number(vp.get("max_vertical_speed", 0.5), meta_path, f"{where}.max_vertical_speed",
+                                          positive=True)))
 
     standing_map = _require(meta, "standing", dict, meta_path, "an object of joint angles (rad)")
     missing = [n for n in names if n not in standing_map]
@@ -438,48 +534,63 @@ def load_robot(name_or_path: str | Path) -> Robot:
     if missing or unknown:
         raise RobotFileError(f"standing posture: missing joints {missing}, unknown joints {unknown}",
                              file=meta_path, where="standing", fix="give one angle (rad) per URDF joint")
-    standing = np.array([float(standing_map[n]) for n in names])
+    standing = np.array([_number(standing_map[n], meta_path, f"standing.{n}") for n in names])
     for j, q in zip(joints, standing):
         if not j.lower <= q <= j.upper:
             raise RobotFileError(f"standing angle of {j.name} ({q} rad) is outside [{j.lower}, {j.upper}]",
                                  file=meta_path, where=f"standing.{j.name}")
 
     servo = _require(meta, "servo", dict, meta_path, '{"default": {kp, kv, damping, armature, frictionloss}}')
-    default = servo.get("default", {})
+    default = _object(servo.get("default", {}), meta_path, "servo.default")
+    per_joint = _object(servo.get("joints", {}), meta_path, "servo.joints")
     servos = []
     for j in joints:
-        p = {**default, **servo.get("joints", {}).get(j.name, {})}
-        bad = [f for f in SERVO_FIELDS if not isinstance(p.get(f), (int, float)) or p.get(f) < 0]
+        p = {**default, **_object(per_joint.get(j.name, {}), meta_path, f"servo.joints.{j.name}")}
+        bad = [f for f in SERVO_FIELDS if not _is_number(p.get(f), 0.0)]
         if bad:
-            raise RobotFileError(f"servo of {j.name}: fields {bad} missing or negative", file=meta_path,
-                                 where="servo", fix=f"give {', '.join(SERVO_FIELDS)} as numbers >= 0")
-        stance = {"kp": p["kp"], "kv": p["kv"], **servo.get("stance", {}).get("default", {}),
-                  **servo.get("stance", {}).get("joints", {}).get(j.name, {})}
-        if any(not isinstance(stance.get(f), (int, float)) or stance[f] < 0 for f in ("kp", "kv")):
+            raise RobotFileError(f"servo of {j.name}: fields {bad} missing or negative (or not finite)",
+                                 file=meta_path, where="servo", fix=f"give {', '.join(SERVO_FIELDS)} as numbers >= 0")
+        stance_of = _object(servo.get("stance", {}), meta_path, "servo.stance")
+        stance = {"kp": p["kp"], "kv": p["kv"], **_object(stance_of.get("default", {}), meta_path, "servo.stance"),
+                  **_object(_object(stance_of.get("joints", {}), meta_path, "servo.stance.joints").get(j.name, {}),
+                            meta_path, f"servo.stance.joints.{j.name}")}
+        if any(not _is_number(stance.get(f), 0.0) for f in ("kp", "kv")):
             raise RobotFileError(f"stance servo of {j.name}: kp and kv must be numbers >= 0", file=meta_path,
                                  where="servo.stance")
-        torque = float(p.get("torque_limit", j.effort))
+        torque = _number(p.get("torque_limit", j.effort), meta_path, f"servo.{j.name}.torque_limit", positive=True)
         if torque > j.effort * (1 + 1e-9):
             warnings.warn(f"{meta_path}: servo.{j.name}.torque_limit {torque} N m is above the URDF effort "
                           f"{j.effort} N m; the servo's limit is used", stacklevel=2)
         servos.append(ServoParams(*(float(p[f]) for f in SERVO_FIELDS), torque,
-                                  float(p.get("speed_limit", j.velocity)), float(stance["kp"]), float(stance["kv"])))
+                                  _number(p.get("speed_limit", j.velocity), meta_path, f"servo.{j.name}.speed_limit",
+                                          positive=True), float(stance["kp"]), float(stance["kv"])))
 
     damage = _require(meta, "damage", dict, meta_path, "window_s and default_thresholds")
     thr = damage.get("default_thresholds", {})
-    if not isinstance(thr, dict) or any(not isinstance(thr.get(k), (int, float)) or thr[k] <= 0 for k in LOADS):
+    if not isinstance(thr, dict) or any(not _is_number(thr.get(k)) or thr[k] <= 0 for k in LOADS):
         raise RobotFileError("default_thresholds needs positive numbers for " + ", ".join(LOADS),
                              file=meta_path, where="damage.default_thresholds")
-    if not isinstance(damage.get("window_s"), (int, float)) or damage["window_s"] <= 0:
+    if not _is_number(damage.get("window_s")) or damage["window_s"] <= 0:
         raise RobotFileError("window_s must be a positive number of seconds", file=meta_path,
                              where="damage.window_s")
-    for j in list(damage.get("thresholds", {})) + list(damage.get("weights", {})):
+    per_joint_thr = _object(damage.get("thresholds", {}), meta_path, "damage.thresholds")
+    weights = _object(damage.get("weights", {}), meta_path, "damage.weights")
+    for j in list(per_joint_thr) + list(weights):
         if j not in names:
             raise RobotFileError(f"unknown joint {j!r}", file=meta_path, where="damage")
+    for j, loads in per_joint_thr.items():
+        for k, v in _object(loads, meta_path, f"damage.thresholds.{j}").items():
+            if k not in LOADS:
+                raise RobotFileError(f"unknown load {k!r}", file=meta_path, where=f"damage.thresholds.{j}",
+                                     fix=f"use {', '.join(LOADS)}")
+            _number(v, meta_path, f"damage.thresholds.{j}.{k}", positive=True)
+    for j, v in weights.items():
+        if not _is_number(v, 0.0):
+            raise RobotFileError(f"weight {v!r} is not a number >= 0", file=meta_path, where=f"damage.weights.{j}")
 
     simulation = meta.get("simulation", {})
     if not isinstance(simulation, dict) or simulation.get("cone", "elliptic") not in ("pyramidal", "elliptic") \
-            or not isinstance(simulation.get("impratio", 1.0), (int, float)) or simulation.get("impratio", 1.0) < 1:
+            or not _is_number(simulation.get("impratio", 1.0), 1.0):
         raise RobotFileError("simulation needs cone 'pyramidal' or 'elliptic' and impratio >= 1", file=meta_path,
                              where="simulation")
     cone = simulation.get("cone", "elliptic")
@@ -490,13 +601,13 @@ def load_robot(name_or_path: str | Path) -> Robot:
         raise RobotFileError("paper_joint_ids must map 1..N to URDF joints", file=meta_path,
                              where="damage.paper_joint_ids")
     vmax = damage.get("max_impact_speed", math.inf)
-    if not isinstance(vmax, (int, float)) or not vmax > 0:
+    if not (_is_number(vmax) or vmax == math.inf) or not vmax > 0:
         raise RobotFileError("max_impact_speed must be a positive number (m/s)", file=meta_path,
                              where="damage.max_impact_speed")
     damage_params = DamageParams(
         float(damage["window_s"]), MappingProxyType({k: float(thr[k]) for k in LOADS}),
-        MappingProxyType({j: MappingProxyType(dict(v)) for j, v in damage.get("thresholds", {}).items()}),
-        MappingProxyType({j: float(v) for j, v in damage.get("weights", {}).items()}),
+        MappingProxyType({j: MappingProxyType(dict(v)) for j, v in per_joint_thr.items()}),
+        MappingProxyType({j: float(v) for j, v in weights.items()}),
         MappingProxyType(dict(ids)), float(vmax))
     return Robot(name=name, folder=folder, urdf_path=urdf_path, description=str(meta.get("description", "")),
                  root_link=root_link, joints=joints, fixed_joints=tuple(j for j in all_joints if j.kind == "fixed"),
