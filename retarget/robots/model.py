@@ -31,7 +31,6 @@ SEMANTIC_FRAMES = ("pelvis", "torso", "head", "left_hand", "right_hand", "left_f
 LOADS = ("axial", "radial", "rotational", "radial_torque")
 SERVO_FIELDS = ("kp", "kv", "damping", "armature", "frictionloss")
 MIN_INERTIA = 1e-12  # kg m^2: the smallest principal moment of a link with mass
-MIN_INERTIA = 1e-12  # kg m^2: the smallest principal moment of a link with mass
 
 
 @dataclass(frozen=True)
@@ -329,9 +328,6 @@ def _parse_urdf(path: Path):
     for j in root.findall("joint"):
         name, kind = j.get("name", ""), j.get("type", "")
         where = f"joint {name!r}"
-        if any(other.name == name for other in joints):
-            raise RobotFileError(f"{where} is defined twice", file=path, where=where,
-                                 fix="give every joint its own name")
         if any(other.name == name for other in joints):
             raise RobotFileError(f"{where} is defined twice", file=path, where=where,
                                  fix="give every joint its own name")
