@@ -112,12 +112,14 @@ class FrameConstraints:
         self.group_pieces = tuple(np.flatnonzero(np.isin(self.pieces.shape, shapes) & (g in PULLED))
                                   for g, shapes in zip(GROUPS, contact_groups(robot)))
         self.pull = np.zeros(0, dtype=int)
+        self.low = np.zeros((len(self.pieces.pieces), 3))  # the pieces' lowest points at the frame's start, m
 
     def start_frame(self, data: pin.Data, dt: float, touching: np.ndarray) -> None:
         """Set the floors, the pairs and the pulled pieces for a frame of dt s from the frame placements in `data`
         and the contact groups the human touches the floor with (G,)."""
         poses = frame_poses(data, self.pieces.frame_ids)
-        z = self.pieces.lowest(data, poses)[:, 2]
+        self.low = self.pieces.lowest(data, poses)
+        z = self.low[:, 2]
         allowed = self.params.allowed_descent(z, dt)
         self.reach = self.params.reach(dt)
         self.floor = np.where(allowed < self.reach, z - allowed, -np.inf)

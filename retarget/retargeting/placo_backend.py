@@ -132,7 +132,7 @@ class PlacoIK:
         pin.framesForwardKinematics(self.bot.model, self.data, self.bot.state.q)
         f = self.frame
         f.start_frame(self.data, dt, touching)
-        low = f.pieces.lowest(self.data)[:, 2]
+        low = f.low[:, 2]
         pulled = {}
         for k in f.pull:
             link = int(f.pieces.link[k])
