@@ -123,13 +123,15 @@ def test_headline_card_shows_the_scores(report, falls):
 
 
 def test_the_answer_names_the_least_damaging_fall(falls):
-    lo, hi = sorted(falls, key=lambda f: f.damage.objective)
-    r = hi.damage.objective / lo.damage.objective
-    assert answer([hi, lo]).startswith(f"<b>{lo.label}</b> does the least damage (f = {lo.damage.objective:.3f}): "
-                                       f"<b>{r:.3f}×</b> less than {hi.label} (f = {hi.damage.objective:.3f}).")
-    assert answer([lo, hi]) == (f"<b>{lo.label}</b> does the least damage (f = {lo.damage.objective:.3f}); "
-                                f"{hi.label} {r:.3f}× as much.")
-    assert answer([lo]) == f"<b>{lo.label}</b>: damage f = {lo.damage.objective:.3f}"
+    """By the headline objective, the unit-free f* (the paper's f follows where it disagrees)."""
+    lo, hi = sorted(falls, key=lambda f: f.damage.objective_unit_free)
+    a, b = lo.damage.objective_unit_free, hi.damage.objective_unit_free
+    r = b / a
+    assert answer([hi, lo]).startswith(f"<b>{lo.label}</b> does the least damage (f* = {a:.4f}): "
+                                       f"<b>{r:.3f}×</b> less than {hi.label} (f* = {b:.4f}).")
+    assert answer([lo, hi]).startswith(f"<b>{lo.label}</b> does the least damage (f* = {a:.4f}); "
+                                       f"{hi.label} {r:.3f}× as much.")
+    assert answer([lo]).startswith(f"<b>{lo.label}</b>: damage f* = {a:.4f}")
 
 
 def test_thresholds_are_grouped_per_joint_and_collapsed(report, falls):

@@ -165,6 +165,8 @@ def report(robot, falls, out, prov, spread: dict | None = None) -> None:
     from retarget.reports.damage_report import write_report
 
     summary = write_report(robot, falls, out, provenance=prov, spread=spread)
+    if not summary["pictures"]["files"]:
+        click.echo(f"no pictures in the report: {summary['pictures']['missing']}")
     for f in falls:
         click.echo(fall_line(f))
     if "comparison" in summary and summary["comparison"]["objective"]["ratio_a_over_b"] is not None:
@@ -172,7 +174,7 @@ def report(robot, falls, out, prov, spread: dict | None = None) -> None:
                    f"{summary['comparison']['objective']['ratio_a_over_b']:.3f}")
         click.echo(f"unit-free ratio f*({falls[0].label}) / f*({falls[1].label}) = "
                    f"{summary['comparison']['objective_unit_free']['ratio_a_over_b']:.3f}")
-    click.echo(f"report written to {out}/report.html (tables, plots, damage.json)")
+    click.echo(f"report written to {out}/report.html (headline, pictures, tables, plots; damage.json)")
     bad = [f for f in falls if f.damage.status != "ok"]
     if bad:
         statuses = dict.fromkeys(f.damage.status for f in bad)

@@ -1,28 +1,36 @@
-"""Design better falls automatically: CMA-ES over the keyframes of a seed sequence.
+"""Design better falls automatically: CMA-ES over the keyframes and the stiffness timeline of a start sequence.
 
-Parameterisation: the seed's keyframes (times and the angles of every motor-driven joint), perturbed by
-x (one value per keyframe and joint, in units of `step` times the joint's range) and one global log time scale;
-decoded angles are clipped to the joint ranges, and the servos' rate limiter keeps the joint speeds. Coupled
-joints (the NAO's RHipYawPitch) follow their leader.
+Parameterisation (`Design`): the start's keyframes; per keyframe the angle of every motor-driven joint, offset by
+x in units of `step` times the joint's range (so σ means the same share of every joint's range), and the
+stiffness scale of each joint group (legs, arms, trunk), offset by x times `stiffness_step` and clipped to [0, 1];
+and one global log time scale. Angles are clipped to the joint ranges, the servos' rate limiter keeps the joint
+speeds and stiffness changes. Coupled joints (the NAO's RHipYawPitch) follow their leader.
 
-Cost of a candidate in one scenario: the paper's objective f, relative to the no-reaction fall's, plus
-penalties for every constraint it violates (impulse above threshold, impact speed above the limit, a valuable
-part touching the ground, a joint leaving its range) and a smooth penalty when a valuable part comes closer to
-the floor than a margin (its clearance); a candidate whose simulation diverged or where the robot did not fall
-costs `FAIL_COST`. A cost below 1 is a fall better than not reacting. Over several scenarios the cost is their
+Cost of a candidate in one scenario (`penalised_cost`): its objective relative to the no-reaction fall's in the
+same scenario (the unit-free f* by default: a ratio below 1 is a fall better than not reacting), times one plus
+penalty fractions, capped at `Penalties.cap`: a penalty can at most double the cost, never dominate it. The
+fractions: each valuable part touching the ground (a goal: the report shows its price), a smooth one while a
+valuable part comes within a margin of the floor, joints leaving their ranges, an impact speed over the robot's
+limit, impulses over their thresholds, and any registered damage measure that declares a penalty. A candidate whose
+simulation diverged or where the robot did not fall costs `FAIL_COST`. Over several scenarios the cost is their
 mean (default) or worst case.
 
-Runs are reproducible (fixed seed), show progress, write every evaluation to `history.jsonl` as it is made and a
-checkpoint after every step, and resume from the checkpoint without re-running evaluations already made.
+Runs are reproducible (fixed seed) and show progress. Every evaluation is appended to `history.jsonl` (flushed and
+fsynced); `checkpoint.json` holds the run's parameters only: the CMA-ES state is rebuilt on resume by replaying the
+history's asks and tells (the same seeds give the same asks), so nothing that runs code is loaded, a damaged
+checkpoint is rebuilt from the history, and a history line cut by a crash is dropped with a warning and redone.
+The budget is exact; the best design is the best evaluation, the start itself included.
 """
 
 from __future__ import annotations
 
 import json
-import pickle
+import os
+import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,33 +39,35 @@ from retarget.damage.objective import objective, unit_free_objective
 from retarget.damage.report import DamageReport
 from retarget.damage.score import score
 from retarget.errors import RetargetError
-from retarget.io import provenance, write_bytes_atomic, write_json_atomic
-from retarget.retargeting.sequence import FallSequence, extract_keyframes, save_sequence
+from retarget.io import provenance, write_json_atomic, write_text_atomic
+from retarget.retargeting.sequence import FallSequence, Stiffness, extract_keyframes, save_sequence
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import damage_scales
-from retarget.sim.rollout import run_to_trigger, simulate, simulate_batch
+from retarget.sim.rollout import TriggerState, run_to_trigger, simulate, simulate_jobs
 from retarget.sim.scenarios import Scenario
 
+if TYPE_CHECKING:
+    from retarget.design.backends import Backend
+
 FAIL_COST = 1e3
-CHECKPOINT_FORMAT = "retarget-optimize/1"
+CHECKPOINT_FORMAT = "retarget-optimize/2"
 
 
 @dataclass(frozen=True)
 class Penalties:
-    """The design cost's parts. The cost is f / f_ref + penalties, with f the objective named by `objective`
-    ("unit_free": f*, the default; "paper": the paper's f) and f_ref the same objective of the no-reaction fall
-    in the same scenario, so the weights mean the same for every robot (1.0 = as bad as the whole no-reaction
-    fall)."""
+    """The design cost's parts: the cost is (f / f_ref) · (1 + min(cap, Σ fractions)), with f the objective named
+    by `objective` ("unit_free": f*, the default; "paper": the paper's f) and f_ref the same objective of the
+    no-reaction fall in the same scenario, so the weights mean the same for every robot."""
 
     objective: str = "unit_free"
-
-    threshold: float = 0.2  # per unit of relative excess of an impulse over its threshold
-    impact_speed: float = 0.4  # per m/s above the robot's max_impact_speed
-    valuable_touch: float = 1.0  # per valuable part touching the ground ...
-    valuable_speed: float = 1.0  # ... plus this per m/s of its vertical speed
-    clearance: float = 2.0  # per valuable part, times the fraction of `clearance_margin` it lacks (a smooth
+    valuable_touch: float = 0.5  # per valuable part touching the ground ...
+    valuable_speed: float = 0.1  # ... plus this per m/s of its vertical speed
+    clearance: float = 0.2  # per valuable part, times the fraction of `clearance_margin` it lacks (a smooth
     clearance_margin: float = 0.05  # m; signal that leads the search away from touching)
-    joint_range: float = 4.0  # per rad a joint leaves its range
+    joint_range: float = 2.0  # per rad a joint leaves its range beyond the servo tolerance
+    impact_speed: float = 0.1  # per m/s above the robot's max_impact_speed
+    threshold: float = 0.02  # per unit of relative excess of an impulse over its threshold
+    cap: float = 1.0  # the fractions add up to at most this: a penalty can at most double the cost
     # joint importance weights beta_i used in the design cost (not in the reported objective, which keeps the
     # robot's own weights): a larger weight on the joints that carry a valuable part moves the load elsewhere
     joint_weights: tuple[tuple[str, float], ...] = ()
@@ -65,7 +75,8 @@ class Penalties:
 
 @dataclass(frozen=True)
 class Design:
-    """A fall design space. key_times (K,) s; key_q (K, m) rad for the motor joints `joints`; lower/upper (m,)."""
+    """A fall design space around a start sequence. key_times (K,) s; key_q (K, m) rad for the motor joints
+    `joints`; lower/upper (m,) their ranges; key_s (K, G) the stiffness scales of the joint groups `groups`."""
 
     robot: str
     seed: FallSequence
@@ -74,39 +85,54 @@ class Design:
     key_q: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
-    step: float  # perturbation unit, as a fraction of each joint's range
+    step: float  # perturbation unit of an angle, as a fraction of the joint's range
+    groups: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    key_s: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    stiffness_step: float = 0.3  # perturbation unit of a stiffness scale
 
     @property
     def dim(self) -> int:
-        return self.key_q.size + 1
+        return self.key_q.size + self.key_s.size + 1
 
 
-def design_from_sequence(robot: Robot, seq: FallSequence, *, n_keyframes: int = 6, step: float = 0.15) -> Design:
-    """The design space around a seed sequence: `n_keyframes` keyframes taken where they best describe it."""
+def design_from_sequence(robot: Robot, seq: FallSequence, *, n_keyframes: int = 4, step: float = 0.25,
+                         stiffness_step: float = 0.3) -> Design:
+    """The design space around a start sequence: `n_keyframes` keyframes taken where they best describe it,
+    with the stiffness of each joint group at each (the start's timeline, or full stiffness)."""
     if seq.robot != robot.name:
         raise RetargetError(f"the seed sequence is for {seq.robot!r}, not {robot.name!r}")
-    keys = extract_keyframes(seq, count=max(2, n_keyframes))
+    keys = list(extract_keyframes(seq, count=max(2, n_keyframes)))
     joints = robot.actuated
-    q = seq.for_robot(joints)[list(keys)]
+    q = seq.for_robot(joints)[keys]
     lower = np.array([robot.lower[robot.index(j)] for j in joints])
     upper = np.array([robot.upper[robot.index(j)] for j in joints])
-    return Design(robot.name, seq, joints, seq.times[list(keys)], q, lower, upper, step)
+    groups = robot.joint_groups()
+    if seq.stiffness is not None and tuple(seq.stiffness.groups) == tuple(groups):
+        key_s = seq.stiffness.values[keys]
+    else:
+        key_s = np.ones((len(keys), len(groups)))
+    return Design(robot.name, seq, joints, seq.times[keys], q, lower, upper, step, groups, key_s, stiffness_step)
 
 
 def decode(design: Design, robot: Robot, x: np.ndarray) -> FallSequence:
-    """The fall sequence of parameter vector x (dim,): keyframes perturbed, clipped to the ranges."""
+    """The fall sequence of parameter vector x (dim,): keyframes and stiffness perturbed, clipped to the ranges."""
     x = np.asarray(x, dtype=float)
     K, m = design.key_q.shape
-    q = design.key_q + x[:-1].reshape(K, m) * design.step * (design.upper - design.lower)
+    nq = K * m
+    q = design.key_q + x[:nq].reshape(K, m) * design.step * (design.upper - design.lower)
     q = np.clip(q, design.lower, design.upper)
+    s = np.clip(design.key_s + x[nq:-1].reshape(design.key_s.shape) * design.stiffness_step, 0.0, 1.0)
     times = design.key_times * float(np.exp(np.clip(x[-1], -1.0, 1.0) * 0.5))
     full = np.tile(robot.standing, (K, 1))
     for j, name in enumerate(design.joints):
         full[:, robot.index(name)] = q[:, j]
     for follower, leader in robot.couplings:
         full[:, robot.index(follower)] = full[:, robot.index(leader)]
-    prov = {"designed_from": dict(design.seed.provenance.get("parameters", {})), "x": x.round(6).tolist()}
-    return FallSequence(robot.name, robot.joint_names, times - times[0], full, tuple(range(K)), prov, {})
+    prov = {"designed_from": dict(design.seed.provenance.get("parameters", design.seed.provenance)),
+            "x": x.round(6).tolist()}
+    stiffness = Stiffness(design.groups, s) if design.groups else None
+    return FallSequence(robot.name, robot.joint_names, times - times[0], full, tuple(range(K)), prov, {}, None,
+                        stiffness)
 
 
 def design_objective(d: DamageReport, robot: Robot, pen: Penalties) -> float:
@@ -125,37 +151,51 @@ def design_objective(d: DamageReport, robot: Robot, pen: Penalties) -> float:
 
 
 def penalised_cost(d: DamageReport, robot: Robot, pen: Penalties, f_ref: float = 1.0) -> tuple[float, dict]:
-    """Objective (relative to `f_ref`) plus penalties of one scored fall, and the parts of the sum."""
+    """The design cost of one scored fall (module doc) and its parts: "objective" (f / f_ref), each penalty
+    fraction, and "penalty" (their capped sum)."""
     if d.status != "ok":
         return FAIL_COST, {"status": d.status}
     parts = {"objective": design_objective(d, robot, pen) / f_ref}
     thr = robot.thresholds()
-    parts["threshold"] = pen.threshold * float(np.maximum(d.impulses / thr - 1.0, 0.0).sum())
-    v_max = robot.damage.max_impact_speed
-    parts["impact_speed"] = pen.impact_speed * max(0.0, (d.impact_speed or 0.0) - v_max)
-    parts["valuable"] = sum(pen.valuable_touch + pen.valuable_speed * max(0.0, c.vertical_speed)
-                            for c in d.valuable_contacts)
-    parts["clearance"] = pen.clearance * sum(max(0.0, pen.clearance_margin - c) / pen.clearance_margin
-                                             for c in d.clearance.values() if c is not None)
-    parts["joint_range"] = pen.joint_range * sum(
-        round(v.value, 3) for v in d.violations_of("joint_range"))  # to the mrad, as the shipped designs were made
-    parts.update(measure_penalties(d.measures, robot))  # registered measures that declare a penalty
-    return float(sum(parts.values())), parts
+    fractions = {
+        "threshold": pen.threshold * float(np.maximum(d.impulses / thr - 1.0, 0.0).sum()),
+        "impact_speed": pen.impact_speed * max(0.0, (d.impact_speed or 0.0) - robot.damage.max_impact_speed),
+        "valuable": sum(pen.valuable_touch + pen.valuable_speed * max(0.0, c.vertical_speed)
+                        for c in d.valuable_contacts),
+        "clearance": pen.clearance * sum(max(0.0, pen.clearance_margin - c) / pen.clearance_margin
+                                         for c in d.clearance.values() if c is not None),
+        "joint_range": pen.joint_range * sum(v.value - v.limit for v in d.violations_of("joint_range")),
+        **measure_penalties(d.measures, robot),  # registered measures that declare a penalty
+    }
+    parts.update(fractions)
+    parts["penalty"] = min(pen.cap, float(sum(fractions.values())))
+    return float(parts["objective"] * (1.0 + parts["penalty"])), parts
+
+
+def score_jobs(robot: Robot, jobs: list[tuple[Scenario, TriggerState, list[FallSequence]]], pen: Penalties,
+               f_refs: list[float], nthread: int | None = None) -> list[list[tuple[float, dict]]]:
+    """Roll out (`simulate_jobs`) and score: per job (scenario, its trigger state, sequences) with the no-reaction
+    objective f_ref of its scenario, the (cost, parts) of `penalised_cost` of each sequence."""
+    results = simulate_jobs(robot, jobs, nthread=nthread)
+    return [[penalised_cost(score(r, robot), robot, pen, f_ref) for r in rs] for rs, f_ref in zip(results, f_refs)]
 
 
 @dataclass
 class Evaluator:
-    """Scores candidate sequences in batches over a set of scenarios (the trigger state of each is shared)."""
+    """Scores candidate sequences in batches over a set of scenarios (the trigger state of each is shared; all
+    scenarios' rollouts that share a model run in one `mujoco.rollout` call)."""
 
     robot: Robot
     scenarios: list[Scenario]
     penalties: Penalties = field(default_factory=Penalties)
     aggregate: str = "mean"
     nthread: int | None = None
+    backend: Backend | None = None  # where the candidates are rolled out and scored; None: here (`score_here`)
 
     def __post_init__(self) -> None:
         if self.aggregate not in ("mean", "max"):
             raise RetargetError(f"unknown aggregate {self.aggregate!r}", fix="use mean or max")
+        self.scenarios = [replace(s, reaction="sequence") for s in self.scenarios]
         self.pre = [run_to_trigger(self.robot, s) for s in self.scenarios]
         for s, p in zip(self.scenarios, self.pre):
             if p.start_time is None:
@@ -168,12 +208,14 @@ class Evaluator:
             f = design_objective(d, self.robot, self.penalties) if d.status == "ok" else None
             self.f_ref.append(f if f else 1.0)
 
+    def score_here(self, seqs: list[FallSequence]) -> list[list[tuple[float, dict]]]:
+        """Per scenario, per sequence, (cost, parts) of `penalised_cost`: rolled out in this process on `nthread`
+        `mujoco.rollout` threads."""
+        return score_jobs(self.robot, [(s, p, seqs) for s, p in zip(self.scenarios, self.pre)], self.penalties,
+                          self.f_ref, self.nthread)
+
     def __call__(self, seqs: list[FallSequence]) -> list[tuple[float, list[dict]]]:
-        per = []
-        for scen, pre in zip(self.scenarios, self.pre):
-            results = simulate_batch(self.robot, scen, seqs, nthread=self.nthread, pre=pre)
-            f_ref = self.f_ref[len(per)]
-            per.append([penalised_cost(score(r, self.robot), self.robot, self.penalties, f_ref) for r in results])
+        per = self.backend.score(self, seqs) if self.backend is not None else self.score_here(seqs)
         out = []
         for i in range(len(seqs)):
             costs = [per[s][i][0] for s in range(len(self.scenarios))]
@@ -192,95 +234,122 @@ class OptimizeResult:
     history: list[dict]
     out: Path
 
+    @property
+    def best_is_seed(self) -> bool:
+        """True where no candidate beat the start."""
+        return self.best_cost >= self.seed_cost
+
+
+def read_history(path: Path) -> list[dict]:
+    """The evaluations of a history file; a last line cut by a crash is dropped with a warning (and the file
+    rewritten without it), a damaged line elsewhere is an error naming it."""
+    if not path.is_file():
+        return []
+    lines = path.read_text().splitlines()
+    out = []
+    for k, line in enumerate(lines):
+        if not line.strip():
+            continue
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            if k < len(lines) - 1:
+                raise RetargetError("a damaged line in the middle of the history", file=path, where=f"line {k + 1}",
+                                    fix="delete the output folder (or pass --no-resume) to start again") from None
+            warnings.warn(f"{path}: line {k + 1} was cut off (the run stopped while writing it); that evaluation "
+                          "is redone", stacklevel=2)
+            write_text_atomic(path, "".join(json.dumps(h) + "\n" for h in out))
+    return out
+
+
+def _append(f, rec: dict) -> None:
+    f.write(json.dumps(rec) + "\n")
+    f.flush()
+    os.fsync(f.fileno())
+
 
 def optimize(robot: Robot, seed_seq: FallSequence, scenarios: list[Scenario], out: str | Path, *,
-             budget: int = 3000, seed: int = 1, n_keyframes: int = 6, step: float = 0.15, sigma0: float = 0.5,
+             budget: int = 3000, seed: int = 1, n_keyframes: int = 4, step: float = 0.25, sigma0: float = 0.3,
              popsize: int | None = None, aggregate: str = "mean", penalties: Penalties = Penalties(),
              resume: bool = True, progress: Callable[[int, float], None] | None = None,
-             nthread: int | None = None) -> OptimizeResult:
-    """CMA-ES over the keyframes of `seed_seq`, `budget` evaluations (one evaluation = one candidate in every
-    scenario). Writes out/history.jsonl, out/checkpoint.pkl, out/best.json, out/optimize.json."""
+             nthread: int | None = None, evaluator: Evaluator | None = None) -> OptimizeResult:
+    """CMA-ES over the keyframes and stiffness of `seed_seq`, `budget` evaluations besides the start's own (one
+    evaluation = one candidate in every scenario). Writes out/history.jsonl, out/checkpoint.json, out/best.json,
+    out/optimize.json. `evaluator`: reuse one (same robot, scenarios and penalties) across runs."""
     import cma
 
+    if not isinstance(budget, int) or budget < 1:
+        raise RetargetError(f"budget {budget!r}: give a whole number of evaluations >= 1")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     design = design_from_sequence(robot, seed_seq, n_keyframes=n_keyframes, step=step)
-    evaluate = Evaluator(robot, scenarios, penalties, aggregate, nthread)
+    evaluate = evaluator or Evaluator(robot, scenarios, penalties, aggregate, nthread)
     params = {"budget": budget, "seed": seed, "n_keyframes": n_keyframes, "step": step, "sigma0": sigma0,
               "popsize": popsize, "aggregate": aggregate, "penalties": asdict(penalties),
-              "scenarios": [s.as_dict() for s in scenarios], "robot": robot.name, "dim": design.dim}
-    ckpt_path, hist_path = out / "checkpoint.pkl", out / "history.jsonl"
+              "scenarios": [s.as_dict() for s in scenarios], "robot": robot.name, "dim": design.dim,
+              "start": dict(seed_seq.provenance.get("parameters", seed_seq.provenance))}
+    params = json.loads(json.dumps(params, default=str))
+    ckpt_path, hist_path = out / "checkpoint.json", out / "history.jsonl"
     history: list[dict] = []
-    state = None
-    if resume and ckpt_path.is_file():
-        state = pickle.loads(ckpt_path.read_bytes())
-        if state.get("format") != CHECKPOINT_FORMAT or state.get("params") != params:
+    if resume and (ckpt_path.is_file() or hist_path.is_file()):
+        try:
+            ckpt = json.loads(ckpt_path.read_text())
+        except (OSError, json.JSONDecodeError):
+            ckpt = None
+            warnings.warn(f"{ckpt_path}: missing or damaged; rebuilt from the history", stacklevel=2)
+        if ckpt is not None and (ckpt.get("format") != CHECKPOINT_FORMAT or ckpt.get("params") != params):
             raise RetargetError("the checkpoint was made with other parameters", file=ckpt_path,
                                 fix="use the same options to resume, or another output folder (or --no-resume)")
-        if hist_path.is_file():
-            history = [json.loads(line) for line in hist_path.read_text().splitlines() if line.strip()]
-    if state is None:
-        opts = {"seed": seed, "verbose": -9, "bounds": [[-3.0] * design.dim, [3.0] * design.dim]}
-        if popsize:
-            opts["popsize"] = popsize
-        es = cma.CMAEvolutionStrategy(np.zeros(design.dim), sigma0, opts)
-        seed_cost, seed_parts = evaluate([decode(design, robot, np.zeros(design.dim))])[0]
-        history = [{"generation": -1, "index": 0, "cost": seed_cost, "scenarios": seed_parts, "x": None}]
-        hist_path.write_text(json.dumps(history[0]) + "\n")
-        state = {"format": CHECKPOINT_FORMAT, "params": params, "es": es, "pending": None,
-                 "np_random": None, "seed_cost": seed_cost}
-        write_bytes_atomic(ckpt_path, pickle.dumps(state))
-    es = state["es"]
-    seed_cost = state["seed_cost"]
-    evals = sum(1 for h in history if h["generation"] >= 0)
+        history = read_history(hist_path)
+    elif hist_path.exists():
+        hist_path.unlink()
+    write_json_atomic(ckpt_path, {"format": CHECKPOINT_FORMAT, "params": params})
+    opts = {"seed": seed, "verbose": -9, "bounds": [[-3.0] * design.dim, [3.0] * design.dim]}
+    if popsize:
+        opts["popsize"] = popsize
+    es = cma.CMAEvolutionStrategy(np.zeros(design.dim), sigma0, opts)
     with open(hist_path, "a") as hist:
+        if not history:
+            seed_cost, seed_parts = evaluate([decode(design, robot, np.zeros(design.dim))])[0]
+            history = [{"generation": -1, "index": 0, "cost": seed_cost, "scenarios": seed_parts, "x": None}]
+            _append(hist, history[0])
+        seed_cost = history[0]["cost"]
+        evals = sum(1 for h in history if h["generation"] >= 0)
         while evals < budget:
-            if state["pending"] is None:
-                np.random.seed(seed + es.countiter)  # cma samples from numpy's global generator
-                X = es.ask()
-                state["pending"] = {"generation": es.countiter, "X": [np.asarray(x) for x in X]}
-                state = _checkpoint(ckpt_path, state)
-                es = state["es"]
-            gen, X = state["pending"]["generation"], state["pending"]["X"]
+            np.random.seed(seed + es.countiter)  # cma samples from numpy's global generator
+            gen = es.countiter
+            X = es.ask()
             done = {h["index"]: h for h in history if h["generation"] == gen}
-            todo = [i for i in range(len(X)) if i not in done]
+            room = budget - (evals - len(done))  # the last generation is cut to the budget
+            wanted = list(range(min(len(X), room)))
+            todo = [i for i in wanted if i not in done]
             if todo:
                 for i, (c, parts) in zip(todo, evaluate([decode(design, robot, X[i]) for i in todo])):
                     rec = {"generation": gen, "index": i, "cost": c, "scenarios": parts,
                            "x": np.asarray(X[i]).round(8).tolist()}
-                    hist.write(json.dumps(rec) + "\n")
+                    _append(hist, rec)
                     history.append(rec)
                     done[i] = rec
-                hist.flush()
                 evals += len(todo)
                 if progress:
                     progress(len(todo), min(h["cost"] for h in history))
+            if len(wanted) < len(X):
+                break  # the budget ends inside this generation: nothing to tell
             np.random.seed(seed + 100_003 + gen)  # tell may draw too: the same numbers after a resume
             es.tell(X, [done[i]["cost"] for i in range(len(X))])
-            state["pending"] = None
-            state = _checkpoint(ckpt_path, state)
-            es = state["es"]
-    ranked = [h for h in history if h["generation"] >= 0]
-    best_rec = min(ranked, key=lambda h: h["cost"]) if ranked else history[0]
+    best_rec = min(history, key=lambda h: h["cost"])  # the start included: a search never returns worse
     x_best = np.asarray(best_rec["x"]) if best_rec["x"] is not None else np.zeros(design.dim)
     best = decode(design, robot, x_best)
     best = replace(best, provenance={**best.provenance, **provenance(None, **params),
-                                     "seed_sequence": dict(seed_seq.provenance.get("parameters", {}))},
+                                     "seed_sequence": params["start"]},
                    diagnostics={"cost": best_rec["cost"], "seed_cost": seed_cost, "scenarios": best_rec["scenarios"]})
     save_sequence(best, out / "best.json")
     write_json_atomic(out / "optimize.json", {"params": params, "evaluations": evals, "seed_cost": seed_cost,
                                              "best_cost": best_rec["cost"], "best_generation": best_rec["generation"],
+                                             "best_is_seed": best_rec["generation"] < 0,
                                              "best_scenarios": best_rec["scenarios"],
                                              "evaluations_to_90_percent": evaluations_to_fraction(history, 0.9)})
     return OptimizeResult(best, float(best_rec["cost"]), float(seed_cost), evals, history, out)
-
-
-def _checkpoint(path: Path, state: dict) -> dict:
-    """Write the checkpoint and continue from what was written: a resumed run and an uninterrupted one then
-    work on the very same (unpickled) optimizer state, so they give the same numbers."""
-    blob = pickle.dumps(state)
-    write_bytes_atomic(path, blob)
-    return pickle.loads(blob)
 
 
 def evaluations_to_fraction(history: list[dict], fraction: float) -> int | None:

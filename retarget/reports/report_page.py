@@ -34,8 +34,9 @@ OBJECTIVE_NAMES = {"objective": ("damage f (paper's Eq. 6)", "f", ".3f"),
 VIOLATION_WHAT = {"impulse": "{load} impulse", "impact_speed": "first impact speed",
                   "valuable_speed": "touch-down speed", "joint_range": "out of its range by"}
 VIOLATION_UNITS = {"impact_speed": "m/s", "valuable_speed": "m/s", "joint_range": "rad"}
-# the objective that names the least damaging fall and leads the answer: the paper's f, as the CLI's first ratio
-HEADLINE = "objective"
+# the objective that names the least damaging fall and leads the answer: the unit-free f*, the one falls are
+# designed and compared with (the paper's f stays beside it, for the reproduction)
+HEADLINE = "objective_unit_free"
 SPREAD_KEYS = ("min", "median", "max")
 # a spread is that of the ratio of this objective unless it names another ("objective": key): the unit-free f*, the
 # one the toolkit compares falls with (what `retarget score --spread` passes)

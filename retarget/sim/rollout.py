@@ -186,6 +186,7 @@ def reaction_controls(robot: Robot, model: mujoco.MjModel, scen: Scenario, seqs:
         return servo_controls(idx, model.nu, np.broadcast_to(target0, (B, n_steps, m)), kp, kv)
     t = np.arange(n_steps) * model.opt.timestep
     targets = np.empty((B, n_steps, m))
+    scale = np.ones((B, n_steps, m))
     for b, seq in enumerate(seqs):
         if seq is None:
             raise SimulationError("reaction 'sequence' needs a fall sequence")
@@ -193,22 +194,37 @@ def reaction_controls(robot: Robot, model: mujoco.MjModel, scen: Scenario, seqs:
             raise SimulationError(f"the sequence is for robot {seq.robot!r}, not {robot.name!r}",
                                   fix=f"retarget the fall onto {robot.name}")
         targets[b] = _reorder(seq, robot, seq.sample(t))[:, idx.motor_joint]
+        if seq.stiffness is not None:
+            scale[b] = seq.stiffness.per_joint(robot.joint_names, seq.times, t)[:, idx.motor_joint]
+    if any(seq.stiffness is not None for seq in seqs):
+        scale = rate_limited(scale, np.ones((B, m)), STIFFNESS_RATE * model.opt.timestep)
     max_step = robot.speed_limit[idx.motor_joint] * model.opt.timestep
     lo, hi = motor_limits(robot, idx)
     # rate_limit_step over all sequences at once; with targets and start inside [lo, hi] every command stays
     # inside, so the range clip is done once on the targets
     np.clip(targets, lo, hi, out=targets)
+    out = rate_limited(targets, np.clip(np.broadcast_to(target0, (B, m)), lo, hi), max_step)
+    return servo_controls(idx, model.nu, out, kp * scale, kv * scale)
+
+
+STIFFNESS_RATE = 10.0  # 1/s: a stiffness scale changes by at most this per second (from 1 to 0 in 0.1 s)
+
+
+def rate_limited(targets: np.ndarray, start: np.ndarray, max_step: np.ndarray | float) -> np.ndarray:
+    """(B, N, m) commands that follow `targets` (B, N, m) from `start` (B, m), moving by at most `max_step`
+    ((m,) or scalar) per step: `rate_limit_step` over all rows at once."""
     out = np.empty_like(targets)
-    c = np.clip(np.broadcast_to(target0, (B, m)), lo, hi)
+    c = np.array(start, dtype=float)
     d = np.empty_like(c)
-    neg = -max_step
-    for k in range(n_steps):
+    step = np.broadcast_to(np.asarray(max_step, dtype=float), c.shape[-1:])
+    neg = -step
+    for k in range(targets.shape[1]):
         np.subtract(targets[:, k], c, out=d)
-        np.minimum(d, max_step, out=d)
+        np.minimum(d, step, out=d)
         np.maximum(d, neg, out=d)
         c += d
         out[:, k] = c
-    return servo_controls(idx, model.nu, out, kp, kv)
+    return out
 
 
 def _reorder(seq: FallSequence, robot: Robot, sampled: np.ndarray) -> np.ndarray:
@@ -282,12 +298,17 @@ def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, e
         max_step = robot.speed_limit[idx.motor_joint] * model.opt.timestep
     lo, hi = motor_limits(robot, idx)
     kp, kv = reaction_gains(robot, idx, scen)
+    stiff = (seq.stiffness.per_joint(robot.joint_names, seq.times, np.arange(n_steps) * model.opt.timestep)
+             [:, idx.motor_joint] if scen.reaction == "sequence" and seq.stiffness is not None else None)
     rec = _Recorder.new()
     c = pre.target0.copy()
+    s = np.ones(len(c))
     for k in range(n_steps):
         if scen.reaction == "sequence":
             c = rate_limit_step(c, targets[k], max_step, lo, hi)
-        data.ctrl[:] = servo_controls(idx, model.nu, c, kp, kv)
+        if stiff is not None:
+            s = rate_limit_step(s, stiff[k], STIFFNESS_RATE * model.opt.timestep, 0.0, 1.0)
+        data.ctrl[:] = servo_controls(idx, model.nu, c, kp * s, kv * s)
         mujoco.mj_step(model, data)
         rec.add(data)
     return _finish(robot, scen, pre, np.asarray(rec.times), np.asarray(rec.qpos), np.asarray(rec.qvel),

@@ -1,0 +1,104 @@
+"""A design search that can win: several starts (the strategy seeds and any human falls), each scored first, the best
+ones refined by CMA-ES (`retarget.design.optimizer.optimize`), every start and every run a candidate for the best.
+
+Candidates are scored over a sample of the uncertainty set (`retarget.sim.uncertainty.sample`: nominal, weaker
+and stronger push, lower friction), at a search time step of 1 ms and 2 s after the reaction's start (the fall is
+over by then): cheap enough for a few hundred candidates a minute on two cores. The figures a user reads come from
+re-scoring the result at the default time step over the whole set (`retarget.damage.spread`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from retarget.design.optimizer import Evaluator, OptimizeResult, Penalties, optimize
+from retarget.design.strategies import strategy_seeds
+from retarget.errors import RetargetError
+from retarget.io import provenance, write_json_atomic
+from retarget.retargeting.sequence import FallSequence, save_sequence
+from retarget.robots.model import Robot
+from retarget.sim.scenarios import Scenario
+from retarget.sim.uncertainty import sample
+
+SEARCH_TIMESTEP = 0.001  # s
+DEFAULT_PENALTIES = Penalties()
+SEARCH_AFTER = 2.0  # s simulated after the reaction starts
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """The best fall found (`best`, with its cost), which start it came from (`winner`), every start's cost, the
+    CMA-ES runs (start name -> result), and the best's cost parts averaged over the scenarios."""
+
+    best: FallSequence
+    best_cost: float
+    winner: str
+    refined: bool  # the best came from CMA-ES (False: a start itself was best)
+    start_costs: dict[str, float]
+    runs: dict[str, OptimizeResult]
+    cost_parts: dict[str, float]
+    out: Path
+
+
+def search_scenarios(scen: Scenario) -> list[Scenario]:
+    """The scenarios a candidate is scored on: the sample of `scen`'s uncertainty set at the search's time step."""
+    return [replace(v, timestep=max(v.timestep, SEARCH_TIMESTEP), after=SEARCH_AFTER) for _, v in sample(scen)]
+
+
+def mean_parts(scenario_parts: list[dict]) -> dict[str, float]:
+    """The cost parts of one candidate averaged over its scenarios."""
+    keys = [k for k, v in scenario_parts[0].items() if isinstance(v, (int, float))]
+    return {k: float(np.mean([p.get(k, 0.0) for p in scenario_parts])) for k in keys}
+
+
+def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[str, FallSequence] | None = None,
+                strategies: bool = True, budget: int = 600, n_starts: int = 2, seed: int = 1,
+                penalties: Penalties = DEFAULT_PENALTIES, nthread: int | None = None, resume: bool = True,
+                progress: Callable[[int, float], None] | None = None) -> SearchResult:
+    """Design a fall for `robot` in `scen` (module doc): `budget` candidate evaluations in all, starts included.
+    Writes out/best.json, out/search.json and one folder per CMA-ES run (out/start_<name>/)."""
+    out = Path(out)
+    starts: dict[str, FallSequence] = {}
+    if strategies:
+        direction = scen.push.direction if scen.push is not None else "front"
+        starts.update(strategy_seeds(robot, direction))
+    starts.update(seeds or {})
+    if not starts:
+        raise RetargetError("nothing to start the design from", fix="give a fall sequence or allow the strategies")
+    if budget < len(starts) + n_starts:
+        raise RetargetError(f"budget {budget} is too small for {len(starts)} starts and {n_starts} refinements",
+                            fix=f"give --budget {len(starts) + 8 * n_starts} or more")
+    scenarios = search_scenarios(scen)
+    evaluate = Evaluator(robot, scenarios, penalties, "mean", nthread)
+    scored = evaluate(list(starts.values()))
+    start_costs = {name: float(c) for name, (c, _) in zip(starts, scored)}
+    if progress:
+        progress(len(starts), min(start_costs.values()))
+    ranked = sorted(start_costs, key=start_costs.get)[:n_starts]
+    share = (budget - len(starts)) // len(ranked)
+    runs = {}
+    for k, name in enumerate(ranked):
+        runs[name] = optimize(robot, starts[name], scenarios, out / f"start_{name}", budget=share, seed=seed + k,
+                              penalties=penalties, resume=resume, progress=progress, evaluator=evaluate)
+    best_start = min(start_costs, key=start_costs.get)
+    best, best_cost, winner, refined = starts[best_start], start_costs[best_start], best_start, False
+    parts = mean_parts(scored[list(starts).index(best_start)][1])
+    for name, r in runs.items():
+        if r.best_cost < best_cost:
+            best, best_cost, winner, refined = r.best, r.best_cost, name, True
+            parts = mean_parts(r.best.diagnostics["scenarios"])
+    best = replace(best, provenance={**best.provenance, "search": provenance(
+        None, robot=robot.name, scenario=scen.as_dict(), budget=budget, n_starts=n_starts, seed=seed,
+        starts=list(starts), winner=winner, refined=refined, penalties=penalties.__dict__)["parameters"]})
+    save_sequence(best, out / "best.json")
+    write_json_atomic(out / "search.json", {
+        "robot": robot.name, "scenario": scen.as_dict(), "budget": budget, "winner": winner, "refined": refined,
+        "best_cost": best_cost, "cost_parts": parts, "start_costs": start_costs,
+        "runs": {n: {"seed_cost": r.seed_cost, "best_cost": r.best_cost, "evaluations": r.evaluations,
+                     "best_is_seed": r.best_is_seed} for n, r in runs.items()},
+        "search_scenarios": [s.as_dict() for s in scenarios]})
+    return SearchResult(best, float(best_cost), winner, refined, start_costs, runs, parts, out)

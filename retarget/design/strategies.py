@@ -1,0 +1,148 @@
+"""Strategy seeds: the reactions fall-safety work starts from, built for any robot folder from its own frames (the
+IK places its pelvis, feet and hands), as starting points for the design search beside the retargeted human falls.
+
+- hold: keep the standing posture stiff (the paper's no-reaction "Head" fall, as a sequence);
+- limp: every servo's stiffness to 0 at once;
+- crouch: knees and hips flexed (pelvis down by a third of its height, trunk bent forward; in a backward fall
+  the chin tucked), at the servos' speeds;
+- crouch_then_limp: the crouch, then the servos go limp as it is reached;
+- brace: the crouch with the arms reaching towards the fall (hands ahead of the shoulders, low);
+- roll: the crouch with the trunk turned and the arms drawn in, so the robot lands on its side.
+
+Postures are solved once per robot with the PlaCo IK (feet kept on the floor, joint limits hard); a posture the IK
+cannot reach falls back to the standing posture with a warning.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from retarget.retargeting.contacts import GROUPS as CONTACT_GROUPS
+from retarget.retargeting.ik import FrameTargets, make_backend
+from retarget.retargeting.sequence import FallSequence, Stiffness
+from retarget.robots.model import Robot
+from retarget.robots.pinocchio_model import frame_placements, pinocchio_model, standing_base_height, to_pin_q
+from retarget.sim.scenarios import DIRECTIONS
+
+STRATEGIES = ("hold", "limp", "crouch", "crouch_then_limp", "brace", "roll")
+CROUCH_DROP = 1 / 3  # of the pelvis height
+TRUNK_BEND_RAD = 0.35
+ROLL_TURN_RAD = 0.6
+TUCK_RAD = 0.5  # rad the head bends forward in a backward fall
+HOLD_S = 2.5  # s: how long a strategy's last posture is held
+
+
+def _rot_z(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rot_y(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def standing_frames(robot: Robot) -> dict[str, np.ndarray]:
+    """World poses T_world_frame (4, 4) of the semantic frames in the standing posture (feet on the floor)."""
+    model = pinocchio_model(robot)
+    q = to_pin_q(robot, model, np.array([0.0, 0.0, standing_base_height(robot)]), np.array([1.0, 0, 0, 0]),
+                 robot.standing)
+    names = ("pelvis", "torso", "head", "left_hand", "right_hand", "left_foot", "right_foot")
+    return dict(zip(names, frame_placements(model, q, [robot.frames[k] for k in names])))
+
+
+def _solve(robot: Robot, tg: FrameTargets, what: str) -> np.ndarray:
+    """Joint angles (n,) rad of a posture from its targets, starting from standing."""
+    T = standing_frames(robot)["pelvis"]
+    try:
+        ik = make_backend("placo", robot)
+        ik.reset(T[:3, 3], T[:3, :3], robot.standing)
+        for _ in range(60):
+            _, _, q = ik.solve(tg, 10.0, iterations=1)  # a long step: the servos' speed limits do not bind here
+    except Exception as exc:  # noqa: BLE001 - the IK's own errors vary by backend; the fallback is documented
+        warnings.warn(f"{robot.name}: the IK could not reach the {what} posture ({exc}); using the standing one",
+                      stacklevel=2)
+        return robot.standing.copy()
+    return np.clip(q, robot.lower, robot.upper)
+
+
+def strategy_postures(robot: Robot, direction: str) -> dict[str, np.ndarray]:
+    """Postures (n,) rad of the strategies for a fall towards `direction` (front, back, left, right)."""
+    F = standing_frames(robot)
+    dx, dy = DIRECTIONS[direction]
+    d = np.array([dx, dy, 0.0])
+    pel, lf, rf = F["pelvis"], F["left_foot"], F["right_foot"]
+    h = pel[2, 3] - min(lf[2, 3], rf[2, 3])
+    drop = np.array([0.0, 0.0, -CROUCH_DROP * h])
+    arm = np.linalg.norm(F["left_hand"][:3, 3] - F["torso"][:3, 3])
+
+    def targets(pelvis_rot, torso_rot, left_hand, right_hand, head=None) -> FrameTargets:
+        return FrameTargets(pel[:3, 3] + drop, pelvis_rot, torso_rot,
+                            head if head is not None else F["head"][:3, 3] + drop,
+                            left_hand, right_hand, lf[:3, 3], lf[:3, :3], rf[:3, 3], rf[:3, :3],
+                            feet_down)
+
+    feet_down = np.array([g.endswith("foot") for g in CONTACT_GROUPS])  # only the feet stand on the floor
+    bent = _rot_y(TRUNK_BEND_RAD) @ F["torso"][:3, :3]
+    low = F["left_hand"][:3, 3] + drop, F["right_hand"][:3, 3] + drop
+    out = {"crouch": _solve(robot, targets(pel[:3, :3], bent, *low), "crouch")}
+    reach = [F["torso"][:3, 3] + drop + 0.8 * arm * (d + np.array([0.0, 0.0, -0.5])) / np.linalg.norm(d + [0, 0, -0.5])
+             + F[k][:3, 3] * np.array([0.0, 1.0, 0.0]) for k in ("left_hand", "right_hand")]
+    out["brace"] = _solve(robot, targets(pel[:3, :3], bent, *reach), "brace")
+    turn = _rot_z(ROLL_TURN_RAD if dy >= 0 else -ROLL_TURN_RAD)
+    chest = F["torso"][:3, 3] + drop
+    out["roll"] = _solve(robot, targets(turn @ pel[:3, :3], turn @ bent, chest + [0, 0.05, 0], chest - [0, 0.05, 0]),
+                         "roll")
+    if dx < 0:  # falling backwards: tuck the chin (neck and trunk pitch joints forward, within their ranges)
+        for q in out.values():
+            tuck(robot, q)
+    return out
+
+
+def tuck(robot: Robot, q: np.ndarray) -> None:
+    """Bend the trunk group's pitch joints (axis along y) forward by TUCK_RAD in place, within their ranges."""
+    for name in robot.joint_groups()["trunk"]:
+        j = robot.joints[robot.index(name)]
+        if abs(j.axis[1]) > 0.9:
+            i = robot.index(name)
+            q[i] = np.clip(q[i] + TUCK_RAD * np.sign(j.axis[1]), j.lower, j.upper)
+
+
+def _timed(robot: Robot, postures: list[np.ndarray]) -> np.ndarray:
+    """Keyframe times (K,) s: each posture reached at the servos' speed limits from the one before."""
+    t = [0.0]
+    for a, b in zip(postures, postures[1:]):
+        t.append(t[-1] + max(0.05, float(np.max(np.abs(b - a) / robot.speed_limit))))
+    return np.array(t)
+
+
+def strategy_seeds(robot: Robot, direction: str) -> dict[str, FallSequence]:
+    """The strategies (module doc) as fall sequences for `robot` falling towards `direction`; each carries a
+    stiffness timeline over the robot's joint groups."""
+    groups = robot.joint_groups()
+    G = len(groups)
+    P = strategy_postures(robot, direction)
+    stand = robot.standing
+
+    def seq(name: str, postures: list[np.ndarray], stiffness: list[float]) -> FallSequence:
+        t = _timed(robot, postures)
+        t = np.append(t, t[-1] + HOLD_S)
+        q = np.array([*postures, postures[-1]])
+        s = np.repeat(np.array([*stiffness, stiffness[-1]], dtype=float)[:, None], G, axis=1)
+        return FallSequence(robot.name, robot.joint_names, t, q, tuple(range(len(t))),
+                            {"strategy": name, "direction": direction}, {}, None, Stiffness(groups, s))
+
+    out = {"hold": seq("hold", [stand, stand], [1.0, 1.0]),
+           "limp": seq("limp", [stand, stand], [0.0, 0.0]),
+           "crouch": seq("crouch", [stand, P["crouch"]], [1.0, 1.0]),
+           "brace": seq("brace", [stand, P["brace"]], [1.0, 1.0]),
+           "roll": seq("roll", [stand, P["roll"]], [1.0, 1.0])}
+    c = out["crouch"]
+    s = c.stiffness.values.copy()
+    s[2:] = 0.0  # limp once the crouch is reached
+    out["crouch_then_limp"] = FallSequence(robot.name, robot.joint_names, c.times, c.targets, c.keyframes,
+                                           {"strategy": "crouch_then_limp", "direction": direction}, {}, None,
+                                           Stiffness(groups, s))
+    return {k: out[k] for k in STRATEGIES}
