@@ -8,6 +8,7 @@ retargeted sequence, the base trajectory the IK found (a designed sequence has n
 
 from __future__ import annotations
 
+import bisect
 import csv
 import io
 from collections.abc import Mapping
@@ -263,21 +264,31 @@ def extract_keyframes(seq: FallSequence, *, count: int | None = None, max_error:
     """Keyframe indices such that linear interpolation between them reproduces every joint within
     `max_error` rad (greedy: add the frame of largest error), or exactly `count` keyframes."""
     T = len(seq.times)
+    t, q = seq.times, seq.targets
+    err = np.zeros(T)  # per frame, the largest joint error (rad) of the interpolation between its keyframes
+
+    def fill(a: int, b: int) -> None:
+        """The errors of the frames between keyframes a < b: only those change when a keyframe is added."""
+        inner = slice(a + 1, b)
+        w = ((t[inner] - t[a]) / (t[b] - t[a]))[:, None]
+        err[inner] = np.abs(q[a] + w * (q[b] - q[a]) - q[inner]).max(axis=1, initial=0.0)
+
     keys = [0, T - 1]
+    err[keys] = -1.0  # a frame already chosen is never chosen again (with every error 0, the next one in time)
+    fill(0, T - 1)
     while True:
-        k = np.array(sorted(keys))
-        approx = np.stack([np.interp(seq.times, seq.times[k], seq.targets[k, j]) for j in range(seq.targets.shape[1])],
-                          axis=1)
-        err = np.abs(approx - seq.targets).max(axis=1)
-        err[k] = -1.0  # a frame already chosen is never chosen again (with every error 0, the next one in time)
         worst = int(np.argmax(err))
         if count is not None:
             if len(keys) >= min(count, T):
                 break
         elif err[worst] <= max_error:
             break
-        keys.append(worst)
-    return tuple(sorted(keys))
+        i = bisect.bisect(keys, worst)
+        keys.insert(i, worst)
+        err[worst] = -1.0
+        fill(keys[i - 1], worst)
+        fill(worst, keys[i + 1])
+    return tuple(keys)
 
 
 def keyframe_sequence(seq: FallSequence, keyframes: tuple[int, ...]) -> FallSequence:
