@@ -148,7 +148,7 @@ def test_corrupt_sequence_file_is_reported(tmp_path):
     d = json.loads((tmp_path / "b.json").read_text())
     d["times"][3] = d["times"][2]
     (tmp_path / "b.json").write_text(json.dumps(d))
-    with pytest.raises(RetargetError, match="strictly increasing"):
+    with pytest.raises(RetargetError, match="is not after the one before it"):
         load_sequence(tmp_path / "b.json")
 
 
