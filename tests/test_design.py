@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from functools import cache
 
 import numpy as np
@@ -92,9 +93,95 @@ def test_optimizer_improves_on_its_human_seed(tmp_path):
 def test_cli_optimize(tmp_path):
     save_sequence(_seed(), tmp_path / "seed.json")
     res = subprocess.run([sys.executable, "-m", "retarget.cli", "optimize", str(tmp_path / "seed.json"),
-                          "--scenario", "push-front", "--budget", "20", "-o", str(tmp_path / "out")],
-                         capture_output=True, text=True, timeout=600)
+                          "--scenario", "push-front", "--budget", "12", "--starts", "1", "--no-strategies",
+                          "--no-spread", "-o", str(tmp_path / "out")], capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
-    assert "cost: seed" in res.stdout
-    for name in ("best.json", "history.jsonl", "optimize.json", "checkpoint.pkl", "report/report.html"):
-        assert (tmp_path / "out" / name).is_file()
+    assert "best start seed" in res.stdout and "designed: f =" in res.stdout
+    for name in ("best.json", "search.json", "verdict.json", "start_seed/history.jsonl", "start_seed/checkpoint.json",
+                 "report/report.html"):
+        assert (tmp_path / "out" / name).is_file(), name
+    history = (tmp_path / "out" / "start_seed" / "history.jsonl").read_text().splitlines()
+    assert len(history) == 1 + 11  # the budget is exact: 12 in all, the start's own evaluation counted by the search
+
+
+def test_the_budget_is_exact_and_the_start_is_a_candidate(tmp_path):
+    res = _run(tmp_path / "b", 12)  # popsize 8: the second generation is cut to 4
+    assert res.evaluations == 12 and len(res.history) == 1 + 12
+    assert res.best_cost == min(h["cost"] for h in res.history)  # the start included
+
+
+def test_a_cut_history_line_is_redone_and_a_damaged_checkpoint_rebuilt(tmp_path):
+    full = _run(tmp_path / "full", 16)
+    cut = tmp_path / "cut"
+    _run(cut, 16)
+    lines = (cut / "history.jsonl").read_text().splitlines()
+    (cut / "history.jsonl").write_text("\n".join(lines[:-1]) + "\n" + lines[-1][: len(lines[-1]) // 2])
+    (cut / "checkpoint.json").write_text("{ not json")
+    with pytest.warns(UserWarning, match="cut off"):
+        resumed = _run(cut, 16)
+    assert [h["cost"] for h in resumed.history] == [h["cost"] for h in full.history]
+    assert json.loads((cut / "checkpoint.json").read_text())["format"] == "retarget-optimize/2"
+
+
+def test_the_checkpoint_is_data_not_code(tmp_path):
+    _run(tmp_path / "d", 8)
+    assert not list((tmp_path / "d").glob("*.pkl"))
+    json.loads((tmp_path / "d" / "checkpoint.json").read_text())  # plain JSON
+
+
+def test_strategy_seeds_exist_for_any_robot_folder(tiny_robot_dir):
+    from retarget.design.strategies import STRATEGIES, strategy_seeds
+
+    robot = load_robot(tiny_robot_dir)
+    seeds = strategy_seeds(robot, "back")
+    assert tuple(seeds) == STRATEGIES
+    for name, seq in seeds.items():
+        assert seq.robot == "tiny" and seq.stiffness is not None, name
+        assert (seq.targets >= robot.lower - 1e-9).all() and (seq.targets <= robot.upper + 1e-9).all()
+    assert seeds["limp"].stiffness.values[-1].max() == 0.0 and seeds["hold"].stiffness.values.min() == 1.0
+    knee = robot.index("knee_l")
+    assert seeds["crouch"].targets[-1, knee] > 0.2  # the crouch bends the knees
+
+
+def test_stiffness_timeline_reaches_the_servos(nao):
+    """A full-stiffness timeline is the plain sequence, bit for bit; going limp takes the joint torques down."""
+    from retarget.design.strategies import strategy_seeds
+    from retarget.sim.rollout import simulate, simulate_batch
+
+    seeds = strategy_seeds(nao, "front")
+    hold, limp = seeds["hold"], seeds["limp"]
+    plain = replace(hold, stiffness=None)
+    scen = scenario("push-front")
+    a, b = simulate_batch(nao, scen, [hold, plain])
+    np.testing.assert_array_equal(a.sensordata, b.sensordata)
+    single = simulate(nao, scen, limp, engine="python")
+    batch = simulate(nao, scen, limp)
+    np.testing.assert_array_equal(single.sensordata, batch.sensordata)  # the rate-limited stiffness, both paths
+    from retarget.damage.score import score
+
+    assert score(batch, nao).measures["peak_joint_torque"] < score(a, nao).measures["peak_joint_torque"]
+
+
+def test_a_search_never_returns_worse_than_its_best_start(tmp_path, nao):
+    from retarget.design.search import design_fall
+
+    res = design_fall(nao, scenario("push-front"), tmp_path / "s", seeds={"human": _seed()}, strategies=False,
+                      budget=6, n_starts=1)
+    assert res.best_cost <= res.start_costs["human"]
+    saved = json.loads((tmp_path / "s" / "search.json").read_text())
+    assert saved["winner"] == res.winner and saved["best_cost"] == res.best_cost
+
+
+def test_exports_carry_the_stiffness(tmp_path, nao):
+    from retarget.design.strategies import strategy_seeds
+    from retarget.retargeting.sequence import load_sequence, servo_table, to_naoqi
+
+    seq = strategy_seeds(nao, "back")["crouch_then_limp"]
+    back = load_sequence(save_sequence(seq, tmp_path / "s.json"))
+    np.testing.assert_array_equal(back.stiffness.values, np.round(seq.stiffness.values, 6))
+    nq = to_naoqi(seq)
+    assert nq["stiffness"]["names"] == nq["names"] and min(nq["stiffness"]["stiffnessLists"][0]) == 0.0
+    kp = np.array([s.kp for s in nao.servos])
+    table = servo_table(seq, kp, kp * 0, 0.01).splitlines()
+    assert table[0].startswith("time_s,HeadYaw_target_rad,HeadYaw_kp,HeadYaw_kd")
+    assert float(table[-1].split(",")[2]) == 0.0  # limp at the end: kp 0

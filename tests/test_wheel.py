@@ -47,5 +47,7 @@ def test_a_built_wheel_runs_the_demo_outside_the_checkout(tmp_path):
     res = subprocess.run([sys.executable, "-m", "retarget.cli", "demo", "-o", str(tmp_path / "demo")], env=env,
                          cwd=tmp_path, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-2000:]
-    assert "ratio f(no reaction) / f(retargeted) = 1.191" in res.stdout
-    assert (tmp_path / "demo" / "report.html").is_file()
+    # the whole loop: the retargeted seed, its design, no reaction, and the spread of each over the uncertainty set
+    for line in ("start: retargeted: f =", "designed: f =", "no reaction: f =", "designed: over 13 variants"):
+        assert line in res.stdout, line
+    assert (tmp_path / "demo" / "report.html").is_file() and (tmp_path / "demo" / "design" / "best.json").is_file()

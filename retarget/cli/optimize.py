@@ -6,62 +6,115 @@ from pathlib import Path
 
 import click
 
-from retarget.cli.common import FINITE, SCENARIO_HELP, check_sequence, command_provenance, fall_line, with_warnings
+from retarget.cli.common import (
+    FINITE,
+    SCENARIO_HELP,
+    check_sequence,
+    command_provenance,
+    fall_line,
+    sequence_robot,
+    with_warnings,
+)
 from retarget.cli.group import cli
 
 
 @cli.command()
-@click.argument("fall", type=click.Path(dir_okay=False))
-@click.option("--robot", "robot_name", default=None, help="Robot name or folder (default: the sequence's robot).")
-@click.option("--scenario", "scenario_names", multiple=True, default=["push-back"], show_default=True,
-              help="Scenario to design for; repeat for several (" + SCENARIO_HELP + ").")
-@click.option("--push-speed", "push_speeds", type=FINITE, multiple=True,
-              help="Push strength(s) (m/s); repeat for several. Every scenario is combined with every speed.")
-@click.option("--friction", "frictions", type=FINITE, multiple=True, help="Floor friction(s); repeat for several.")
-@click.option("--after", type=FINITE, default=None,
-              help="Seconds simulated after the reaction starts (default 2.5); a longer sequence is cut.")
-@click.option("--aggregate", type=click.Choice(["mean", "max"]), default="mean", show_default=True,
-              help="Average or worst case over the scenarios.")
-@click.option("--budget", type=click.IntRange(min=1), default=3000, show_default=True,
-              help="Candidate evaluations, exactly (the seed's own evaluation besides).")
-@click.option("--keyframes", type=click.IntRange(min=2), default=6, show_default=True, help="Keyframes in the design.")
+@click.argument("fall", type=click.Path(dir_okay=False), required=False)
+@click.option("--robot", "robot_name", default=None,
+              help="Robot name or folder (default: the sequence's robot; nao without a sequence or for a BVH).")
+@click.option("--scenario", "scenario_name", default="push-back", show_default=True, help=SCENARIO_HELP)
+@click.option("--push-speed", type=FINITE, default=None, help="Push strength (m/s); default 1.0.")
+@click.option("--floor", type=click.Choice(["hard", "carpet"]), default="hard", show_default=True, help="Floor type.")
+@click.option("--strategies/--no-strategies", default=True, show_default=True,
+              help="Start from the strategy seeds (hold, limp, crouch, crouch-then-limp, brace, roll) too.")
+@click.option("--budget", type=click.IntRange(min=1), default=600, show_default=True,
+              help="Candidate evaluations in all, the starts' own included (exactly).")
+@click.option("--starts", "n_starts", type=click.IntRange(min=1), default=2, show_default=True,
+              help="How many of the best starts CMA-ES refines.")
 @click.option("--seed", type=int, default=1, show_default=True, help="Random seed (same seed, same result).")
-@click.option("--resume/--no-resume", default=True, show_default=True, help="Resume from out/history.jsonl.")
+@click.option("--spread/--no-spread", "with_spread", default=True, show_default=True,
+              help="Score the result over the uncertainty set (min / median / max).")
+@click.option("--resume/--no-resume", default=True, show_default=True, help="Resume the runs from their histories.")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/optimize", show_default=True)
-def optimize(fall, robot_name, scenario_names, push_speeds, frictions, after, aggregate, budget, keyframes, seed,
+def optimize(fall, robot_name, scenario_name, push_speed, floor, strategies, budget, n_starts, seed, with_spread,
              resume, output):
-    """Design a better fall: CMA-ES over the keyframes of FALL, minimising the paper's objective with penalties."""
-    from tqdm import tqdm
-
-    from retarget.damage.evaluate import evaluate_named
-    from retarget.design.optimizer import optimize as run
-    from retarget.retargeting.sequence import load_sequence
+    """Design a fall: the strategy seeds and FALL (a sequence file, or a BVH whose first fall is retargeted; optional)
+    scored over a sample of the uncertainty set, the best refined by CMA-ES, the result scored against no reaction
+    (spread over the whole set) and reported."""
     from retarget.robots.model import load_robot
     from retarget.sim.scenarios import scenario
 
-    seq = load_sequence(fall)
-    robot = load_robot(robot_name or seq.robot)
-    scens = [scenario(n, speed=sp, friction=fr, after=after)
-             for n in scenario_names for sp in (push_speeds or [None]) for fr in (frictions or [None])]
-    check_sequence(seq, robot, scens[0], fall)
-    click.echo(f"designing on {robot.name} over {len(scens)} scenario(s), budget {budget} evaluations, seed {seed}")
+    seeds = {}
+    if fall:
+        seq, robot = _seed_of(fall, robot_name)
+        seeds["human" if Path(fall).suffix.lower() == ".bvh" else Path(fall).stem] = seq
+    else:
+        robot = load_robot(robot_name or "nao")
+    scen = scenario(scenario_name, speed=push_speed, floor=floor)
+    if fall:
+        check_sequence(seeds[next(iter(seeds))], robot, scen, fall)
+    design_and_report(robot, scen, output, seeds=seeds, strategies=strategies, budget=budget, n_starts=n_starts,
+                      seed=seed, with_spread=with_spread, resume=resume, inputs={"fall": fall} if fall else {})
+
+
+def _seed_of(fall: str, robot_name: str | None):
+    """The seed sequence of a sequence file or a BVH file, and its robot."""
+    from retarget.retargeting.pipeline import retarget_file
+    from retarget.retargeting.sequence import load_sequence
+    from retarget.robots.model import load_robot
+
+    if Path(fall).suffix.lower() == ".bvh":
+        robot = load_robot(robot_name or "nao")
+        click.echo(f"retargeting the first fall of {fall} onto {robot.name} ...")
+        return retarget_file(fall, robot), robot
+    return load_sequence(fall), sequence_robot(fall, robot_name)
+
+
+def design_and_report(robot, scen, output, *, seeds, strategies, budget, n_starts, seed, with_spread, resume,
+                      inputs, report_dir=None) -> None:
+    """Search, judge and report a design (shared by `optimize` and `demo`); the report goes to `report_dir`
+    (default output/report)."""
+    from tqdm import tqdm
+
+    from retarget.design.search import design_fall
+    from retarget.design.strategies import strategy_seeds
+    from retarget.design.verdict import judge
+    from retarget.io import write_json_atomic
+    from retarget.reports.damage_report import write_report
+    from retarget.retargeting.sequence import save_sequence
+
+    starts = dict(strategy_seeds(robot, scen.push.direction if scen.push else "front")) if strategies else {}
+    starts.update(seeds)
+    click.echo(f"designing a {scen.name} fall on {robot.name} from {len(starts)} start(s) ({', '.join(starts)}), "
+               f"budget {budget} evaluations, seed {seed}")
     with tqdm(total=budget, unit="eval", disable=None) as bar:
         def progress(n, best):
             bar.update(n)
             bar.set_postfix(best=f"{best:.3f}")
 
-        res = run(robot, seq, scens, output, budget=budget, seed=seed, n_keyframes=keyframes, aggregate=aggregate,
-                  resume=resume, progress=progress)
-    click.echo(f"cost: seed {res.seed_cost:.3f} → best {res.best_cost:.3f} after {res.evaluations} evaluations")
-    falls = [evaluate_named(robot, scens[0], "hold"), evaluate_named(robot, scens[0], seq, "seed"),
-             evaluate_named(robot, scens[0], res.best, "designed")]
-    click.echo(f"in {scens[0].name}:")
-    for f in falls:
+        res = design_fall(robot, scen, output, seeds=seeds, strategies=strategies, budget=budget, n_starts=n_starts,
+                          seed=seed, resume=resume, progress=progress)
+    click.echo(f"best start {res.winner} (cost {res.start_costs[res.winner]:.3f}); design cost {res.best_cost:.3f} "
+               f"({'refined by CMA-ES' if res.refined else 'no candidate beat the start'}); cost parts: "
+               + ", ".join(f"{k} {v:.3f}" for k, v in res.cost_parts.items() if k != "cost"))
+    verdict = judge(robot, scen, res, starts, with_spread=with_spread)
+    click.echo(f"in {scen.name}:")
+    for f in verdict.falls:
         click.echo(fall_line(f))
-    from retarget.reports.damage_report import write_report
-    from retarget.retargeting.sequence import save_sequence
-
+    for label, s in verdict.spreads.items():
+        r = s.ratio_unit_free
+        if r.median is not None:
+            click.echo(f"{label}: over {len(s.labels)} variants f*(no reaction) / f* = min {r.min:.2f}, median "
+                       f"{r.median:.2f}, max {r.max:.2f}")
+    for w in verdict.warnings:
+        click.echo(f"WARNING: {w}")
     save_sequence(with_warnings(res.best), Path(output) / "best.json")
-    write_report(robot, [falls[0], falls[2]], Path(output) / "report",
-                 provenance=command_provenance({"fall": fall}, scenario=scens[0].as_dict()))
-    click.echo(f"wrote {output}/best.json, history.jsonl, optimize.json, report/report.html")
+    prov = command_provenance(inputs, scenario=scen.as_dict(), budget=budget, seed=seed)
+    prov["design_warnings"] = verdict.warnings
+    write_json_atomic(Path(output) / "verdict.json", {
+        "warnings": verdict.warnings, "spreads": {k: v.as_dict() for k, v in verdict.spreads.items()},
+        "falls": [{"label": f.label, "damage": f.damage.as_dict()} for f in verdict.falls], "provenance": prov})
+    report_dir = Path(report_dir or Path(output) / "report")
+    write_report(robot, verdict.falls, report_dir, provenance=prov, spread=verdict.report_spread())
+    click.echo(f"wrote {output}/best.json, search.json, verdict.json, start_*/ (CMA-ES runs); "
+               f"report: {report_dir / 'report.html'}")

@@ -15,10 +15,13 @@ from retarget.cli.common import (
     quality_summary,
     report,
     scenario_options,
+    sequence_robot,
     spread_over_uncertainty,
     with_warnings,
 )
 from retarget.cli.group import cli
+
+DEMO_BUDGET = 96
 
 
 @cli.command()
@@ -36,10 +39,8 @@ def score(fall, robot_name, scenario_name, push_speed, timestep, after, floor, f
     """Simulate a fall sequence in a scenario and score its damage (report with tables and plots). Exit status 3
     where a fall was not scored (the robot did not fall, or the simulation diverged): the report says why."""
     from retarget.damage.evaluate import evaluate_named
-    from retarget.retargeting.sequence import load_sequence
-    from retarget.robots.model import load_robot
 
-    robot = load_robot(robot_name or load_sequence(fall).robot)
+    robot = sequence_robot(fall, robot_name)
     scen = make_scenario(scenario_name, push_speed, timestep, friction, floor, after)
     seq = load_fall(fall, robot, scen)
     falls = [evaluate_named(robot, scen, seq, "sequence")]
@@ -78,12 +79,14 @@ def compare(a, b, robot_name, scenario_name, push_speed, timestep, after, floor,
 @click.option("--robot", "robot_name", default="nao", show_default=True)
 @click.option("--clip", default=None, help="A shipped clip (mocap_data/) or a BVH file; default: the CMU fall.")
 @click.option("--scenario", "scenario_name", default="push-front", show_default=True, help=SCENARIO_HELP)
+@click.option("--budget", type=click.IntRange(min=4), default=DEMO_BUDGET, show_default=True,
+              help="Candidate evaluations of the design (about a minute at the default on two cores).")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/demo", show_default=True)
-def demo(robot_name, clip, scenario_name, output):
-    """The main job: a shipped human fall retargeted onto the robot, simulated after a push, scored against
-    no reaction, report written."""
+def demo(robot_name, clip, scenario_name, budget, output):
+    """The main job: a shipped human fall retargeted onto the robot (the seed), designed further with CMA-ES, and
+    the seed, the design and no reaction simulated after a push, scored over the uncertainty set, and reported."""
 
-    from retarget.damage.evaluate import evaluate_named
+    from retarget.cli.optimize import design_and_report
     from retarget.mocap.motion import load_motion
     from retarget.mocap.shipped import DEFAULT_CLIP, shipped_clip
     from retarget.retargeting.pipeline import retarget_fall
@@ -99,6 +102,6 @@ def demo(robot_name, clip, scenario_name, output):
     seq = with_warnings(run.sequence)
     click.echo(quality_summary(seq))
     save_sequence(seq, Path(output) / "fall.json")
-    click.echo(f"simulating {scenario_name} on {robot.name}: no reaction, then the retargeted fall")
-    result = [evaluate_named(robot, scen, "hold"), evaluate_named(robot, scen, seq, "retargeted")]
-    report(robot, result, output, command_provenance({"clip": path}, scenario=scen.as_dict()))
+    design_and_report(robot, scen, Path(output) / "design", seeds={"retargeted": seq}, strategies=False,
+                      budget=budget, n_starts=1, seed=1, with_spread=True, resume=False, inputs={"clip": path},
+                      report_dir=output)

@@ -32,6 +32,7 @@ TRUNK_BEND_RAD = 0.35
 ROLL_TURN_RAD = 0.6
 TUCK_RAD = 0.5  # rad the head bends forward in a backward fall
 HOLD_S = 2.5  # s: how long a strategy's last posture is held
+LIMP_AFTER_S = 0.05  # s after the crouch is reached, crouch-then-limp's stiffness is 0 (and the servos' rate)
 
 
 def _rot_z(a: float) -> np.ndarray:
@@ -139,10 +140,11 @@ def strategy_seeds(robot: Robot, direction: str) -> dict[str, FallSequence]:
            "crouch": seq("crouch", [stand, P["crouch"]], [1.0, 1.0]),
            "brace": seq("brace", [stand, P["brace"]], [1.0, 1.0]),
            "roll": seq("roll", [stand, P["roll"]], [1.0, 1.0])}
-    c = out["crouch"]
-    s = c.stiffness.values.copy()
-    s[2:] = 0.0  # limp once the crouch is reached
-    out["crouch_then_limp"] = FallSequence(robot.name, robot.joint_names, c.times, c.targets, c.keyframes,
+    c = out["crouch"]  # then limp as soon as the crouch is reached
+    t = np.insert(c.times, 2, c.times[1] + LIMP_AFTER_S)
+    q = np.insert(c.targets, 2, c.targets[1], axis=0)
+    st = np.repeat(np.array([1.0, 1.0, 0.0, 0.0])[:, None], G, axis=1)
+    out["crouch_then_limp"] = FallSequence(robot.name, robot.joint_names, t, q, tuple(range(len(t))),
                                            {"strategy": "crouch_then_limp", "direction": direction}, {}, None,
-                                           Stiffness(groups, s))
+                                           Stiffness(groups, st))
     return {k: out[k] for k in STRATEGIES}

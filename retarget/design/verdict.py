@@ -1,0 +1,55 @@
+"""What a design search is worth, measured: the design, its best start and the no-reaction fall scored at the
+default time step in the nominal scenario and over the whole uncertainty set, with the plain-language verdict
+(including, in words a reader cannot miss, when the design does not beat its start or not reacting)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from retarget.damage.evaluate import ScoredFall, evaluate_named
+from retarget.damage.spread import Spread, spread
+from retarget.design.search import SearchResult
+from retarget.retargeting.sequence import FallSequence
+from retarget.robots.model import Robot
+from retarget.sim.scenarios import Scenario
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The falls compared (no reaction, the start the search began from, the design), their spreads over the
+    uncertainty set (by label), and warnings: where the design is worse than its start or than not reacting."""
+
+    falls: list[ScoredFall]
+    spreads: dict[str, Spread]
+    warnings: list[str]
+
+    def report_spread(self) -> dict[str, dict]:
+        """The ratios' spreads as `write_report` takes them (f* ratio to no reaction, per fall label)."""
+        return {label: {"min": s.ratio_unit_free.min, "median": s.ratio_unit_free.median,
+                        "max": s.ratio_unit_free.max, "n": len(s.labels)}
+                for label, s in self.spreads.items() if s.ratio_unit_free.median is not None}
+
+
+def judge(robot: Robot, scen: Scenario, result: SearchResult, starts: dict[str, FallSequence], *,
+          with_spread: bool = True) -> Verdict:
+    """Score the search's best, its winning start and no reaction in `scen` (at the scenario's own, default time
+    step) and, with `with_spread`, over its uncertainty set."""
+    scen = replace(scen, reaction="sequence")
+    start = starts[result.winner]
+    falls = [evaluate_named(robot, scen, "hold"), evaluate_named(robot, scen, start, f"start: {result.winner}"),
+             evaluate_named(robot, scen, result.best, "designed")]
+    spreads = {f.label: spread(robot, scen, w) for f, w in zip(falls[1:], (start, result.best))} if with_spread \
+        else {}
+    warnings = []
+    ref, begin, design = (f.damage.objective_unit_free for f in falls)
+    if design is not None and begin is not None and design > begin:
+        warnings.append(f"the design does MORE damage than its start ({result.winner}): f* {design:.4f} against "
+                        f"{begin:.4f} in the nominal scenario")
+    if design is not None and ref is not None and design > ref:
+        warnings.append(f"the design does MORE damage than not reacting: f* {design:.4f} against {ref:.4f} in the "
+                        "nominal scenario")
+    med = spreads.get("designed")
+    if med is not None and med.ratio_unit_free.median is not None and med.ratio_unit_free.median < 1:
+        warnings.append(f"over the uncertainty set the design is worse than not reacting in most variants "
+                        f"(median ratio {med.ratio_unit_free.median:.2f})")
+    return Verdict(falls, spreads, warnings)
