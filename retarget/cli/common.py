@@ -70,6 +70,23 @@ def make_scenario(name: str, push_speed, timestep, friction, floor="hard", after
     return scenario(name, speed=push_speed, timestep=timestep, friction=friction, floor=floor, after=after)
 
 
+def sequence_robot(fall: str, robot_name: str | None):
+    """The robot named by --robot, else the one the sequence file names (one that is not a robot is an error
+    naming the file and its field)."""
+    from retarget.errors import RobotFileError
+    from retarget.retargeting.sequence import load_sequence
+    from retarget.robots.model import load_robot
+
+    if robot_name:
+        return load_robot(robot_name)
+    try:
+        return load_robot(load_sequence(fall).robot)
+    except RobotFileError as exc:
+        if exc.file is not None:  # the robot's own folder is broken: its error names its file
+            raise
+        raise RetargetError(exc.what, file=fall, where="robot", fix=f"{exc.fix}; or pass --robot") from None
+
+
 def load_fall(arg: str, robot, scen=None):
     """A sequence file, or a baseline name (hold, limp). A sequence is checked against the robot and, where given,
     the scenario (`check_sequence`)."""
@@ -156,9 +173,14 @@ def fall_line(f) -> str:
     if d.status != "ok":
         return f"{f.label:>14}: {d.status}: {'; '.join(d.messages)}"
     touched = ", ".join(c.part for c in d.valuable_contacts) or "none"
-    return (f"{f.label:>14}: f = {d.objective:9.3f}, f* = {d.objective_unit_free:.4f}; first contact "
-            f"{d.first_contact} at {d.impact_speed:.2f} m/s; valuable parts on the ground: {touched}; "
-            f"{len(d.violations)} threshold/constraint flags")
+    contact = f"{d.first_contact} at {d.impact_speed:.2f} m/s" if d.first_contact else "none in the simulated span"
+    return (f"{f.label:>14}: f = {_shown(d.objective, '9.3f')}, f* = {_shown(d.objective_unit_free, '.4f')}; first "
+            f"contact {contact}; valuable parts on the ground: {touched}; {len(d.violations)} threshold/constraint "
+            "flags")
+
+
+def _shown(value: float | None, spec: str) -> str:
+    return "n/a" if value is None else format(value, spec)
 
 
 def report(robot, falls, out, prov, spread: dict | None = None) -> None:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from retarget.cli.common import check_sequence, make_scenario, scenario_options, with_warnings
+from retarget.cli.common import check_sequence, make_scenario, scenario_options, sequence_robot, with_warnings
 from retarget.cli.group import cli
 
 
@@ -36,8 +36,8 @@ def design(fall, robot_name, scenario_name, push_speed, timestep, after, floor, 
         click.echo(f"retargeting the first fall of {fall} onto {robot.name} ...")
         seq = retarget_file(fall, robot)
     else:
+        robot = sequence_robot(fall, robot_name)
         seq = load_sequence(fall)
-        robot = load_robot(robot_name or seq.robot)
     check_sequence(seq, robot, scen, fall)
     session = designer.new_session(robot, with_warnings(seq), scen, output)
     try:

@@ -44,9 +44,11 @@ def seed(source, robot_name, fall_index, start, end, backend, time_scale, units,
 
     from retarget.mocap.falls import find_falls
     from retarget.retargeting.pipeline import retarget_fall
-    from retarget.retargeting.sequence import export_sequence, extract_keyframes, save_sequence
+    from retarget.retargeting.sequence import export_kind, export_sequence, extract_keyframes, save_sequence
     from retarget.robots.model import load_robot
 
+    for path in filter(None, (csv_path, naoqi_path)):
+        export_kind(path)  # a bad name is refused before anything is written
     motion = _source_motion(source, units, up, mapping)
     src = motion.source
     click.echo(f"{source}: {motion.n_frames} frames at {1 / motion.frame_time:.1f} fps, units {src.get('units')}, "

@@ -347,9 +347,15 @@ def export_sequence(seq: FallSequence, path: str | Path) -> Path:
     """Export by extension: .csv (CSV table) or .naoqi.json / .json (NAOqi timeline, with the stiffness timeline
     where the sequence has one)."""
     path = Path(path)
-    if path.suffix == ".csv":
+    if export_kind(path) == "csv":
         return write_text_atomic(path, to_csv(seq))
-    if path.suffix == ".json":
-        return write_json_atomic(path, to_naoqi(seq))
-    raise RetargetError(f"unknown export format {path.suffix!r}", file=path,
-                        fix="use .csv or .naoqi.json")
+    return write_json_atomic(path, to_naoqi(seq))
+
+
+def export_kind(path: str | Path) -> str:
+    """The export format of a file name: "csv" (.csv) or "naoqi" (.naoqi.json, .json); another is an error (check
+    it before writing anything)."""
+    suffix = Path(path).suffix
+    if suffix not in (".csv", ".json"):
+        raise RetargetError(f"unknown export format {suffix!r}", file=path, fix="use .csv or .naoqi.json")
+    return "csv" if suffix == ".csv" else "naoqi"
