@@ -150,7 +150,7 @@ class CellResult:
 
     cell: str
     robot: str
-    start: str
+    seed: str  # the start fall's name
     scenarios: str
     settings: str
     status: str
@@ -349,7 +349,8 @@ def load_spec(path: str | Path) -> SweepSpec:
     cells = tuple(Cell(name, ref, st, sc, se) for (name, ref), st, sc, se
                   in itertools.product(robots.items(), starts, sets, settings) if st.robot in (None, name))
     output = data.get("output")
-    return SweepSpec(file, None if output is None else file.parent / _typed(output, str, file, "output"), cells)
+    output = None if output is None else (file.parent / _typed(output, str, file, "output")).resolve()
+    return SweepSpec(file, output, cells)
 
 
 # ---------------------------------------------------------------------------------------------------- running
@@ -489,7 +490,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, backend: Backend, *, parallel: i
 
 # ---------------------------------------------------------------------------------------------------- the summary
 
-COLUMNS = (("robot", "robot", "{}"), ("start", "seed", "{}"), ("scenarios", "scenarios", "{}"),
+COLUMNS = (("robot", "robot", "{}"), ("seed", "seed", "{}"), ("scenarios", "scenarios", "{}"),
            ("settings", "settings", "{}"), ("status", "status", "{}"), ("ratio", "f*/f* no reaction", "{:.4f}"),
            ("best_cost", "best cost", "{:.4f}"), ("start_cost", "start cost", "{:.4f}"),
            ("evaluations", "evaluations", "{}"), ("seconds", "time (s)", "{:.1f}"), ("message", "note", "{}"))
