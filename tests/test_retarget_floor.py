@@ -34,6 +34,7 @@ from retarget.robots.geometry import (
     collision_model,
     excluded_pairs,
     lowest_points,
+    segment_distances,
     shape_kind,
     shapes_on_links,
 )
@@ -92,7 +93,7 @@ def test_lowest_points_are_exact_for_every_kind(tmp_path, nao, h1):
 
 
 def test_a_mesh_kind_is_its_hull():
-    """A mesh's floor pieces are its hull's vertices; its collision object and bounding sphere hold them all."""
+    """A mesh's floor pieces are its hull's vertices; its collision object and bounding capsule hold them all."""
     rng = np.random.default_rng(1)
     vertices = rng.normal(size=(20, 3)) * 0.05
     kind = SHAPE_KINDS["mesh"]
@@ -100,7 +101,8 @@ def test_a_mesh_kind_is_its_hull():
     pieces = kind.floor_pieces(size)
     np.testing.assert_allclose([p.centre for p in pieces], vertices)
     assert all(p.radius == 0 and not p.disc for p in pieces)
-    assert kind.bounding_radius(size) == pytest.approx(np.linalg.norm(vertices, axis=1).max())
+    a, radius = kind.bounding_capsule(size)
+    assert (np.linalg.norm(vertices - a, axis=1) <= radius + 1e-12).all()
     res = coal.DistanceResult()
     d = coal.distance(coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0), coal.Transform3s(), kind.collision_geometry(size),
                       coal.Transform3s(np.eye(3), np.array([0.0, 0.0, 1.0])), coal.DistanceRequest(), res)
@@ -226,3 +228,37 @@ def test_the_issue_s_clips_stay_out_of_the_floor_and_of_themselves(clip, robot_n
     assert report.joint_limit_violations == 0 and report.speed_limit_violations == 0
     for part in report.floor_contact.values():
         assert part.approach_speed_max <= 1.01 * report.max_floor_approach_speed
+
+
+def test_bounding_capsules_hold_their_shapes_and_segment_distances_are_exact():
+    """Points inside each kind of shape lie within its bounding capsule (the broad phase never drops a pair that
+    may touch), and the segment distance equals a dense search over both segments."""
+    rng = np.random.default_rng(2)
+    inside = {"box": ((0.3, 0.1, 0.05), lambda n: rng.uniform(-0.5, 0.5, (n, 3)) * (0.3, 0.1, 0.05)),
+              "sphere": ((0.07,), lambda n: _in_ball(rng, n) * 0.07),
+              "cylinder": ((0.04, 0.3), lambda n: np.column_stack([_in_ball(rng, n)[:, :2] * 0.04,
+                                                                   rng.uniform(-0.15, 0.15, n)])),
+              "capsule": ((0.03, 0.2), lambda n: _in_ball(rng, n) * 0.03 + np.outer(rng.uniform(-0.1, 0.1, n),
+                                                                                   (0.0, 0.0, 1.0)))}
+    for kind, (size, sample) in inside.items():
+        a, radius = SHAPE_KINDS[kind].bounding_capsule(size)
+        points = sample(2000)
+        s = np.clip(points @ a / max(a @ a, 1e-12) / 2 + 0.5, 0.0, 1.0)
+        distance = np.linalg.norm(points - (-a + np.outer(s, 2 * a)), axis=1)
+        assert (distance <= radius + 1e-12).all(), kind
+    p1, q1, p2, q2 = (rng.normal(size=(200, 3)) for _ in range(4))
+    q2[:20] = p2[:20]  # some segments are points
+    grid = np.linspace(0.0, 1.0, 401)
+    for k in range(200):
+        a = p1[k] + np.outer(grid, q1[k] - p1[k])
+        b = p2[k] + np.outer(grid, q2[k] - p2[k])
+        brute = np.linalg.norm(a[:, None] - b[None], axis=2).min()
+        assert segment_distances(p1[k:k + 1], q1[k:k + 1], p2[k:k + 1], q2[k:k + 1])[0] == pytest.approx(
+            brute, abs=2e-3 * (1 + np.linalg.norm(q1[k] - p1[k]) + np.linalg.norm(q2[k] - p2[k])))
+        assert segment_distances(p1[k:k + 1], q1[k:k + 1], p2[k:k + 1], q2[k:k + 1])[0] <= brute + 1e-12
+
+
+def _in_ball(rng, n):
+    """(n, 3) points uniform in the unit ball."""
+    v = rng.normal(size=(n, 3))
+    return v / np.linalg.norm(v, axis=1, keepdims=True) * rng.uniform(0, 1, (n, 1)) ** (1 / 3)

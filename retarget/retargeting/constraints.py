@@ -18,7 +18,7 @@ large turn within the frame) is solved again in twice as many steps of half the 
 still hold over the frame, up to `MAX_ITERATIONS` steps.
 
 Rows whose bound exceeds `CollisionParams.reach(dt)` are left out of the QP: no point moves that far in a frame.
-Shape pairs whose bounding spheres are farther apart than that at the start of a frame are not even measured
+Shape pairs whose bounding capsules are farther apart than that at the start of a frame are not even measured
 (`FrameConstraints`).
 
 The approach-speed limit comes from the robot folder's robot.json ("retargeting": {"max_floor_approach_speed": m/s});
@@ -38,7 +38,7 @@ from retarget.errors import RobotFileError
 from retarget.io import read_json
 from retarget.retargeting.contacts import GROUPS, PULLED, contact_groups
 from retarget.retargeting.targets import robot_geometry
-from retarget.robots.geometry import bounding_spheres, floor_pieces, frame_poses
+from retarget.robots.geometry import bounding_capsules, floor_pieces, frame_poses
 from retarget.robots.model import Robot
 
 HUMAN_FLOOR_APPROACH_SPEED = 2.0
@@ -104,7 +104,7 @@ class FrameConstraints:
     def __init__(self, robot: Robot, geom: pin.GeometryModel) -> None:
         self.params = collision_params(robot)
         self.pieces = floor_pieces(robot)
-        self.spheres = bounding_spheres(robot)
+        self.capsules = bounding_capsules(robot)
         self.pair_shapes = np.array([[p.first, p.second] for p in geom.collisionPairs], dtype=int).reshape(-1, 2)
         self.floor = np.full(len(self.pieces.pieces), -np.inf)
         self.pairs = np.arange(len(self.pair_shapes))
@@ -125,9 +125,7 @@ class FrameConstraints:
         self.floor = np.where(allowed < self.reach, z - allowed, -np.inf)
         self.pull = np.unique([k[np.argmin(z[k])] for k, on in zip(self.group_pieces, touching) if on and len(k)])
         self.pull = self.pull.astype(int)
-        c = self.spheres.centres(poses)
-        i, j = self.pair_shapes.T
-        gap = np.linalg.norm(c[i] - c[j], axis=1) - self.spheres.radius[i] - self.spheres.radius[j]
+        gap = self.capsules.gaps(poses, self.pair_shapes)
         self.pairs = np.flatnonzero(gap < self.reach + self.params.self_margin)
 
     def in_floor(self, data: pin.Data) -> bool:

@@ -45,12 +45,12 @@ class FloorPiece:
 @dataclass(frozen=True)
 class ShapeKind:
     """What the geometry code knows of one kind of shape, from its `Shape.size` (m): the floor pieces whose lowest
-    point is the shape's, the shape as a coal collision object (in the shape's frame), and the radius (m) of the
-    smallest sphere about the shape's origin that holds it."""
+    point is the shape's, the shape as a coal collision object (in the shape's frame), and a capsule that holds it:
+    the segment from -a to a (a (3,) m, shape frame) and its radius (m)."""
 
     floor_pieces: Callable[[tuple[float, ...]], tuple[FloorPiece, ...]]
     collision_geometry: Callable[[tuple[float, ...]], coal.ShapeBase]
-    bounding_radius: Callable[[tuple[float, ...]], float]
+    bounding_capsule: Callable[[tuple[float, ...]], tuple[np.ndarray, float]]
 
 
 def _box_pieces(size: tuple[float, ...]) -> tuple[FloorPiece, ...]:
@@ -71,34 +71,35 @@ def _points(flat: tuple[float, ...]) -> coal.StdVec_Vec3s:
     return out
 
 
-def _hull(size: tuple[float, ...]) -> np.ndarray:
-    """(K, 3) a mesh's hull vertices (m, shape frame) from its flattened `Shape.size`."""
-    return np.reshape(np.asarray(size, dtype=float), (-1, 3))
+def _box_capsule(size: tuple[float, ...]) -> tuple[np.ndarray, float]:
+    """A box's bounding capsule: along its longest side, as wide as the diagonal of the other two."""
+    k = int(np.argmax(size))
+    a = np.zeros(3)
+    a[k] = size[k] / 2
+    return a, 0.5 * float(np.hypot(*(size[i] for i in range(3) if i != k)))
 
 
-def _convex(size: tuple[float, ...]) -> coal.ConvexBase:
-    """A mesh's convex hull as a coal object."""
-    points = coal.StdVec_Vec3s()
-    points.extend(list(_hull(size)))
-    return coal.Convex.convexHull(points, False, None)
+def _along_z(half_length: float, radius: float) -> tuple[np.ndarray, float]:
+    """A bounding capsule along the shape's z axis."""
+    return np.array([0.0, 0.0, half_length]), radius
 
 
 SHAPE_KINDS: Mapping[str, ShapeKind] = MappingProxyType({
     # box: full sizes x, y, z
-    "box": ShapeKind(_box_pieces, lambda s: coal.Box(*s), lambda s: 0.5 * float(np.linalg.norm(s))),
+    "box": ShapeKind(_box_pieces, lambda s: coal.Box(*s), _box_capsule),
     # sphere: radius
     "sphere": ShapeKind(lambda s: (FloorPiece((0.0, 0.0, 0.0), s[0]),), lambda s: coal.Sphere(s[0]),
-                        lambda s: s[0]),
+                        lambda s: _along_z(0.0, s[0])),
     # cylinder along z: radius, length
     "cylinder": ShapeKind(lambda s: _ends(s[1], s[0], True), lambda s: coal.Cylinder(s[0], s[1]),
-                          lambda s: float(np.hypot(s[0], s[1] / 2))),
+                          lambda s: _along_z(s[1] / 2, s[0])),
     # capsule along z: radius, length of the cylinder between the centres of its hemispherical ends
     "capsule": ShapeKind(lambda s: _ends(s[1], s[0], False), lambda s: coal.Capsule(s[0], s[1]),
-                         lambda s: s[0] + s[1] / 2),
+                         lambda s: _along_z(s[1] / 2, s[0])),
     # mesh: the vertices of its convex hull (x0, y0, z0, x1, ...), each a floor piece (a hull's lowest point is one)
     "mesh": ShapeKind(lambda s: tuple(FloorPiece(tuple(v), 0.0) for v in np.reshape(s, (-1, 3)).tolist()),
                       lambda s: coal.Convex.convexHull(_points(s), False, None),
-                      lambda s: float(np.linalg.norm(np.reshape(s, (-1, 3)), axis=1).max())),
+                      lambda s: _along_z(0.0, float(np.linalg.norm(np.reshape(s, (-1, 3)), axis=1).max()))),
 })
 """Shape kind → its `ShapeKind`. Adding a kind of shape is one entry here."""
 
@@ -237,31 +238,60 @@ def shape_lowest_points(robot: Robot, qpins: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class BoundingSpheres:
-    """Spheres holding each shape (`shapes_on_links` order): the shape's link as an index into the floor pieces'
-    `frame_ids` (S,), the centre in the link frame (S, 3) m and the radius (S,) m."""
+class BoundingCapsules:
+    """Capsules holding each shape (`shapes_on_links` order): the shape's link as an index into the floor pieces'
+    `frame_ids` (S,), the ends of the capsule's segment in the link frame (S, 2, 3) m and its radius (S,) m."""
 
     link: np.ndarray
-    centre: np.ndarray
+    ends: np.ndarray
     radius: np.ndarray
 
-    def centres(self, link_poses: np.ndarray) -> np.ndarray:
-        """(S, 3) world centres (m) from the poses (F, 4, 4) of the floor pieces' `frame_ids`."""
+    def gaps(self, link_poses: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+        """(K,) distances (m) between the capsules of shape pairs (K, 2), from the poses (F, 4, 4) of the floor
+        pieces' `frame_ids`; a lower bound on the distance between the shapes."""
         T = link_poses[self.link]
-        return T[:, :3, 3] + np.einsum("sij,sj->si", T[:, :3, :3], self.centre)
+        ends = np.einsum("sij,skj->ski", T[:, :3, :3], self.ends) + T[:, None, :3, 3]  # (S, 2, 3) world
+        i, j = pairs.T
+        return segment_distances(ends[i, 0], ends[i, 1], ends[j, 0], ends[j, 1]) - self.radius[i] - self.radius[j]
 
 
-def _bounding_spheres(robot: Robot) -> BoundingSpheres:
+def segment_distances(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """(K,) distances (m) between segments p1-q1 and p2-q2 (K, 3) each (closest points by clamped parameters)."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a, e = np.einsum("ki,ki->k", d1, d1), np.einsum("ki,ki->k", d2, d2)
+    b, c, f = np.einsum("ki,ki->k", d1, d2), np.einsum("ki,ki->k", d1, r), np.einsum("ki,ki->k", d2, r)
+    eps = 1e-12
+    a_, e_ = np.maximum(a, eps), np.maximum(e, eps)
+    denom = a * e - b * b
+    s = np.where(denom > eps, np.clip((b * f - c * e) / np.maximum(denom, eps), 0.0, 1.0), 0.0)
+    t = (b * s + f) / e_
+    s = np.where(t < 0, np.clip(-c / a_, 0.0, 1.0), np.where(t > 1, np.clip((b - c) / a_, 0.0, 1.0), s))
+    t = np.clip(t, 0.0, 1.0)
+    point2 = e <= eps  # the second segment is a point: the first's nearest point to it
+    s = np.where(point2, np.clip(-c / a_, 0.0, 1.0), s)
+    t = np.where(point2, 0.0, t)
+    point1 = a <= eps  # the first segment is a point
+    s = np.where(point1, 0.0, s)
+    t = np.where(point1 & ~point2, np.clip(f / e_, 0.0, 1.0), t)
+    return np.linalg.norm(p1 + d1 * s[:, None] - p2 - d2 * t[:, None], axis=1)
+
+
+def _bounding_capsules(robot: Robot) -> BoundingCapsules:
     frames = floor_pieces(robot).frame_ids
     shapes = shapes_on_links(robot)
-    return BoundingSpheres(np.array([frames.index(s.frame_id) for s in shapes], dtype=int),
-                           np.array([s.T_link_shape[:3, 3] for s in shapes]).reshape(-1, 3),
-                           np.array([shape_kind(s.shape).bounding_radius(s.shape.size) for s in shapes]))
+    ends, radius = [], []
+    for s in shapes:
+        a, r = shape_kind(s.shape).bounding_capsule(s.shape.size)
+        R, c = s.T_link_shape[:3, :3], s.T_link_shape[:3, 3]
+        ends.append([c - R @ a, c + R @ a])
+        radius.append(r)
+    return BoundingCapsules(np.array([frames.index(s.frame_id) for s in shapes], dtype=int),
+                            np.array(ends).reshape(-1, 2, 3), np.array(radius, dtype=float))
 
 
-def bounding_spheres(robot: Robot) -> BoundingSpheres:
-    """The shapes' bounding spheres (cached per URDF)."""
-    return _cached(robot, "bounding spheres", _bounding_spheres)
+def bounding_capsules(robot: Robot) -> BoundingCapsules:
+    """The shapes' bounding capsules (cached per URDF)."""
+    return _cached(robot, "bounding capsules", _bounding_capsules)
 
 
 def excluded_pairs(robot: Robot) -> frozenset[tuple[str, str]]:
