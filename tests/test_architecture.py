@@ -89,10 +89,16 @@ def test_a_registered_measure_reaches_score_report_designer_and_optimizer(nao, e
     panel = {m["name"]: m for m in session.summary(d, nao)["measures"]}
     assert panel[extra_measure]["value"] == pytest.approx(value)
     assert panel[extra_measure]["description"] == "share of the impulse windows in the fall"
-    # the optimizer's design cost: its penalty is one of the parts and counts in the sum
-    cost, parts = penalised_cost(d, nao, Penalties())
+    # the optimizer's design cost: its penalty is one of the fractions that multiply the objective
+    pen = Penalties(cap=100.0)
+    cost, parts = penalised_cost(d, nao, pen)
     assert parts[extra_measure] == pytest.approx(10.0 * value)
-    assert cost == pytest.approx(sum(parts.values()))
+    fractions = sum(v for k, v in parts.items() if k not in ("objective", "penalty"))
+    assert parts["penalty"] == pytest.approx(fractions)
+    assert cost == pytest.approx(parts["objective"] * (1 + fractions))
+    without = penalised_cost(d, nao, pen)[0]
+    measures.unregister(extra_measure)
+    assert penalised_cost(d.__class__(**{**d.__dict__, "measures": {}}), nao, pen)[0] < without
 
 
 def test_measure_names_are_unique(extra_measure):
