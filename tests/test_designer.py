@@ -488,3 +488,16 @@ def test_a_whole_budget_is_accepted(tmp_path, budget, monkeypatch):
         assert st == 200 and started == [budget]
         st, _ = call(base, "POST", "/api/optimize", {})
         assert st == 200 and started == [budget, 300], "no budget: 300 evaluations"
+
+
+def test_the_panel_scores_the_design_over_the_uncertainty_set(tmp_path):
+    s = nao_session(tmp_path)
+    with running(s) as base:
+        st, r = call(base, "POST", "/api/spread", {})
+    assert st == 200
+    assert len(r["variants"]) == 13 and r["variants"][0]["label"] == "nominal"
+    q = r["ratio_unit_free"]
+    assert q["min"] <= q["median"] <= q["max"]
+    nominal = r["variants"][0]
+    assert nominal["ratio_unit_free"] == pytest.approx(nominal["no_reaction_objective_unit_free"]
+                                                       / nominal["objective_unit_free"])

@@ -258,6 +258,17 @@ def run(s: Session) -> dict[str, Any]:
     return {"damage": now, "previous": previous, "baseline": base, "message": msg, "playback": playback(fall.result)}
 
 
+def spread_summary(s: Session) -> dict[str, Any]:
+    """The current keyframes and no reaction over the uncertainty set of the session's scenario: per variant its
+    label, f*, the no-reaction f* and their ratio, and min / median / max of f* and of the ratio."""
+    from retarget.damage.spread import spread
+
+    with s.lock:
+        seq, scen = current_sequence(s), s.scen
+    sp = spread(s.robot, scen, seq).as_dict()
+    return {k: sp[k] for k in ("variants", "objective_unit_free", "ratio_unit_free", "objective", "ratio")}
+
+
 def _out_file(s: Session, name: str, suffixes: tuple[str, ...]) -> Path:
     """A file name from the page, inside the session's output folder (no folders, one of `suffixes`)."""
     name = (name or "").strip()

@@ -10,6 +10,7 @@ bug 500 (the details in the server's terminal only), and the server keeps runnin
 - POST /api/posture            {"q": [...]}: shape poses of the robot standing in posture q
 - PUT  /api/scenario           {"name", "push_speed"?, "friction"?}
 - POST /api/run                simulate and score: damage, previous run, no-reaction baseline, playback
+- POST /api/spread             the design and no reaction over the uncertainty set: min / median / max
 - POST /api/save               {"name": "x.json"}: the sequence file, in the output folder
 - POST /api/export             {"name": "x.csv" | "x.naoqi.json"}
 - POST /api/load               {"name": "x.json" | "x.bvh", "text": file contents}: start from a file
@@ -290,6 +291,7 @@ def _routes(s: designer.Session) -> dict[tuple[str, str], Callable[[dict], Any]]
         ("POST", "/api/posture"): lambda b: {"poses": designer.posture(s, _floats(b.get("q"), s.robot.n))},
         ("PUT", "/api/scenario"): put_scenario,
         ("POST", "/api/run"): lambda _: designer.run(s),
+        ("POST", "/api/spread"): lambda _: designer.spread_summary(s),
         ("POST", "/api/save"): lambda b: {"path": str(designer.save(s, out_file(b)).resolve())},
         ("POST", "/api/export"): lambda b: {"path": str(designer.export(s, out_file(b)).resolve())},
         ("POST", "/api/load"): load,

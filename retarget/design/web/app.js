@@ -297,6 +297,18 @@ async function runFall() {
   } finally { $("run").disabled = false; }
 }
 
+async function runSpread() {
+  setStatus("scoring over the uncertainty set…");
+  $("spread").disabled = true;
+  try {
+    const r = await api("POST", "/api/spread", {});
+    const q = r.ratio_unit_free;
+    $("spread-result").textContent = q.median === null ? "not scored" :
+      `f*(no reaction) / f* over ${r.variants.length} variants: min ${fmt(q.min, 2)}, median ${fmt(q.median, 2)}, max ${fmt(q.max, 2)}`;
+    setStatus("spread scored");
+  } finally { $("spread").disabled = false; }
+}
+
 // ---------- playback ----------
 function loadPlayback(r) {
   const pb = r.playback;
@@ -415,6 +427,7 @@ async function init() {
   $("push-speed").addEventListener("change", scen);
   $("friction").addEventListener("change", scen);
   $("run").addEventListener("click", () => guarded(runFall));
+  $("spread").addEventListener("click", () => guarded(runSpread));
   $("play").addEventListener("click", play);
   $("step-back").addEventListener("click", () => { st.playing = false; showFrame(st.frame - 1); });
   $("step-fwd").addEventListener("click", () => { st.playing = false; showFrame(st.frame + 1); });
