@@ -51,9 +51,10 @@ def scenario_model(robot: Robot, scen: Scenario) -> mujoco.MjModel:
     """The MuJoCo model for a robot under a scenario's timestep and floor (cached per robot folder and
     parameters; treat it as read-only)."""
     key = (str(robot.folder), robot.urdf_path.stat().st_mtime_ns, scen.timestep, scen.floor_params,
-           scen.damping_scale)
+           scen.damping_scale, scen.self_collisions)
     if key not in _MODELS:
-        model = mujoco_model(robot, timestep=scen.timestep, floor=scen.floor_params)
+        model = mujoco_model(robot, timestep=scen.timestep, floor=scen.floor_params,
+                             self_collisions=scen.self_collisions)
         model.dof_damping[:] *= scen.damping_scale
         _MODELS[key] = model
     return _MODELS[key]

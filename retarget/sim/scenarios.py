@@ -94,6 +94,7 @@ class Scenario:
     friction: float | None = None  # floor friction coefficient; None: the floor type's
     damping_scale: float = 1.0  # the robot's passive joint damping times this (its uncertainty)
     perturbation: float = 0.0  # rad: standard deviation of a random offset of each standing joint angle (seeded)
+    self_collisions: bool = True  # False: the robot's shapes collide with the floor only (for comparisons)
     seed: int = 0
 
     def __post_init__(self) -> None:
