@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import json
 import os
-import warnings
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -38,7 +37,7 @@ from retarget.damage.measures import penalties as measure_penalties
 from retarget.damage.objective import objective, unit_free_objective
 from retarget.damage.report import DamageReport
 from retarget.damage.score import score
-from retarget.errors import RetargetError
+from retarget.errors import RetargetError, warn
 from retarget.io import provenance, write_json_atomic, write_text_atomic
 from retarget.retargeting.sequence import FallSequence, Stiffness, extract_keyframes, save_sequence
 from retarget.robots.model import Robot
@@ -256,8 +255,8 @@ def read_history(path: Path) -> list[dict]:
             if k < len(lines) - 1:
                 raise RetargetError("a damaged line in the middle of the history", file=path, where=f"line {k + 1}",
                                     fix="delete the output folder (or pass --no-resume) to start again") from None
-            warnings.warn(f"{path}: line {k + 1} was cut off (the run stopped while writing it); that evaluation "
-                          "is redone", stacklevel=2)
+            warn("cut off (the run stopped while writing it): that evaluation is redone", file=path,
+                 where=f"line {k + 1}")
             write_text_atomic(path, "".join(json.dumps(h) + "\n" for h in out))
     return out
 
@@ -296,7 +295,7 @@ def optimize(robot: Robot, seed_seq: FallSequence, scenarios: list[Scenario], ou
             ckpt = json.loads(ckpt_path.read_text())
         except (OSError, json.JSONDecodeError):
             ckpt = None
-            warnings.warn(f"{ckpt_path}: missing or damaged; rebuilt from the history", stacklevel=2)
+            warn("missing or damaged; rebuilt from the history", file=ckpt_path)
         if ckpt is not None and (ckpt.get("format") != CHECKPOINT_FORMAT or ckpt.get("params") != params):
             raise RetargetError("the checkpoint was made with other parameters", file=ckpt_path,
                                 fix="use the same options to resume, or another output folder (or --no-resume)")
