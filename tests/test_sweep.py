@@ -184,7 +184,7 @@ def test_a_worker_that_dies_mid_batch_costs_that_batch_only(tmp_path, ray_local)
     ev = Evaluator(nao, [scenario("push-front", **SHORT)], nthread=2)
     design = design_from_sequence(nao, strategy_seeds(nao, "front")["crouch"])
     rng = np.random.default_rng(5)
-    seqs = [decode(design, nao, rng.normal(0.0, 0.3, design.dim)) for _ in range(6)]
+    seqs = [decode(design, nao, rng.normal(0.0, 0.3, design.dim)) for _ in range(5)]  # batches of 1, 2 and 2
     marker, log = tmp_path / "crashed", tmp_path / "runs.log"
 
     def crash_once(robot_ref, scen, batch, pen, f_ref):

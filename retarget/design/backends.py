@@ -106,7 +106,7 @@ def import_ray():
 
 
 class RayBackend(Backend):
-    """Ray tasks: each scenario's candidates in batches of at most `batch`, one CPU each, every batch run again
+    """Ray tasks: each scenario's candidates in equal batches of at most `batch`, one CPU each, every batch run again
     up to `max_retries` times if its worker dies. `address`: "auto" joins the cluster this machine knows of
     (RAY_ADDRESS, or the last one started here) or starts one here; otherwise the address of a cluster's head
     (host:port, or ray://host:port). A Ray already initialised in this process is used as it is. `task` is the
@@ -134,13 +134,14 @@ class RayBackend(Backend):
         if not seqs:
             return lambda: [[] for _ in ev.scenarios]
         ref = robot_reference(ev.robot)
-        starts = range(0, len(seqs), self.batch)
-        refs = [self._task.remote(ref, scen, seqs[i:i + self.batch], ev.penalties, f_ref)
-                for scen, f_ref in zip(ev.scenarios, ev.f_ref) for i in starts]
+        n = -(-len(seqs) // self.batch)  # tasks per scenario, of sizes as equal as they can be
+        bounds = [len(seqs) * k // n for k in range(n + 1)]
+        refs = [self._task.remote(ref, scen, seqs[a:b], ev.penalties, f_ref)
+                for scen, f_ref in zip(ev.scenarios, ev.f_ref) for a, b in zip(bounds, bounds[1:])]
 
         def wait() -> list[list[Scored]]:
             done = self._ray.get(refs)
-            return [[s for batch in done[k:k + len(starts)] for s in batch] for k in range(0, len(refs), len(starts))]
+            return [[s for batch in done[k:k + n] for s in batch] for k in range(0, len(refs), n)]
         return wait
 
     def parallel_cells(self) -> int:
