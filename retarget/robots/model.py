@@ -9,7 +9,6 @@ Pinocchio, PlaCo and MuJoCo models are all built from its URDF (see `retarget.ki
 from __future__ import annotations
 
 import math
-import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -21,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from retarget.conventions import SHAPE_KINDS
-from retarget.errors import RobotFileError
+from retarget.errors import RobotFileError, warn
 from retarget.io import read_json, shipped_dir
 from retarget.robots.meshes import hull_vertices
 
@@ -555,8 +554,9 @@ def load_robot(name_or_path: str | Path) -> Robot:
                                  where="servo.stance")
         torque = _number(p.get("torque_limit", j.effort), meta_path, f"servo.{j.name}.torque_limit", positive=True)
         if torque > j.effort * (1 + 1e-9):
-            warnings.warn(f"{meta_path}: servo.{j.name}.torque_limit {torque} N m is above the URDF effort "
-                          f"{j.effort} N m; the servo's limit is used", stacklevel=2)
+            warn(f"torque_limit {torque} N m is above the URDF effort {j.effort} N m; the servo's limit is used",
+                 file=meta_path, where=f"servo.{j.name}.torque_limit",
+                 fix="give a torque limit within the URDF's effort, or raise the effort")
         servos.append(ServoParams(*(float(p[f]) for f in SERVO_FIELDS), torque,
                                   _number(p.get("speed_limit", j.velocity), meta_path, f"servo.{j.name}.speed_limit",
                                           positive=True), float(stance["kp"]), float(stance["kv"])))
