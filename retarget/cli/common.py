@@ -197,11 +197,16 @@ def report(robot, falls, out, prov, spread: dict | None = None) -> None:
         click.echo(f"unit-free ratio f*({falls[0].label}) / f*({falls[1].label}) = "
                    f"{summary['comparison']['objective_unit_free']['ratio_a_over_b']:.3f}")
     click.echo(f"report written to {out}/report.html (headline, pictures, tables, plots; damage.json)")
+    refuse_not_scored(falls, Path(out) / "damage.json")
+
+
+def refuse_not_scored(falls, report: Path) -> None:
+    """Exit status 3 (`FallNotScored`, naming the written `report`) where a fall was not scored."""
     bad = [f for f in falls if f.damage.status != "ok"]
     if bad:
         statuses = dict.fromkeys(f.damage.status for f in bad)
         raise FallNotScored("not scored: " + "; ".join(f"{f.label}: {NOT_SCORED[f.damage.status][0]}" for f in bad),
-                            file=Path(out) / "damage.json", fix="; ".join(NOT_SCORED[s][1] for s in statuses))
+                            file=report, fix="; ".join(NOT_SCORED[s][1] for s in statuses))
 
 
 NOT_SCORED = {  # status of a fall that was not scored -> (what happened, what to do)

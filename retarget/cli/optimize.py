@@ -12,6 +12,7 @@ from retarget.cli.common import (
     check_sequence,
     command_provenance,
     fall_line,
+    refuse_not_scored,
     sequence_robot,
     with_warnings,
 )
@@ -118,3 +119,4 @@ def design_and_report(robot, scen, output, *, seeds, strategies, budget, n_start
     write_report(robot, verdict.falls, report_dir, provenance=prov, spread=verdict.report_spread())
     click.echo(f"wrote {output}/best.json, search.json, verdict.json, start_*/ (CMA-ES runs); "
                f"report: {report_dir / 'report.html'}")
+    refuse_not_scored(verdict.falls, report_dir / "damage.json")
