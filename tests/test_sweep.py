@@ -229,3 +229,10 @@ def test_cli_sweep_records_a_failed_cell_and_finishes_the_others(tmp_path):
     assert not (cells / "nao__crouch__no-push__default" / "result.json").exists()
     for suffix in ("md", "csv", "html"):
         assert "failed" in (tmp_path / "out" / f"summary.{suffix}").read_text()
+
+
+def test_the_local_backend_does_not_import_ray():
+    code = ("import sys; from retarget.cli import cli; from retarget.design.backends import make_backend; "
+            "assert make_backend(None).name == 'local'; assert 'ray' not in sys.modules, 'ray was imported'")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
