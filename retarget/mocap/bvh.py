@@ -26,7 +26,7 @@ from retarget.errors import RetargetError, warn
 
 CHANNELS = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
 FRAME_TIMES = (1e-5, 1.0)  # s: 100,000 to 1 frames per second
-MAX_MAGNITUDE = 1e6  # the largest OFFSET or motion value: a kilometre in mm, a thousand turns in degrees
+MAX_MAGNITUDE = 1e6  # the largest OFFSET or motion value: a kilometre in mm, 2,800 turns in degrees
 
 
 class BvhError(RetargetError):
@@ -61,7 +61,7 @@ class BvhData:
     skeleton: BvhSkeleton
     frame_time: float
     values: np.ndarray
-    first_line: int = 1
+    first_line: int
 
     def line_of(self, frame: int) -> str:
         """Where motion frame `frame` (0-based) is in the file: "line N (frame k)"."""
