@@ -498,7 +498,6 @@ TRACKING = {"fps_inf": ("--fps", "inf"), "fps_1e-9": ("--fps", "1e-9"), "templat
                                                                                         "-3")}
 
 
-@pytest.mark.xfail(strict=True, reason="tracking CLI owned elsewhere")
 @pytest.mark.parametrize("name", sorted(TRACKING))
 def test_tracking_options_are_refused(name, video, tmp_path):
     out = tmp_path / "out"

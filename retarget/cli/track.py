@@ -8,14 +8,14 @@ from pathlib import Path
 
 import click
 
-from retarget.cli.common import SCENARIO_HELP, load_fall, make_scenario, pair
+from retarget.cli.common import SCENARIO_HELP, FiniteFloat, load_fall, make_scenario, pair
 from retarget.cli.group import cli
 from retarget.errors import RetargetError
 
 
 @cli.command()
 @click.argument("video", type=click.Path())
-@click.option("--fps", type=float, default=None,
+@click.option("--fps", type=FiniteFloat(min=1.0, max=1e7), default=None,
               help="Capture rate (frames/s): overrides the file's time stamps or rate; needed where it has neither.")
 @click.option("--point", "points", multiple=True, help="A point to track: NAME=X,Y (pixels in the first frame).")
 @click.option("--points", "points_file", type=click.Path(dir_okay=False), default=None,
@@ -33,11 +33,14 @@ from retarget.errors import RetargetError
 @click.option("--marker", type=click.Choice(["auto", "round", "none"]), default="auto", show_default=True,
               help="Template tracker: marker-centred refinement where the point is a round marker (auto), for every "
                    "point (round), or never (none).")
-@click.option("--marker-radius", type=float, default=None, help="The round markers' radius (px); else measured.")
+@click.option("--marker-radius", type=FiniteFloat(min=0.5, max=500.0), default=None,
+              help="The round markers' radius (px); else measured.")
 @click.option("--smoother", type=click.Choice(["rts", "butterworth", "savgol"]), default="rts", show_default=True,
               help="Smoother for speed, acceleration and jerk (rts keeps impact peaks).")
-@click.option("--template", type=int, default=12, show_default=True, help="Template half-size (px).")
-@click.option("--min-quality", type=float, default=0.7, show_default=True, help="Match quality below: invalid.")
+@click.option("--template", type=click.IntRange(min=2, max=500), default=12, show_default=True,
+              help="Template half-size (px).")
+@click.option("--min-quality", type=FiniteFloat(min=0.0, max=1.0), default=0.7, show_default=True,
+              help="Match quality below: invalid.")
 @click.option("--annotate", is_flag=True, help="Also write annotated.avi: the recording with the tracked points.")
 @click.option("--camera", "camera_file", type=click.Path(dir_okay=False), default=None,
               help="Lens calibration (from retarget calibrate-camera): positions are undistorted first.")
