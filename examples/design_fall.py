@@ -25,22 +25,24 @@ base = f"http://127.0.0.1:{server.server_address[1]}"
 
 
 def api(method: str, path: str, body: dict | None = None) -> dict:
-    req = urllib.request.Request(base + path, method=method, data=None if body is None else json.dumps(body).encode())
+    """One request as the page makes it: with the session's token and a JSON body (the server refuses others)."""
+    req = urllib.request.Request(base + path, method=method, data=None if body is None else json.dumps(body).encode(),
+                                 headers={"X-Retarget-Token": server.token, "Content-Type": "application/json"})
     with urllib.request.urlopen(req) as res:
         return json.loads(res.read())
 
 
-first = api("POST", "/api/run")["damage"]
+first = api("POST", "/api/run", {})["damage"]
 d = api("GET", "/api/design")
 d["targets"][-1][nao.index("LKneePitch")] = 1.5  # fold the left knee in the last keyframe
 api("PUT", "/api/design", {"times": d["times"], "targets": d["targets"]})
-run = api("POST", "/api/run")
+run = api("POST", "/api/run", {})
 after, no_reaction = run["damage"], run["baseline"]
 print(f"keyframes: {len(d['times'])}; f before the edit {first['objective']:.3f}, after {after['objective']:.3f} "
       f"(no reaction {no_reaction['objective']:.3f}); worst joints now {', '.join(after['worst_joints'])}")
 print("saved:", api("POST", "/api/save", {"name": "fall_designed.json"})["path"])
 if "--serve" in sys.argv:
-    print(f"open {base}/ in a browser (Ctrl-C stops)")
+    print(f"open {server.url} in a browser (Ctrl-C stops)")
     try:
         threading.Event().wait()
     except KeyboardInterrupt:

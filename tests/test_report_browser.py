@@ -77,7 +77,7 @@ def test_demo_report_in_a_browser(browser, tmp_path):
         assert int(cell(i, "violations").get_attribute("data-value")) == len(d["violations"])
     if len(falls) == 2:
         assert saved["comparison"]["objective"]["ratio_a_over_b"] == pytest.approx(f0 / falls[1]["objective"])
-    best = min(range(len(falls)), key=lambda i: falls[i]["objective"])
+    best = min(range(len(falls)), key=lambda i: falls[i]["objective_unit_free"])  # the headline objective, f*
     badge = browser.find_element(By.CSS_SELECTOR, "#headline th.best .badge")
     assert badge.text == "least damage" and saved["falls"][best]["label"] in badge.find_element(By.XPATH, "..").text
     assert saved["falls"][best]["label"] in browser.find_element(By.ID, "answer").text

@@ -142,11 +142,11 @@ def test_approach_speed_reaches_the_floor_no_faster_than_the_limit():
 
 
 def test_the_approach_speed_comes_from_robot_json_or_froude_scaling(tmp_path, nao, h1):
-    for robot, speed in ((nao, 1.02), (h1, 2.10)):
+    for robot, speed, shipped in ((nao, 1.02, 1.0), (h1, 2.10, 2.1)):
         pelvis = robot_geometry(robot).pelvis_height
         default = HUMAN_FLOOR_APPROACH_SPEED * math.sqrt(pelvis / HUMAN_PELVIS_HEIGHT_M)
-        assert collision_params(robot).max_floor_approach_speed == pytest.approx(default)
-        assert default == pytest.approx(speed, abs=0.01)
+        assert default == pytest.approx(speed, abs=0.01)  # the Froude-scaled default ...
+        assert collision_params(robot).max_floor_approach_speed == shipped  # ... that the robot folders state
     meta = tiny_meta()
     meta["retargeting"] = {"max_floor_approach_speed": 0.3}
     tiny = load_robot(write_robot(tmp_path / "slow", meta))

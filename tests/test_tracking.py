@@ -212,8 +212,7 @@ def test_human_fall_from_video_becomes_a_motion_that_retargets(tmp_path, nao):
 
     from video_fixtures import render_human
 
-    from retarget.mocap.falls import choose_fall, find_falls
-    from retarget.retargeting.pipeline import retarget
+    from retarget.retargeting.pipeline import retarget_fall
     from retarget.tracking.human import motion_from_track
 
     frames_, truth, px = render_human()
@@ -225,10 +224,9 @@ def test_human_fall_from_video_becomes_a_motion_that_retargets(tmp_path, nao):
         key = n if n == "head" else f"l_{n}"
         d = m.kp(key)[:, [0, 2]] - truth[n]
         assert np.abs(d - d[0]).max() < 0.005, n  # the same path, up to the floor and image offsets (m)
-    falls = find_falls(m)
-    assert len(falls) == 1
-    seq = retarget(m, nao, *choose_fall(m, falls), check_self_collisions=False)
-    assert seq.diagnostics["joint_limit_violations"] == 0 and seq.diagnostics["lowest_point_after_lift_m"] > -0.005
+    run = retarget_fall(m, nao, check_self_collisions=False)
+    assert len(run.falls) == 1
+    assert run.quality.joint_limit_violations == 0 and run.quality.lowest_point_m > -0.005
     folder = write_png_folder(frames_, tmp_path / "frames")
     pts = [a for n, p in px.items() for a in ("--point", f"{n}={p[0, 0]:.3f},{p[0, 1]:.3f}")]
     run = [sys.executable, "-m", "retarget.cli"]
