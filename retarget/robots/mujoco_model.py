@@ -48,11 +48,11 @@ class FloorParams:
 # benchmarks/bench_floors.py):
 # - hard: a lab floor (concrete, tiles). Contact time constant 3 ms (MuJoCo resolves time constants of at least two
 #   steps: the default 0.5 ms step has room; a 2 ms step is clamped to 4 ms): the NAO's head hitting it at 3 m/s
-#   sinks about 3 mm (shell and floor together), the heavier H1's parts about 7 mm; a robot lying on it well under
+#   sinks about 3 mm (shell and floor together), the heavier H1's parts about 5 mm; a robot lying on it well under
 #   0.1 mm. Stiffer (2 ms: 1 and 4 mm) would need a smaller step than 0.5 ms for the damage to converge (the
 #   convergence study). Friction 0.7: hard plastic or rubber on dry concrete or tiles, 0.5-0.8.
 # - carpet: the RoboCup field's artificial turf on its underlay, taken as about 10-15 mm of pile: the NAO's head
-#   sinks about 16 mm into it (the H1 about 36 mm: the whole pile and underlay); the time constant 12 ms with damping
+#   sinks about 17 mm into it (the H1 about 31 mm: the whole pile and underlay); the time constant 12 ms with damping
 #   ratio 4 (an overdamped pile that does not bounce) leaves a lying NAO about 1 mm deep. Friction 0.9 (turf grips
 #   more than a hard floor). The SPL rule book names the surface but not its pile depth: these are plausible
 #   figures, not a measured carpet.
