@@ -422,7 +422,7 @@ def _run_cell(cell: Cell, robot: Robot, start: FallSequence, backend: Backend, f
                        **dict(cell.settings.options))
     except SweepStopped:
         return CellResult.of(cell, "pending", message="stopped: resumes when the sweep runs again")
-    except Exception as exc:  # noqa: BLE001  (one cell's failure must not stop the others: it is recorded)
+    except Exception as exc:  # one cell's failure must not stop the others: it is recorded, and retried next run
         write_text_atomic(folder / "error.txt", traceback.format_exc())
         return CellResult.of(cell, "failed", message=str(exc).splitlines()[0], seconds=time.perf_counter() - t0)
     objectives = [p.get("objective") for p in res.best.diagnostics["scenarios"]]
