@@ -190,10 +190,11 @@ def test_a_worker_that_dies_mid_batch_costs_that_batch_only(tmp_path, ray_local)
     def crash_once(robot_ref, scen, batch, pen, f_ref):
         with open(log, "a") as f:
             f.write(f"{batch[0].provenance['x'][0]}\n")
+        scored = score_batch(robot_ref, scen, batch, pen, f_ref)
         if not marker.exists():
             marker.touch()
-            os._exit(1)  # the worker process dies mid-batch
-        return score_batch(robot_ref, scen, batch, pen, f_ref)
+            os._exit(1)  # the worker process dies with its batch rolled out, before it answers
+        return scored
 
     here = ev(seqs)
     ev.backend = RayBackend(batch=2, max_retries=2, task=crash_once)
