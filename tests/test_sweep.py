@@ -112,6 +112,10 @@ def test_spec_lays_out_robots_seeds_scenario_sets_and_settings(tmp_path):
     ('robots = ["nao"]\nseeds = ["crouch"]\nscenarios = ["push-up"]', "unknown scenario 'push-up'"),
     ('robots = ["nao"]\nseeds = ["crouch"]\nscenarios = [{name = "push-back", label = "a/b"}]', "cannot name a folder"),
     ('robots = []\nseeds = ["crouch"]\nscenarios = ["push-back"]', "robots must be a non-empty list"),
+    ('robots = ["nao"]\nseeds = ["crouch"]\nscenarios = ["push-back"]\n[settings]\nbudget = [10, 0]',
+     "budget 0 is too small"),
+    ('robots = ["nao"]\nseeds = ["crouch"]\nscenarios = ["push-back"]\n[settings]\naggregate = "worst"',
+     "unknown aggregate 'worst'"),
 ])
 def test_spec_errors_say_where_and_how_to_fix(tmp_path, text, message):
     with pytest.raises(RetargetError, match=message) as exc:

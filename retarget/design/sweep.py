@@ -64,6 +64,7 @@ SCENARIO_KEYS = {"name": str, "label": str, "push_speed": float, "friction": flo
 ROBUST_KEYS = ("push_speed", "friction")  # a list of these makes a robust set
 SETTING_KEYS = {"label": str, "budget": int, "seed": int, "n_keyframes": int, "step": float, "sigma0": float,
                 "popsize": int, "aggregate": str}
+SETTING_MINIMA = {"budget": 1, "n_keyframes": 2, "popsize": 2}
 LABEL = re.compile(r"[A-Za-z0-9._+-]+")
 DEFAULTS = {k: p.default for k, p in inspect.signature(optimize).parameters.items()}
 
@@ -270,6 +271,18 @@ def _scenario_sets(data: dict, file: Path) -> list[ScenarioSet]:
     return out
 
 
+def _setting(key: str, value: Any, file: Path, where: str) -> Any:
+    """One optimizer option, checked here rather than by every cell."""
+    value = _typed(value, SETTING_KEYS[key], file, where)
+    if key == "aggregate" and value not in ("mean", "max"):
+        raise _fail(f"unknown aggregate {value!r}", file, where, fix="use mean or max")
+    if key in SETTING_MINIMA and not value >= SETTING_MINIMA[key]:
+        raise _fail(f"{key} {value} is too small", file, where, fix=f"give {key} >= {SETTING_MINIMA[key]}")
+    if key in ("step", "sigma0") and not value > 0:
+        raise _fail(f"{key} {value} must be positive", file, where)
+    return value
+
+
 def _settings(data: dict, file: Path) -> list[Settings]:
     tables = _entries(data, "settings", file, default=[{}])
     out = []
@@ -285,7 +298,7 @@ def _settings(data: dict, file: Path) -> list[Settings]:
             vals = v if isinstance(v, list) else [v]
             if not vals:
                 raise _fail(f"{key} is an empty list", file, f"{where}.{key}")
-            axes[key] = [_typed(x, SETTING_KEYS[key], file, f"{where}.{key}") for x in vals]
+            axes[key] = [_setting(key, x, file, f"{where}.{key}") for x in vals]
         grid = [k for k, v in entry.items() if isinstance(v, list)]
         for combo in itertools.product(*axes.values()):
             options = dict(zip(axes, combo))
