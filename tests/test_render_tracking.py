@@ -11,6 +11,7 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
+@pytest.mark.slow  # renders every recorded frame of a 0.5 ms simulation (about 1.5 min on 2 cores)
 def test_tracked_head_speed_matches_the_simulation(nao):
     from retarget.damage.score import score
     from retarget.sim.render import SideCamera, render_fall

@@ -46,6 +46,7 @@ def browser(tmp_path):
     driver.quit()
 
 
+@pytest.mark.slow  # runs the whole demo, its design included (about a minute)
 def test_demo_report_in_a_browser(browser, tmp_path):
     from selenium.webdriver.common.by import By
 
