@@ -5,38 +5,19 @@ test-artifacts/designer.png."""
 
 from __future__ import annotations
 
-import os
-import shutil
-from pathlib import Path
-
 import pytest
+from browser_fixtures import ARTIFACTS, chromium, needs_browser
 from designer_fixtures import call, nao_session, page_url, running
 from test_designer import _score_cli
 
 from retarget.retargeting.sequence import load_sequence
 
-CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
-ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
-webdriver = pytest.importorskip("selenium.webdriver")
-if os.environ.get("CI") and not (CHROMIUM and DRIVER):
-    raise RuntimeError("CI must run the browser tests: .ci/run installs chromium and chromium-driver")
-pytestmark = pytest.mark.skipif(not (CHROMIUM and DRIVER),
-                                reason="needs Debian's chromium and chromium-driver (apt-get install chromium "
-                                       "chromium-driver; .ci/run installs them)")
+pytestmark = needs_browser
 
 
 @pytest.fixture
 def browser(tmp_path):
-    from selenium.webdriver.chrome.service import Service
-
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                 "--disable-dev-shm-usage", f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1600,1000"):
-        opts.add_argument(flag)
-    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
-    driver.set_page_load_timeout(60)
+    driver = chromium(tmp_path, "1600,1000")
     yield driver
     driver.quit()
 

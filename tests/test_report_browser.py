@@ -6,42 +6,19 @@ test-artifacts/report.png (the README's docs/report.png is a copy)."""
 from __future__ import annotations
 
 import json
-import os
-import shutil
-from pathlib import Path
 
 import pytest
+from browser_fixtures import ARTIFACTS, chromium, needs_browser
 from click.testing import CliRunner
 
 from retarget.cli import cli
 
-CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
-ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
-try:
-    from selenium import webdriver
-except ImportError:
-    webdriver = None
-MISSING = [name for name, found in (("chromium", CHROMIUM), ("chromedriver", DRIVER), ("selenium", webdriver))
-           if not found]
-if os.environ.get("CI") and MISSING:
-    raise RuntimeError(f"CI must run the browser tests, but {', '.join(MISSING)} is missing: .ci/run installs "
-                       "chromium and chromium-driver, the test extra selenium")
-pytestmark = pytest.mark.skipif(bool(MISSING), reason=f"needs {', '.join(MISSING)} (apt-get install chromium "
-                                                      "chromium-driver; pip install -e '.[test]')")
+pytestmark = needs_browser
 
 
 @pytest.fixture
 def browser(tmp_path):
-    from selenium.webdriver.chrome.service import Service
-
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                 "--disable-dev-shm-usage", f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1400,1500"):
-        opts.add_argument(flag)
-    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
-    driver.set_page_load_timeout(60)
+    driver = chromium(tmp_path, "1400,1500")
     yield driver
     driver.quit()
 
