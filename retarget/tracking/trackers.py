@@ -110,6 +110,16 @@ def _locate(img: np.ndarray, pt: _Point, dt: float, search_half: int, min_qualit
     return (None if ref is None else np.array(ref.xy)), q
 
 
+def _key_frame(frames: Iterable[tuple[int, float, np.ndarray]]):
+    """The frames' iterator past the first (the key frame), the key frame's time (s) and image."""
+    it = iter(frames)
+    try:
+        _, t0, key = next(it)
+    except StopIteration:
+        raise TrackingError("the recording holds no frames") from None
+    return it, t0, key
+
+
 def track_points(frames: Iterable[tuple[int, float, np.ndarray]], points: dict[str, tuple[float, float]], *,
                  template_half: int = 12, search_half: int = 30, min_quality: float = 0.7,
                  reacquire: bool = True, marker: str = "auto", marker_radius: float | None = None) -> Track:
@@ -120,11 +130,7 @@ def track_points(frames: Iterable[tuple[int, float, np.ndarray]], points: dict[s
     first position is its marker's centre in the key frame."""
     if marker not in MARKER_MODES:
         raise TrackingError(f"unknown marker mode {marker!r}", fix=f"use one of {', '.join(MARKER_MODES)}")
-    it = iter(frames)
-    try:
-        _, t0, key = next(it)
-    except StopIteration:
-        raise TrackingError("the recording holds no frames") from None
+    it, t0, key = _key_frame(frames)
     names = tuple(points)
     pts = [_start(key, n, points[n], template_half, marker, marker_radius) for n in names]
     times, pos, qual = [t0], [np.array([p.last for p in pts])], [np.ones(len(names))]
@@ -218,11 +224,7 @@ def track_lk(frames: Iterable[tuple[int, float, np.ndarray]], points: dict[str, 
     """Lucas-Kanade from the key frame (the first): each frame is matched against the key frame itself (no
     drift), starting from the last position; a point whose flow fails or whose error exceeds `max_error` is
     invalid in that frame."""
-    it = iter(frames)
-    try:
-        _, t0, key = next(it)
-    except StopIteration:
-        raise TrackingError("the recording holds no frames") from None
+    it, t0, key = _key_frame(frames)
     names = tuple(points)
     p0 = np.array([points[n] for n in names], np.float32).reshape(-1, 1, 2)
     key8, last = _u8(key), p0.copy()
