@@ -10,25 +10,27 @@ published reductions for comparison, the design cost's split, the winning start,
 f* at 0.25 ms (its time-step convergence). Writes docs/case_study/ (summary.md, summary.json, a report per fall)
 and the README's case-study section.
 
-    python examples/case_study.py [--budget 300] [--robots nao,h1] [--directions front,back,left,right]
+    python examples/case_study.py [--budget 300] [--robots nao,h1] [--directions front,back,left,right] [--rejudge]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from dataclasses import replace
 from pathlib import Path
 
 from retarget.damage.evaluate import evaluate_named
 from retarget.design.optimizer import evaluations_to_fraction
-from retarget.design.search import design_fall
+from retarget.design.search import SearchResult, design_fall
 from retarget.design.strategies import strategy_seeds
 from retarget.design.verdict import judge
 from retarget.io import provenance, write_json_atomic, write_text_atomic
 from retarget.mocap.shipped import MOCAP_DIR, shipped_clip
 from retarget.reports.damage_report import write_report
 from retarget.retargeting.pipeline import retarget_file
+from retarget.retargeting.sequence import load_sequence
 from retarget.robots.model import load_robot
 from retarget.sim.scenarios import scenario
 
@@ -54,7 +56,10 @@ def reduction(a: float | None, b: float | None) -> float | None:
     return 100.0 * (b - a) / a if a and b is not None else None
 
 
-def study(robot_name: str, direction: str, budget: int, out: Path) -> dict:
+def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict | None = None) -> dict:
+    """One robot and direction: search (or, with `earlier`, the row of a search already made, whose best.json is
+    judged again), then judge the design as saved: the file is the result, so scoring it again gives these
+    figures exactly."""
     robot = load_robot(robot_name)
     scen = scenario(f"push-{direction}")
     seq, clip = human_seed(robot, direction)
@@ -62,8 +67,17 @@ def study(robot_name: str, direction: str, budget: int, out: Path) -> dict:
     starts = {**strategy_seeds(robot, direction), **seeds}
     folder = out / robot.name / direction
     t0 = time.perf_counter()
-    res = design_fall(robot, scen, folder / "search", seeds=seeds, budget=budget, resume=False)
-    wall = time.perf_counter() - t0
+    if earlier is None:
+        res = design_fall(robot, scen, folder / "search", seeds=seeds, budget=budget, resume=False)
+        e90 = [evaluations_to_fraction(r.history, 0.9) for r in res.runs.values()]
+        runs = {n: r.evaluations for n, r in res.runs.items()}
+    else:
+        saved = json.loads((folder / "search" / "search.json").read_text())
+        res = SearchResult(load_sequence(folder / "search" / "best.json"), saved["best_cost"], saved["winner"],
+                           saved["refined"], saved["start_costs"], {}, saved["cost_parts"], folder / "search")
+        e90, runs = earlier["evaluations_to_90_percent"], earlier["evaluations"]
+    wall = time.perf_counter() - t0 if earlier is None else earlier["search_s"]
+    res = replace(res, best=load_sequence(folder / "search" / "best.json"))
     v = judge(robot, scen, res, starts)
     head, start, low = v.falls
     write_report(robot, v.falls, folder, provenance=provenance(None, robot=robot.name, direction=direction,
@@ -71,8 +85,6 @@ def study(robot_name: str, direction: str, budget: int, out: Path) -> dict:
     fine = evaluate_named(robot, replace(scen, timestep=0.00025), res.best).damage
     d, h = low.damage, head.damage
     s = v.spreads["designed"].ratio_unit_free
-    runs = {n: r.evaluations for n, r in res.runs.items()}
-    e90 = [evaluations_to_fraction(r.history, 0.9) for r in res.runs.values()]
     row = {
         "robot": robot.name, "fall": direction, "human_seed": clip, "budget": budget, "search_s": wall,
         "winner": res.winner, "refined": res.refined, "cost_parts": res.cost_parts, "start_costs": res.start_costs,
@@ -145,11 +157,15 @@ def main() -> None:
     ap.add_argument("--directions", default="front,back,left,right")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "case_study")
     ap.add_argument("--readme", type=Path, default=ROOT / "README.md")
+    ap.add_argument("--rejudge", action="store_true",
+                    help="keep the searches already made (docs/case_study/*/*/search/) and judge their best.json again")
     args = ap.parse_args()
+    earlier = {(r["robot"], r["fall"]): r for r in json.loads((args.out / "summary.json").read_text())["rows"]} \
+        if args.rejudge else {}
     rows = []
     for name in args.robots.split(","):
         for direction in args.directions.split(","):
-            rows.append(study(name, direction, args.budget, args.out))
+            rows.append(study(name, direction, args.budget, args.out, earlier.get((name, direction))))
             write_json_atomic(args.out / "summary.json", {"rows": rows})  # partial results are kept
     for p in args.out.glob("*/*/search/start_*/history.jsonl"):  # keep the results, drop the bulky histories
         p.unlink()
