@@ -89,7 +89,8 @@ def peak_floor_force(ctx: FallContext) -> float | None:
     cols = [r.sensors[sensors.floor_contact(ln)].start + 1 for ln in shaped_links(ctx.robot)]
     if not ctx.after.any():
         return None
-    F = np.stack([r.sensordata[ctx.after][:, c:c + 3] for c in cols], axis=1)  # (T, links, 3) contact frames
+    S = r.sensordata[ctx.after]  # (T, sensor columns) after the reaction starts
+    F = np.stack([S[:, c:c + 3] for c in cols], axis=1)  # (T, links, 3) contact frames
     return float(np.linalg.norm(F, axis=2).sum(axis=1).max())
 
 
