@@ -195,3 +195,14 @@ def test_the_spread_covers_the_uncertainty_set_and_its_nominal_is_the_plain_scor
     assert r.min <= s.baselines[0].objective_unit_free / s.falls[0].objective_unit_free <= r.max
     assert r.min < r.median < r.max  # the variants do move the damage
     assert all(d.status == "ok" for d in s.falls + s.baselines)
+
+
+def test_spreads_share_one_baseline_and_give_each_fall_its_own_spread(nao):
+    from retarget.damage.spread import spread, spreads
+
+    scen = scenario("push-back")
+    both = spreads(nao, scen, {"limp": "limp", "hold": "hold"})
+    alone = spread(nao, scen, "limp")
+    assert [d.objective for d in both["limp"].falls] == [d.objective for d in alone.falls]
+    assert [h.objective for h in both["limp"].baselines] == [h.objective for h in alone.baselines]
+    assert both["hold"].ratio_unit_free.min == both["hold"].ratio_unit_free.max == 1.0  # the baseline against itself

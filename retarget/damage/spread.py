@@ -61,20 +61,33 @@ class Spread:
                                                           "ratio_unit_free")}}
 
 
-def spread(robot: Robot, scen: Scenario, fall: FallSequence | str, *, baseline: str = "hold",
-           variants: list[tuple[str, Scenario]] | None = None, nthread: int | None = None) -> Spread:
-    """Score `fall` (a sequence, or a baseline reaction name) and the `baseline` over the uncertainty set of
-    `scen` (or the given variants)."""
+def spreads(robot: Robot, scen: Scenario, falls: dict[str, FallSequence | str], *, baseline: str = "hold",
+            variants: list[tuple[str, Scenario]] | None = None, nthread: int | None = None) -> dict[str, Spread]:
+    """Score each of `falls` (label -> a sequence, or a baseline reaction name) and the `baseline` over the
+    uncertainty set of `scen` (or the given variants); the baseline is simulated once per variant, for all falls."""
     variants = variants or uncertainty_set(scen)
+    whats = [baseline, *falls.values()]
     jobs = []
     for _, v in variants:
-        for what in (fall, baseline):
+        for what in whats:
             s = replace(v, reaction=what) if isinstance(what, str) else replace(v, reaction="sequence")
             jobs.append((s, run_to_trigger(robot, s), [None if isinstance(what, str) else what]))
     results = simulate_jobs(robot, jobs, nthread=nthread)
     reports = [score(r[0], robot) for r in results]
-    falls, bases = reports[0::2], reports[1::2]
+    n = len(whats)
+    bases = reports[0::n]
+    return {label: _spread(variants, reports[i::n], bases) for i, label in enumerate(falls, start=1)}
 
+
+def spread(robot: Robot, scen: Scenario, fall: FallSequence | str, *, baseline: str = "hold",
+           variants: list[tuple[str, Scenario]] | None = None, nthread: int | None = None) -> Spread:
+    """Score `fall` (a sequence, or a baseline reaction name) and the `baseline` over the uncertainty set of
+    `scen` (or the given variants)."""
+    return spreads(robot, scen, {"fall": fall}, baseline=baseline, variants=variants, nthread=nthread)["fall"]
+
+
+def _spread(variants: list[tuple[str, Scenario]], falls: list[DamageReport], bases: list[DamageReport]) -> Spread:
+    """The ranges of a fall's reports against the baseline's, variant by variant."""
     def ratio(key: str) -> list[float | None]:
         return [getattr(h, key) / getattr(d, key) if getattr(d, key) and getattr(h, key) is not None else None
                 for d, h in zip(falls, bases)]

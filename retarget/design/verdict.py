@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from retarget.damage.evaluate import ScoredFall, evaluate_named
-from retarget.damage.spread import Spread, spread
+from retarget.damage.spread import Spread, spreads
 from retarget.design.search import SearchResult
 from retarget.retargeting.sequence import FallSequence
 from retarget.robots.model import Robot
@@ -38,7 +38,7 @@ def judge(robot: Robot, scen: Scenario, result: SearchResult, starts: dict[str, 
     start = starts[result.winner]
     falls = [evaluate_named(robot, scen, "hold"), evaluate_named(robot, scen, start, f"start: {result.winner}"),
              evaluate_named(robot, scen, result.best, "designed")]
-    spreads = {f.label: spread(robot, scen, w) for f, w in zip(falls[1:], (start, result.best))} if with_spread \
+    by_fall = spreads(robot, scen, {f.label: w for f, w in zip(falls[1:], (start, result.best))}) if with_spread \
         else {}
     warnings = []
     ref, begin, design = (f.damage.objective_unit_free for f in falls)
@@ -48,8 +48,8 @@ def judge(robot: Robot, scen: Scenario, result: SearchResult, starts: dict[str, 
     if design is not None and ref is not None and design > ref:
         warnings.append(f"the design does MORE damage than not reacting: f* {design:.4f} against {ref:.4f} in the "
                         "nominal scenario")
-    med = spreads.get("designed")
+    med = by_fall.get("designed")
     if med is not None and med.ratio_unit_free.median is not None and med.ratio_unit_free.median < 1:
         warnings.append(f"over the uncertainty set the design is worse than not reacting in most variants "
                         f"(median ratio {med.ratio_unit_free.median:.2f})")
-    return Verdict(falls, spreads, warnings)
+    return Verdict(falls, by_fall, warnings)
