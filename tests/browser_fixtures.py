@@ -37,3 +37,14 @@ def chromium(tmp_path: Path, size: str):
     driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
     driver.set_page_load_timeout(60)
     return driver
+
+
+def browser_fixture(size: str):
+    """A pytest fixture named `browser`: a `chromium` driver of window `size` ("W,H" px) per test, quit after it."""
+    @pytest.fixture(name="browser")
+    def browser(tmp_path):
+        driver = chromium(tmp_path, size)
+        yield driver
+        driver.quit()
+
+    return browser

@@ -5,8 +5,7 @@ test-artifacts/designer.png."""
 
 from __future__ import annotations
 
-import pytest
-from browser_fixtures import ARTIFACTS, chromium, needs_browser
+from browser_fixtures import ARTIFACTS, browser_fixture, needs_browser
 from designer_fixtures import call, nao_session, page_url, running
 from test_designer import _score_cli
 
@@ -15,11 +14,7 @@ from retarget.retargeting.sequence import load_sequence
 pytestmark = needs_browser
 
 
-@pytest.fixture
-def browser(tmp_path):
-    driver = chromium(tmp_path, "1600,1000")
-    yield driver
-    driver.quit()
+browser = browser_fixture("1600,1000")
 
 
 def _wait(driver, cond, timeout=120):

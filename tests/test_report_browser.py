@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from browser_fixtures import ARTIFACTS, chromium, needs_browser
+from browser_fixtures import ARTIFACTS, browser_fixture, needs_browser
 from click.testing import CliRunner
 
 from retarget.cli import cli
@@ -16,11 +16,7 @@ from retarget.cli import cli
 pytestmark = needs_browser
 
 
-@pytest.fixture
-def browser(tmp_path):
-    driver = chromium(tmp_path, "1400,1500")
-    yield driver
-    driver.quit()
+browser = browser_fixture("1400,1500")
 
 
 @pytest.mark.slow  # runs the whole demo, its design included (about a minute)
