@@ -21,6 +21,7 @@ from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
 from retarget.retargeting.constraints import (
     FLOOR_CONTACT_M,
+    FrameConstraints,
     HUMAN_FLOOR_APPROACH_SPEED,
     HUMAN_PELVIS_HEIGHT_M,
     CollisionParams,
@@ -31,8 +32,11 @@ from retarget.retargeting.quality import QualityReport
 from retarget.retargeting.targets import robot_geometry
 from retarget.robots.geometry import (
     SHAPE_KINDS,
+    bounding_capsules,
     collision_model,
     excluded_pairs,
+    floor_pieces,
+    frame_poses,
     lowest_points,
     segment_distances,
     shape_kind,
@@ -262,3 +266,51 @@ def _in_ball(rng, n):
     """(n, 3) points uniform in the unit ball."""
     v = rng.normal(size=(n, 3))
     return v / np.linalg.norm(v, axis=1, keepdims=True) * rng.uniform(0, 1, (n, 1)) ** (1 / 3)
+
+
+@pytest.mark.parametrize("robot_name", ["nao", "h1"])
+def test_the_fall_starts_from_the_first_frame_s_own_posture(robot_name):
+    """The robot is brought onto the first frame before the fall starts: the first frame tracks its targets as well
+    as the frames after it while the human stands still (before, the H1's first frame of this clip was 181 mm off,
+    its later ones 28 mm)."""
+    motion = load_motion(shared_or_skip(BVH_DIR / "lafan1_fallAndGetUp1_subject4.bvh"))
+    report = QualityReport.from_dict(retarget(motion, load_robot(robot_name), 0, 30).diagnostics)
+    error = np.array(report.keypoint_error.per_frame_mean)
+    assert error[0] <= 1.1 * error.min()
+
+
+def test_pairs_are_measured_again_only_when_they_may_be_near(h1):
+    """Along a retargeted fall, the pairs a frame keeps when far pairs are measured again only once they may be
+    within reach equal the pairs found by measuring every pair in every frame; the bounding spheres' gaps stand in
+    for the capsules' only beyond the bound, as lower bounds."""
+    seq = retarget(load_motion(shipped_clip()), h1)
+    model = pinocchio_model(h1)
+    data = model.createData()
+    geom = collision_model(h1, model)
+    kept, fresh = FrameConstraints(h1, geom), FrameConstraints(h1, geom)
+    capsules, ids = bounding_capsules(h1), floor_pieces(h1).frame_ids
+    touching = np.zeros(len(kept.group_pieces), dtype=bool)
+    dt = float(seq.times[1] - seq.times[0])
+    skipped = 0
+    for qp in to_pin_q(h1, model, seq.base.position, seq.base.quaternion_wxyz, seq.targets):
+        pin.framesForwardKinematics(model, data, qp)
+        kept.start_frame(data, dt, touching)
+        fresh.forget()
+        fresh.start_frame(data, dt, touching)
+        assert np.array_equal(kept.pairs, fresh.pairs)
+        skipped += int((kept._due > 0).sum())
+        poses = frame_poses(data, ids)
+        exact = capsules.gaps(poses, kept.pair_shapes)
+        bound = capsules.gaps(poses, kept.pair_shapes, 0.1)
+        assert np.allclose(bound[exact <= 0.1], exact[exact <= 0.1], atol=1e-12)
+        assert (bound <= exact + 1e-12).all() and (bound[exact > 0.1] > 0.1 - 1e-12).all()
+    assert skipped > 0  # the test saw pairs left unmeasured
+
+
+def test_configurations_convert_one_at_a_time_or_all_at_once(h1):
+    """`to_pin_q` of a trajectory (T, ...) is the configurations of its frames one by one."""
+    rng = np.random.default_rng(4)
+    model = pinocchio_model(h1)
+    p, quat, q = rng.normal(size=(5, 3)), rng.normal(size=(5, 4)), rng.uniform(h1.lower, h1.upper, (5, h1.n))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    assert np.array_equal(to_pin_q(h1, model, p, quat, q), [to_pin_q(h1, model, *x) for x in zip(p, quat, q)])

@@ -19,7 +19,8 @@ still hold over the frame, up to `MAX_ITERATIONS` steps.
 
 Rows whose bound exceeds `CollisionParams.reach(dt)` are left out of the QP: no point moves that far in a frame.
 Shape pairs whose bounding capsules are farther apart than that at the start of a frame are not even measured
-(`FrameConstraints`).
+(`FrameConstraints`), nor measured again in the frames after while their gap less `reach` per frame since stays
+beyond it.
 
 The approach-speed limit comes from the robot folder's robot.json ("retargeting": {"max_floor_approach_speed": m/s});
 without one it is `HUMAN_FLOOR_APPROACH_SPEED` Froude-scaled to the robot: a speed scales with the square root of
@@ -112,22 +113,48 @@ class FrameConstraints:
         self.group_pieces = tuple(np.flatnonzero(np.isin(self.pieces.shape, shapes) & (g in PULLED))
                                   for g, shapes in zip(GROUPS, contact_groups(robot)))
         self.pull = np.zeros(0, dtype=int)
-        self.low = np.zeros((len(self.pieces.pieces), 3))  # the pieces' lowest points at the frame's start, m
+        self.low = np.zeros((len(self.pieces.pieces), 3))  # the pieces' lowest points when last measured, m
+        self._poses = np.zeros((len(self.pieces.frame_ids), 4, 4))  # the links' poses then
+        self._measured: bytes | None = None  # the posture measured
+        self._due = np.zeros(len(self.pair_shapes), dtype=int)  # frames before a pair's gap must be measured again
+        self._dt = math.nan  # the frame time `_due` counts in, s
 
-    def start_frame(self, data: pin.Data, dt: float, touching: np.ndarray) -> None:
+    def measure(self, data: pin.Data, posture: bytes | None = None) -> None:
+        """Measure the floor pieces' lowest points (`low`) and the links' poses for the frame placements in `data`;
+        `posture` names the configuration (its bytes): measuring the same posture again reuses the measurement."""
+        if posture is None or posture != self._measured:
+            self._poses = frame_poses(data, self.pieces.frame_ids)
+            self.low = self.pieces.lowest(data, self._poses)
+        self._measured = posture
+
+    def start_frame(self, data: pin.Data, dt: float, touching: np.ndarray, posture: bytes | None = None) -> None:
         """Set the floors, the pairs and the pulled pieces for a frame of dt s from the frame placements in `data`
-        and the contact groups the human touches the floor with (G,)."""
-        poses = frame_poses(data, self.pieces.frame_ids)
-        self.low = self.pieces.lowest(data, poses)
+        (of the configuration `posture`, see `measure`) and the contact groups the human touches the floor with
+        (G,)."""
+        self.measure(data, posture)
         z = self.low[:, 2]
         allowed = self.params.allowed_descent(z, dt)
         self.reach = self.params.reach(dt)
         self.floor = np.where(allowed < self.reach, z - allowed, -np.inf)
-        self.pull = np.unique([k[np.argmin(z[k])] for k, on in zip(self.group_pieces, touching) if on and len(k)])
-        self.pull = self.pull.astype(int)
-        gap = self.capsules.gaps(poses, self.pair_shapes)
-        self.pairs = np.flatnonzero(gap < self.reach + self.params.self_margin)
+        self.pull = np.array(sorted({int(k[np.argmin(z[k])]) for k, on in zip(self.group_pieces, touching)
+                                     if on and len(k)}), dtype=int)
+        # a pair whose gap was g frames ago is still at least g less `reach` per frame since (see module doc):
+        # measured again only when that could be within its bound
+        if dt != self._dt:
+            self._due[:], self._dt = 0, dt
+        within = self.reach + self.params.self_margin
+        check = np.flatnonzero(self._due <= 0)
+        gap = self.capsules.gaps(self._poses, self.pair_shapes[check], within)
+        self._due -= 1
+        self._due[check] = np.floor((gap - within) / self.reach)
+        self.pairs = check[gap < within]
 
-    def in_floor(self, data: pin.Data) -> bool:
-        """Whether a shape is more than half `FLOOR_CONTACT_M` below z = 0 for the frame placements in `data`."""
-        return bool(self.pieces.lowest(data)[:, 2].min() < -0.5 * FLOOR_CONTACT_M)
+    def forget(self) -> None:
+        """Forget what was measured (a new start posture, not the continuation of the last frame)."""
+        self._measured, self._dt = None, math.nan
+
+    def in_floor(self, data: pin.Data, posture: bytes | None = None) -> bool:
+        """Whether a shape is more than half `FLOOR_CONTACT_M` below z = 0 for the frame placements in `data` (of
+        the configuration `posture`, see `measure`)."""
+        self.measure(data, posture)
+        return bool(self.low[:, 2].min() < -0.5 * FLOOR_CONTACT_M)

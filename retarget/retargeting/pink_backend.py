@@ -151,6 +151,7 @@ class PinkIK:
         """Start from a configuration: base position (3,) m, base rotation (3, 3), joints (n,) rad."""
         q_pin = to_pin_q(self.robot, self.model, p_world_base, quat_wxyz_from_matrix(R_world_base), q)
         self.conf = pink.Configuration(self.model, self.data, q_pin)
+        self.collisions.frame.forget()
         self.couplings = [JointCouplingTask([follower, leader], [1.0, -1.0], cost=1.0, configuration=self.conf)
                           for follower, leader in self.robot.couplings]
 

@@ -20,6 +20,7 @@ Entry points, from the most to the least done for the caller: `retarget_file` (a
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -50,7 +51,9 @@ from retarget.robots.pinocchio_model import pinocchio_model, to_pin_q
 
 DEFAULT_WEIGHTS = IKWeights()
 TIME_SCALES = (0.1, 10.0)  # robot time / human time; the Froude scale is 0.58 for the NAO, 1.0 for the H1
-SETTLE_SOLVES = 30  # IK solves onto the first frame before the fall starts (no speed limit: dt = 1 s)
+SETTLE_S = 1.0
+"""s: the robot is brought from standing onto the first frame, held for this long at the clip's frame time (speed
+limits apply) before the fall starts."""
 
 Progress = Callable[[int, int], None]
 """Called after each retargeted frame with (frames done, frames to do)."""
@@ -76,8 +79,8 @@ def retarget(motion: Motion, robot: Robot, first: int = 0, last: int | None = No
     dt = motion.frame_time * ts
     T = last - first
     ik.reset(targets.pelvis_pos[0], targets.pelvis_rot[0], robot.standing)
-    for _ in range(SETTLE_SOLVES):
-        ik.solve(targets.at(0), 1.0, iterations=1)
+    for _ in range(math.ceil(SETTLE_S / dt)):
+        ik.solve(targets.at(0), dt, iterations)
     p_world_base = np.zeros((T, 3))
     quat_world_base = np.zeros((T, 4))  # w-x-y-z
     q = np.zeros((T, robot.n))
@@ -98,7 +101,7 @@ def retarget(motion: Motion, robot: Robot, first: int = 0, last: int | None = No
     ik_seconds = time.perf_counter() - t0
     q = np.clip(q, robot.lower, robot.upper)  # remove solver round-off (< 1e-9 rad) at the limits
     model = pinocchio_model(robot)
-    qpins = np.array([to_pin_q(robot, model, p_world_base[t], quat_world_base[t], q[t]) for t in range(T)])
+    qpins = to_pin_q(robot, model, p_world_base, quat_world_base, q)
     errors = keypoint_errors(robot, targets, qpins)
     shape_low = shape_lowest_points(robot, qpins)
     contact = floor_contact(robot, shape_low, human_floor_frames(motion, first, last), dt)

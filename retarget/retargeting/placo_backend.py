@@ -80,6 +80,7 @@ class PlacoIK:
             c = s.add_joint_space_half_spaces_constraint(A, np.zeros(2))
             c.configure("coupling", "hard")
         self.data = self.bot.model.createData()  # our own kinematics of PlaCo's state, for the frame's bounds
+        self._placed = b""  # the posture whose frame placements `data` holds
         self._collision_model()
         self.contact_weight = w.floor_contact
         self.contacts = []  # per link with floor pieces, a task on its height (weight 0 while not pulled)
@@ -90,6 +91,7 @@ class PlacoIK:
             self.contacts.append(t)
         self.pulled: set[int] = set()
         self.near = np.zeros(len(self.floors), dtype=bool)
+        self.height = np.full(len(self.floors), PARKED_M)  # of each floor piece's half-space, m
         self.collisions = s.add_avoid_self_collisions_constraint()
         self.collisions.configure("collisions", "hard")
         self.collisions.self_collisions_margin = self.frame.params.self_margin
@@ -124,14 +126,16 @@ class PlacoIK:
                                                           coal.Halfspace(np.array([0.0, 0.0, 1.0]), 0.0)))
             self.floor_pairs.append(pin.CollisionPair(i, j))
         self.floors = [geom.geometryObjects[p.second] for p in self.floor_pairs]
+        self.shape_pair_ends = np.array([(p.first, p.second) for p in self.shape_pairs], dtype=int).reshape(-1, 2)
+        self.floor_pair_ends = np.array([(p.first, p.second) for p in self.floor_pairs], dtype=int).reshape(-1, 2)
+        self.active = np.zeros((geom.ngeoms, geom.ngeoms), dtype=bool)  # the frame's pairs, for setCollisionPairs
 
     def _start_frame(self, dt: float, touching: np.ndarray) -> None:
         """Set the frame's bounds (`FrameConstraints`): place each kept floor piece's half-space (park the others),
         keep the pairs to measure, and aim the contact tasks of the pulled pieces' links at the height that puts
         the piece on the floor."""
-        pin.framesForwardKinematics(self.bot.model, self.data, self.bot.state.q)
         f = self.frame
-        f.start_frame(self.data, dt, touching)
+        f.start_frame(self.data, dt, touching, self._kinematics())
         low = f.low[:, 2]
         pulled = {}
         for k in f.pull:
@@ -145,17 +149,26 @@ class PlacoIK:
             self.contacts[link].configure("floor contact", "soft", self.contact_weight)
         self.pulled = set(pulled)
         near = np.isfinite(f.floor)
-        height = f.floor - f.params.self_margin
-        for k in np.flatnonzero(near | self.near):
-            self.floors[k].placement.translation = np.array([0.0, 0.0, height[k] if near[k] else PARKED_M])
-        self.near = near
-        geom = self.bot.collision_model
-        geom.removeAllCollisionPairs()
-        for k in f.pairs:
-            geom.addCollisionPair(self.shape_pairs[k])
-        for k in np.flatnonzero(near):
-            geom.addCollisionPair(self.floor_pairs[k])
+        height = np.where(near, f.floor - f.params.self_margin, PARKED_M)
+        place = np.zeros((len(near), 3))
+        place[:, 2] = height
+        for k in np.flatnonzero(height != self.height).tolist():
+            self.floors[k].placement.translation = place[k]
+        self.near, self.height = near, height
+        self.active[:] = False
+        self.active[tuple(self.shape_pair_ends[f.pairs].T)] = True
+        self.active[tuple(self.floor_pair_ends[near].T)] = True
+        self.bot.collision_model.setCollisionPairs(self.active)
         self.collisions.self_collisions_trigger = f.reach + f.params.self_margin
+
+    def _kinematics(self) -> bytes:
+        """Update our frame placements (`data`) to PlaCo's state unless they are of it already; returns the
+        posture's name for `FrameConstraints.measure` (its bytes)."""
+        posture = self.bot.state.q.tobytes()
+        if posture != self._placed:
+            pin.framesForwardKinematics(self.bot.model, self.data, self.bot.state.q)
+            self._placed = posture
+        return posture
 
     def _step(self) -> None:
         """One QP step. Where shapes are already too deep in each other or the floor for the limits to get them
@@ -179,6 +192,7 @@ class PlacoIK:
             self.bot.set_joint(name, float(v))
         self.bot.set_T_world_fbase(_transform(R_world_base, p_world_base))
         self.bot.update_kinematics()
+        self.frame.forget()
 
     def solve(self, targets: FrameTargets, dt: float, iterations: int = 2) -> tuple[np.ndarray, np.ndarray,
                                                                                      np.ndarray]:
@@ -197,8 +211,8 @@ class PlacoIK:
             self.solver.dt = dt / iterations
             for _ in range(iterations):
                 self._step()
-            pin.framesForwardKinematics(self.bot.model, self.data, self.bot.state.q)
-            if iterations >= MAX_ITERATIONS or not self.frame.in_floor(self.data):
+            posture = self._kinematics()
+            if iterations >= MAX_ITERATIONS or not self.frame.in_floor(self.data, posture):
                 break
             self.bot.state.q = q_start  # solve the frame again in smaller steps (see constraints)
             self.bot.update_kinematics()

@@ -201,11 +201,11 @@ def keypoint_errors(robot: Robot, targets: FrameTargets, qpins: np.ndarray) -> K
     model = pinocchio_model(robot)
     data = model.createData()
     ids = [model.getFrameId(robot.frames[k], pin.FrameType.BODY) for k in TASK_FRAMES]
-    err = np.zeros((len(qpins), len(TASK_FRAMES)))  # (T, frames) m
+    at = np.zeros((len(qpins), len(TASK_FRAMES), 3))  # (T, frames, 3) the task frames' positions, m
     for t, qp in enumerate(qpins):
         pin.framesForwardKinematics(model, data, qp)
-        for k, (name, fid) in enumerate(zip(TASK_FRAMES, ids)):
-            err[t, k] = np.linalg.norm(data.oMf[fid].translation - targets.position(name)[t])
+        at[t] = [data.oMf[fid].translation for fid in ids]
+    err = np.linalg.norm(at - np.stack([targets.position(name) for name in TASK_FRAMES], axis=1), axis=2)
     return KeypointErrors(tuple(err.mean(axis=1).round(5).tolist()), tuple(err.max(axis=1).round(5).tolist()),
                           float(err.max()), float(err.mean()),
                           {n: float(err[:, k].max()) for k, n in enumerate(TASK_FRAMES)})

@@ -184,15 +184,15 @@ class FloorPieces:
     def lowest(self, data: pin.Data, link_poses: np.ndarray | None = None) -> np.ndarray:
         """(P, 3) world positions (m) of each piece's lowest point, for frame placements in `data` (after
         `pin.framesForwardKinematics` or `updateFramePlacements`), or the poses (F, 4, 4) of `frame_ids` given."""
-        T = (link_poses if link_poses is not None else frame_poses(data, self.frame_ids))[self.link]  # (P, 4, 4)
-        R, p = T[:, :3, :3], T[:, :3, 3]
+        T = link_poses if link_poses is not None else frame_poses(data, self.frame_ids)
+        R, p = T[self.link, :3, :3], T[self.link, :3, 3]  # (P, 3, 3), (P, 3)
         c = p + np.einsum("pij,pj->pi", R, self.centre)
-        a = np.einsum("pij,pj->pi", R, self.axis)  # disc axes, world
-        # lowest direction within a disc's plane: -z less its part along the axis
-        u = np.where(self.disc[:, None], -np.array([0.0, 0.0, 1.0]) + a[:, 2:3] * a, -np.array([0.0, 0.0, 1.0]))
-        n = np.linalg.norm(u, axis=1, keepdims=True)
-        u = np.where(n > 1e-12, u / np.maximum(n, 1e-12), 0.0)  # a horizontal disc: its centre
-        return c + self.radius[:, None] * u
+        # lowest direction within a disc's plane: -z less its part along the disc's world axis a; a sphere's: -z
+        a = np.einsum("pij,pj->pi", R, self.axis) * self.disc[:, None]  # disc axes, world; 0 for spheres
+        u = a * a[:, 2:3]
+        u[:, 2] -= 1.0
+        n = np.sqrt(np.einsum("pi,pi->p", u, u))
+        return c + u * (self.radius * (n > 1e-12) / np.maximum(n, 1e-12))[:, None]  # a horizontal disc: its centre
 
 
 def _floor_pieces(robot: Robot) -> FloorPieces:
@@ -240,40 +240,52 @@ def shape_lowest_points(robot: Robot, qpins: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class BoundingCapsules:
     """Capsules holding each shape (`shapes_on_links` order): the shape's link as an index into the floor pieces'
-    `frame_ids` (S,), the ends of the capsule's segment in the link frame (S, 2, 3) m and its radius (S,) m."""
+    `frame_ids` (S,), the ends of the capsule's segment in the link frame (S, 2, 3) m, its radius (S,) m and the
+    radius (S,) m of the sphere about the segment's middle that holds it."""
 
     link: np.ndarray
     ends: np.ndarray
     radius: np.ndarray
+    sphere_radius: np.ndarray
 
-    def gaps(self, link_poses: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    def gaps(self, link_poses: np.ndarray, pairs: np.ndarray, beyond: float = np.inf) -> np.ndarray:
         """(K,) distances (m) between the capsules of shape pairs (K, 2), from the poses (F, 4, 4) of the floor
-        pieces' `frame_ids`; a lower bound on the distance between the shapes."""
+        pieces' `frame_ids`; a lower bound on the distance between the shapes. Pairs whose bounding spheres (the
+        capsules' own) are more than `beyond` m apart get that spheres' distance instead, a lower bound above
+        `beyond`."""
         T = link_poses[self.link]
         ends = np.einsum("sij,skj->ski", T[:, :3, :3], self.ends) + T[:, None, :3, 3]  # (S, 2, 3) world
         i, j = pairs.T
-        return segment_distances(ends[i, 0], ends[i, 1], ends[j, 0], ends[j, 1]) - self.radius[i] - self.radius[j]
+        mid = ends.mean(axis=1)  # (S, 3) the bounding spheres' centres
+        d = mid[i] - mid[j]
+        gap = np.sqrt(np.einsum("ki,ki->k", d, d)) - self.sphere_radius[i] - self.sphere_radius[j]
+        near = np.flatnonzero(gap <= beyond)
+        i, j = i[near], j[near]
+        gap[near] = (segment_distances(ends[i, 0], ends[i, 1], ends[j, 0], ends[j, 1])
+                     - self.radius[i] - self.radius[j])
+        return gap
 
 
 def segment_distances(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray) -> np.ndarray:
     """(K,) distances (m) between segments p1-q1 and p2-q2 (K, 3) each (closest points by clamped parameters)."""
-    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a, e = np.einsum("ki,ki->k", d1, d1), np.einsum("ki,ki->k", d2, d2)
-    b, c, f = np.einsum("ki,ki->k", d1, d2), np.einsum("ki,ki->k", d1, r), np.einsum("ki,ki->k", d2, r)
+    D = np.stack([q1 - p1, q2 - p2, p1 - p2])  # d1, d2, r: (3, K, 3)
+    G = np.einsum("aki,bki->abk", D, D)  # their dot products (3, 3, K)
+    a, b, c, e, f = G[0, 0], G[0, 1], G[0, 2], G[1, 1], G[1, 2]
     eps = 1e-12
     a_, e_ = np.maximum(a, eps), np.maximum(e, eps)
     denom = a * e - b * b
-    s = np.where(denom > eps, np.clip((b * f - c * e) / np.maximum(denom, eps), 0.0, 1.0), 0.0)
+    s = np.clip((b * f - c * e) / np.maximum(denom, eps), 0.0, 1.0) * (denom > eps)
     t = (b * s + f) / e_
     s = np.where(t < 0, np.clip(-c / a_, 0.0, 1.0), np.where(t > 1, np.clip((b - c) / a_, 0.0, 1.0), s))
     t = np.clip(t, 0.0, 1.0)
-    point2 = e <= eps  # the second segment is a point: the first's nearest point to it
-    s = np.where(point2, np.clip(-c / a_, 0.0, 1.0), s)
-    t = np.where(point2, 0.0, t)
-    point1 = a <= eps  # the first segment is a point
-    s = np.where(point1, 0.0, s)
-    t = np.where(point1 & ~point2, np.clip(f / e_, 0.0, 1.0), t)
-    return np.linalg.norm(p1 + d1 * s[:, None] - p2 - d2 * t[:, None], axis=1)
+    point2, point1 = e <= eps, a <= eps  # a segment that is a point
+    if point2.any() or point1.any():
+        s = np.where(point2, np.clip(-c / a_, 0.0, 1.0), s)  # the first's nearest point to the second
+        t = np.where(point2, 0.0, t)
+        s = np.where(point1, 0.0, s)
+        t = np.where(point1 & ~point2, np.clip(f / e_, 0.0, 1.0), t)
+    gap = D[2] + D[0] * s[:, None] - D[1] * t[:, None]
+    return np.sqrt(np.einsum("ki,ki->k", gap, gap))
 
 
 def _bounding_capsules(robot: Robot) -> BoundingCapsules:
@@ -285,8 +297,9 @@ def _bounding_capsules(robot: Robot) -> BoundingCapsules:
         R, c = s.T_link_shape[:3, :3], s.T_link_shape[:3, 3]
         ends.append([c - R @ a, c + R @ a])
         radius.append(r)
-    return BoundingCapsules(np.array([frames.index(s.frame_id) for s in shapes], dtype=int),
-                            np.array(ends).reshape(-1, 2, 3), np.array(radius, dtype=float))
+    ends, radius = np.array(ends).reshape(-1, 2, 3), np.array(radius, dtype=float)
+    return BoundingCapsules(np.array([frames.index(s.frame_id) for s in shapes], dtype=int), ends, radius,
+                            0.5 * np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1) + radius)
 
 
 def bounding_capsules(robot: Robot) -> BoundingCapsules:

@@ -58,11 +58,13 @@ def pin_joint_v_index(robot: Robot, model: pin.Model) -> np.ndarray:
 
 def to_pin_q(robot: Robot, model: pin.Model, base_pos: np.ndarray, base_quat_wxyz: np.ndarray,
              q: np.ndarray) -> np.ndarray:
-    """Pinocchio configuration (nq,) from a robot configuration."""
-    out = pin.neutral(model)
-    out[:3] = base_pos
-    out[3:7] = quat_wxyz_to_xyzw(np.asarray(base_quat_wxyz, dtype=float))
-    out[pin_joint_q_index(robot, model)] = q
+    """Pinocchio configuration (nq,) from a robot configuration: base position (3,) m, quaternion w-x-y-z (4,),
+    joints (n,) rad; or configurations (T, nq) from (T, 3), (T, 4) and (T, n)."""
+    q = np.asarray(q, dtype=float)
+    out = np.tile(pin.neutral(model), q.shape[:-1] + (1,))
+    out[..., :3] = base_pos
+    out[..., 3:7] = quat_wxyz_to_xyzw(np.asarray(base_quat_wxyz, dtype=float))
+    out[..., pin_joint_q_index(robot, model)] = q
     return out
 
 
