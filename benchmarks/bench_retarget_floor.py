@@ -12,8 +12,9 @@ it reported) and as it shipped, lifted (keypoint error against the same targets)
 counted by this checkout's checker.
 
 Where the keypoint error goes: this checkout's IK with the floor but without self-collision avoidance (an ablation:
-no shape pairs kept), and how far the targets themselves lie below the floor (the lowest target of each task frame;
-the frames with a target more than 5 mm below it), which no posture that stays above the floor can reach.
+no shape pairs kept) and with neither (no floor rows either), and how far the targets themselves lie below the
+floor (the lowest target of each task frame; the frames with a target more than 5 mm below it), which no posture
+that stays above the floor can reach.
 
 Frames/s are the best of `--repeats` runs (the machine's speed drifts between runs). Writes docs/retarget_floor.md
 (the README quotes it through benchmarks/readme_figures.py). Run `python benchmarks/bench_retarget_floor.py
@@ -124,7 +125,8 @@ def after(path: Path, first: int, last: int, robot_name: str, motion, repeats: i
             "keypoint_error_m": report.keypoint_error.mean, "seconds": min(seconds),
             "self_collision_frames": self_collisions(robot, seq.base.position, seq.base.quaternion_wxyz,
                                                      seq.targets).frames,
-            "floor_only_keypoint_error_m": _floor_only_keypoint_error(motion, robot, first, last),
+            "floor_only_keypoint_error_m": _ablation_keypoint_error(motion, robot, first, last, floor=True),
+            "unconstrained_keypoint_error_m": _ablation_keypoint_error(motion, robot, first, last, floor=False),
             "targets_lowest": {k: float(below[:, i].min()) for i, k in enumerate(TASK_FRAMES)},
             "targets_below_frames": int((below < -0.005).any(axis=1).sum()),
             "contact": {k: (c.robot_frames, c.human_frames, c.both_frames, c.approach_speed_max)
@@ -132,20 +134,24 @@ def after(path: Path, first: int, last: int, robot_name: str, motion, repeats: i
             "approach_limit": report.max_floor_approach_speed}
 
 
-def _floor_only_keypoint_error(motion, robot, first: int, last: int) -> float:
-    """Mean keypoint error (m) of this checkout's IK with the floor but no self-collision avoidance (the ablation:
-    every frame keeps no shape pairs)."""
-    start_frame = constraints.FrameConstraints.start_frame
+def _ablation_keypoint_error(motion, robot, first: int, last: int, floor: bool) -> float:
+    """Mean keypoint error (m) of this checkout's IK without self-collision avoidance (every frame keeps no shape
+    pairs) and, unless `floor`, without the floor either (no floor rows, no contact pull, no re-solving)."""
+    start_frame, in_floor = constraints.FrameConstraints.start_frame, constraints.FrameConstraints.in_floor
 
-    def without_pairs(frame, *args, **kwargs):
+    def without(frame, *args, **kwargs):
         start_frame(frame, *args, **kwargs)
         frame.pairs = frame.pairs[:0]
+        if not floor:
+            frame.floor[:], frame.pull = -np.inf, frame.pull[:0]
 
-    constraints.FrameConstraints.start_frame = without_pairs
+    constraints.FrameConstraints.start_frame = without
+    if not floor:
+        constraints.FrameConstraints.in_floor = lambda frame, data, posture=None: False
     try:
         seq = retarget(motion, robot, first, last, check_self_collisions=False)
     finally:
-        constraints.FrameConstraints.start_frame = start_frame
+        constraints.FrameConstraints.start_frame, constraints.FrameConstraints.in_floor = start_frame, in_floor
     return QualityReport.from_dict(seq.diagnostics).keypoint_error.mean
 
 
@@ -176,8 +182,9 @@ def main() -> None:
                             f"before {b['self_collision_frames']}, after {a['self_collision_frames']} | before "
                             f"{b['keypoint_error_m'] * 1000:.1f} (IK before its lift; {shipped:.1f} as shipped, "
                             f"lifted), after {a['keypoint_error_m'] * 1000:.1f} (floor only "
-                            f"{a['floor_only_keypoint_error_m'] * 1000:.1f}) | before {n / b['seconds']:,.0f}, after "
-                            f"{n / a['seconds']:,.0f} |")
+                            f"{a['floor_only_keypoint_error_m'] * 1000:.1f}, neither "
+                            f"{a['unconstrained_keypoint_error_m'] * 1000:.1f}) | before {n / b['seconds']:,.0f}, "
+                            f"after {n / a['seconds']:,.0f} |")
                 notes.append(f"- {clip}, {robot_name}: on the floor, robot/human (both) frames and fastest speed "
                              "into it (m/s): " + ", ".join(f"{k} {r}/{h} ({both}) {v:.2f}" for k, (r, h, both, v)
                                                           in a["contact"].items())
@@ -192,8 +199,8 @@ def main() -> None:
         f"Written by `benchmarks/bench_retarget_floor.py` (before: revision {args.before}, which lifted the robot "
         "after the IK; GMR's figures from shared/anchors.md). Keypoint error: mean distance of the pelvis, head, "
         "hand and foot frames to their targets; \"floor only\": this checkout's IK without self-collision "
-        f"avoidance. Frames/s: the whole retarget on one core, best of {args.repeats} runs.", "", *rows, "", *notes,
-        ""])
+        "avoidance; \"neither\": without the floor either. Frames/s: the whole retarget on one core, best of "
+        f"{args.repeats} runs.", "", *rows, "", *notes, ""])
     print(text)
     write_text_atomic(DOC, text)
     print(f"wrote {DOC}")
