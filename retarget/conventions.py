@@ -13,7 +13,6 @@
 
 from __future__ import annotations
 
-import math
 from functools import lru_cache
 
 import numpy as np
@@ -65,13 +64,6 @@ def up_row(quat_wxyz: np.ndarray) -> np.ndarray:
     each body axis."""
     w, x, y, z = np.asarray(quat_wxyz, dtype=float).T
     return np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=1)
-
-
-def tilt_deg(quat_wxyz) -> float:
-    """Angle (deg) between a body's z axis and the world vertical, for one w-x-y-z quaternion (4,)."""
-    _, x, y, _ = (float(v) for v in quat_wxyz)
-    zz = min(1.0, max(-1.0, 1.0 - 2.0 * (x * x + y * y)))
-    return math.degrees(math.acos(zz))
 
 
 def shape_vertical_extent(shape, up_shape: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -21,10 +21,10 @@ from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
 from retarget.retargeting.constraints import (
     FLOOR_CONTACT_M,
-    FrameConstraints,
     HUMAN_FLOOR_APPROACH_SPEED,
     HUMAN_PELVIS_HEIGHT_M,
     CollisionParams,
+    FrameConstraints,
     collision_params,
 )
 from retarget.retargeting.pipeline import retarget, retarget_file

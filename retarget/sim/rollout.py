@@ -12,14 +12,14 @@ from __future__ import annotations
 import math
 import os
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import mujoco
 import mujoco.rollout
 import numpy as np
 
-from retarget.conventions import tilt_deg
+from retarget.detector import tilt_deg
 from retarget.errors import RetargetError
 from retarget.io import versions
 from retarget.retargeting.sequence import FallSequence
@@ -112,8 +112,14 @@ class TriggerState:
     problems: list[str]
 
 
-def run_to_trigger(robot: Robot, scen: Scenario) -> TriggerState:
-    """Stand, push (if any), wait for the detector, wait its latency: the state where the reaction starts."""
+Detect = Callable[[mujoco.MjData], "float | None"]
+"""Called after every step before the detector fired, with the data after it: the time (s) the fall was detected at,
+or None (the default detector is `Scenario.detector` on the IMU sensors at every step)."""
+
+
+def run_to_trigger(robot: Robot, scen: Scenario, detect: Detect | None = None) -> TriggerState:
+    """Stand, push (if any), wait for the detector (or `detect`), wait its latency: the state where the reaction
+    starts."""
     model = scenario_model(robot, scen)
     data = standing_state(model, robot)
     idx = MjIndex.of(model, robot)
@@ -144,10 +150,13 @@ def run_to_trigger(robot: Robot, scen: Scenario) -> TriggerState:
             data.xfrc_applied[torso] = 0.0
         mujoco.mj_step(model, data)
         rec.add(data)
-        if trigger is None:
-            tilt, rate = _tilt_and_rate(data.sensordata, idx.sensors[sensors.IMU_QUAT], idx.sensors[sensors.IMU_GYRO])
-            if data.time > (scen.push.start if scen.push else 0.0) and scen.detector.fires(tilt, rate):
-                trigger = data.time
+        if trigger is None and data.time > (scen.push.start if scen.push else 0.0):
+            if detect is not None:
+                trigger = detect(data)
+            else:
+                tilt, rate = _tilt_and_rate(data.sensordata, idx.sensors[sensors.IMU_QUAT],
+                                            idx.sensors[sensors.IMU_GYRO])
+                trigger = data.time if scen.detector.fires(tilt, rate) else None
     else:
         problems.append(f"the simulation did not reach {limit:.3f} s in {max_steps} steps: MuJoCo reset the state "
                         "after an instability")
@@ -284,6 +293,29 @@ def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, e
         raise SimulationError(f"unknown engine {engine!r}", fix="use rollout or python")
     pre = run_to_trigger(robot, scen)
     model = pre.model
+    idx = MjIndex.of(model, robot)
+    n_steps = int(round(scen.after / model.opt.timestep))
+    if scen.reaction != "sequence":
+        return play(robot, scen, pre, lambda k, data: (None, None))
+    if seq is None:
+        raise SimulationError("reaction 'sequence' needs a fall sequence")
+    t = np.arange(n_steps) * model.opt.timestep
+    targets = _reorder(seq, robot, seq.sample(t))[:, idx.motor_joint]
+    stiff = (seq.stiffness.per_joint(robot.joint_names, seq.times, t)[:, idx.motor_joint]
+             if seq.stiffness is not None else None)
+    return play(robot, scen, pre, lambda k, data: (targets[k], None if stiff is None else stiff[k]))
+
+
+Command = Callable[[int, mujoco.MjData], "tuple[np.ndarray | None, np.ndarray | None]"]
+"""Called before step k of the reaction with the data there: the motors' servo targets (m,) rad and stiffness
+scales (m,) to aim at (None: keep the last), which the servo model then follows at its speed limits."""
+
+
+def play(robot: Robot, scen: Scenario, pre: TriggerState, command: Command) -> SimResult:
+    """The reaction stepped in Python from the trigger state for `scen.after` s: before each step `command` gives
+    the servo targets and stiffness, rate-limited to the joint speeds and to `STIFFNESS_RATE`, with the reaction's
+    gains (`reaction_gains`). Where the detector never fired, the record ends there (status "no_fall")."""
+    model = pre.model
     if pre.start_time is None:
         return _finish(robot, scen, pre, *_empty(model), [])
     data = mujoco.MjData(model)
@@ -292,23 +324,18 @@ def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, e
     data.xfrc_applied[:] = 0.0
     idx = MjIndex.of(model, robot)
     n_steps = int(round(scen.after / model.opt.timestep))
-    if scen.reaction == "sequence":
-        if seq is None:
-            raise SimulationError("reaction 'sequence' needs a fall sequence")
-        targets = _reorder(seq, robot, seq.sample(np.arange(n_steps) * model.opt.timestep))[:, idx.motor_joint]
-        max_step = robot.speed_limit[idx.motor_joint] * model.opt.timestep
+    max_step = robot.speed_limit[idx.motor_joint] * model.opt.timestep
     lo, hi = motor_limits(robot, idx)
     kp, kv = reaction_gains(robot, idx, scen)
-    stiff = (seq.stiffness.per_joint(robot.joint_names, seq.times, np.arange(n_steps) * model.opt.timestep)
-             [:, idx.motor_joint] if scen.reaction == "sequence" and seq.stiffness is not None else None)
     rec = _Recorder.new()
     c = pre.target0.copy()
     s = np.ones(len(c))
     for k in range(n_steps):
-        if scen.reaction == "sequence":
-            c = rate_limit_step(c, targets[k], max_step, lo, hi)
+        target, stiff = command(k, data)
+        if target is not None:
+            c = rate_limit_step(c, target, max_step, lo, hi)
         if stiff is not None:
-            s = rate_limit_step(s, stiff[k], STIFFNESS_RATE * model.opt.timestep, 0.0, 1.0)
+            s = rate_limit_step(s, stiff, STIFFNESS_RATE * model.opt.timestep, 0.0, 1.0)
         data.ctrl[:] = servo_controls(idx, model.nu, c, kp * s, kv * s)
         mujoco.mj_step(model, data)
         rec.add(data)

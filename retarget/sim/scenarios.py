@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from retarget.detector import Detector
 from retarget.errors import RetargetError
 from retarget.robots.model import Robot
 from retarget.robots.mujoco_model import DEFAULT_TIMESTEP, FLOORS, FloorParams
@@ -62,20 +63,6 @@ class Push:
         a = np.radians(self.angle_deg)
         d = np.array([dx * np.cos(a) - dy * np.sin(a), dx * np.sin(a) + dy * np.cos(a), 0.0])
         return robot.mass * self.speed / self.duration * d
-
-
-@dataclass(frozen=True)
-class Detector:
-    """Fall detector on the IMU: fires when the torso tilt exceeds `tilt_deg`, or when the tilt exceeds
-    `min_tilt_deg` and the angular rate exceeds `rate` (rad/s); the reaction starts `latency` (s) later."""
-
-    tilt_deg: float = 20.0
-    min_tilt_deg: float = 5.0
-    rate: float = 2.0
-    latency: float = 0.02
-
-    def fires(self, tilt_deg: float, rate: float) -> bool:
-        return tilt_deg >= self.tilt_deg or (tilt_deg >= self.min_tilt_deg and rate >= self.rate)
 
 
 @dataclass(frozen=True)

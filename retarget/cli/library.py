@@ -1,0 +1,170 @@
+"""`retarget library`: build a fall library from designs (or design the missing directions), show it, evaluate it
+over every direction, export it for the robot."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from retarget.cli.common import FINITE, command_provenance
+from retarget.cli.group import cli
+
+DIRECTION_NAMES = ("front", "back", "left", "right")
+
+
+@cli.group()
+def library() -> None:
+    """A designed fall per direction, picked at detection: build, show, evaluate, export."""
+
+
+@library.command()
+@click.option("--robot", "robot_name", default="nao", show_default=True, help="Robot name or folder.")
+@click.option("--design", "designs", multiple=True, metavar="DIRECTION=PATH",
+              help="A design for a direction (front, back, left, right): a folder written by retarget optimize, "
+                   "or a sequence file. Repeat for each direction.")
+@click.option("--design-missing/--no-design-missing", default=False, show_default=True,
+              help="Design the directions not given (retarget optimize with its defaults and --budget).")
+@click.option("--budget", type=click.IntRange(min=1), default=300, show_default=True,
+              help="Candidate evaluations per missing direction.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default="out/library.json", show_default=True)
+def build(robot_name, designs, design_missing, budget, output):
+    """Assemble a fall library (retarget-library/1) from one design per direction."""
+    from retarget.errors import RetargetError
+    from retarget.library.library import build_library, save_library
+    from retarget.robots.model import load_robot
+
+    robot = load_robot(robot_name)
+    given: dict[str, str] = {}
+    for item in designs:
+        name, sep, path = item.partition("=")
+        if not sep or name not in DIRECTION_NAMES or not path:
+            raise RetargetError(f"--design {item!r} is not DIRECTION=PATH", where="--design",
+                                fix=f"e.g. --design front=out/optimize-front (directions: "
+                                    f"{', '.join(DIRECTION_NAMES)})")
+        given[name] = path
+    missing = [d for d in DIRECTION_NAMES if d not in given]
+    if missing and design_missing:
+        from retarget.cli.optimize import design_and_report
+        from retarget.sim.scenarios import scenario
+
+        for d in missing:
+            folder = Path(output).with_suffix("") / f"design-{d}"
+            design_and_report(robot, scenario(f"push-{d}"), folder, seeds={}, strategies=True, budget=budget,
+                              n_starts=2, seed=1, with_spread=True, resume=True, inputs={})
+            given[d] = str(folder)
+    elif missing:
+        click.echo(f"no design for {', '.join(missing)}: their directions go to the nearest fall "
+                   "(--design-missing designs them)", err=True)
+    if not given:
+        raise RetargetError("no designs given", where="--design",
+                            fix="give --design DIRECTION=PATH for each direction, or --design-missing")
+    lib = build_library(robot.name, robot.joint_names, given)
+    save_library(lib, output)
+    _show(lib)
+    click.echo(f"wrote {output}")
+
+
+@library.command()
+@click.argument("path", type=click.Path(dir_okay=False))
+def show(path):
+    """List what a library holds: its falls, their direction ranges and sources, the detector."""
+    from retarget.library.library import load_library
+
+    _show(load_library(path))
+
+
+def _show(lib) -> None:
+    d = lib.detector
+    click.echo(f"{lib.robot}: {len(lib.falls)} falls; detector: tilt >= {d.tilt_deg:g} deg, or >= "
+               f"{d.min_tilt_deg:g} deg while turning >= {d.rate:g} rad/s, latency {d.latency * 1000:g} ms; "
+               f"control period {lib.control_period_s * 1000:g} ms")
+    for f in lib.falls:
+        stiff = "with a stiffness timeline" if f.sequence.stiffness is not None else "full stiffness"
+        click.echo(f"  {f.name:<6} {f.from_deg:>7g} .. {f.to_deg:<7g} deg  {len(f.sequence.times)} keyframes over "
+                   f"{f.sequence.duration:.2f} s, {stiff}; from {f.source.get('file', '?')}")
+    for a, b in lib.gaps():
+        click.echo(f"  no fall covers {a:g} .. {b:g} deg (the nearest fall is picked)")
+
+
+@library.command()
+@click.argument("path", type=click.Path(dir_okay=False))
+@click.option("--directions", type=click.IntRange(min=1, max=360), default=36, show_default=True,
+              help="Push directions, evenly around the robot.")
+@click.option("--strengths", default="0.7,1.0,1.3", show_default=True,
+              help="Push strengths, multiples of --push-speed (comma-separated).")
+@click.option("--push-speed", type=FINITE, default=1.0, show_default=True, help="Push strength (m/s) at 1.0.")
+@click.option("--floors", default="hard,carpet", show_default=True, help="Floor types (comma-separated).")
+@click.option("-o", "--output", type=click.Path(file_okay=False), default="out/library-evaluation",
+              show_default=True)
+def evaluate(path, directions, strengths, push_speed, floors, output):
+    """Push the robot from every direction with the library in the loop, with no reaction and with each single
+    fall; write evaluation.json, evaluation.md and polar.png."""
+    from tqdm import tqdm
+
+    from retarget.errors import RetargetError
+    from retarget.library.evaluate import evaluate_library
+    from retarget.library.library import load_library
+    from retarget.library.report import summary_lines, write_evaluation
+    from retarget.robots.model import load_robot
+    from retarget.robots.mujoco_model import FLOORS
+    from retarget.sim.scenarios import scenario
+
+    lib = load_library(path)
+    robot = load_robot(lib.robot)
+    try:
+        scales = [float(s) for s in strengths.split(",")]
+    except ValueError:
+        raise RetargetError(f"--strengths {strengths!r} is not a list of numbers", where="--strengths",
+                            fix="e.g. --strengths 0.7,1.0,1.3") from None
+    if not scales or any(not 0 < s <= 10 for s in scales):
+        raise RetargetError("push strengths must lie in (0, 10]", where="--strengths")
+    floor_list = floors.split(",")
+    bad = [f for f in floor_list if f not in FLOORS]
+    if bad:
+        raise RetargetError(f"unknown floor {bad[0]!r}", where="--floors", fix=f"use {', '.join(FLOORS)}")
+    total = directions * len(scales) * len(floor_list)
+    with tqdm(total=total, unit="push", disable=None) as bar:
+        ev = evaluate_library(robot, lib, directions=directions, strengths=scales, floors=floor_list,
+                              base=scenario("push-front", speed=push_speed),
+                              progress=lambda done, n: bar.update(done - bar.n))
+    prov = command_provenance({"library": path}, directions=directions, strengths=scales, push_speed=push_speed,
+                              floors=floor_list)
+    for line in summary_lines(ev):
+        click.echo(line)
+    write_evaluation(ev, output, prov)
+    click.echo(f"wrote {output}/evaluation.json, evaluation.md, polar.png")
+
+
+@library.command()
+@click.argument("path", type=click.Path(dir_okay=False))
+@click.option("--naoqi", type=click.Path(dir_okay=False), default=None,
+              help="Write a self-contained NAOqi module (Python 2.7 and 3) that plays the library on a NAO.")
+@click.option("--table", type=click.Path(file_okay=False), default=None,
+              help="Write per-step servo tables (targets, kp, kd) for any robot into this folder.")
+@click.option("--dt", type=FINITE, default=None, help="Table step (s); default the library's control period.")
+def export(path, naoqi, table, dt):
+    """Export a library for the robot: a NAOqi module (NAO), per-step servo tables (any robot)."""
+    import numpy as np
+
+    from retarget.errors import RetargetError
+    from retarget.library.deploy import write_naoqi_module, write_servo_tables
+    from retarget.library.library import load_library
+    from retarget.robots.model import load_robot
+
+    lib = load_library(path)
+    if not naoqi and not table:
+        raise RetargetError("nothing to export", fix="give --naoqi FILE.py and/or --table FOLDER")
+    if naoqi:
+        if lib.robot != "nao":
+            raise RetargetError(f"the NAOqi module is for the NAO, not {lib.robot!r}", where="--naoqi",
+                                fix="use --table for other robots")
+        click.echo(f"wrote {write_naoqi_module(lib, naoqi)}")
+    if table:
+        step = dt or lib.control_period_s
+        if not 1e-4 <= step <= 1.0:
+            raise RetargetError(f"--dt {step} s must lie in [0.0001, 1]", where="--dt")
+        robot = load_robot(lib.robot)
+        kp, kd = np.array([s.kp for s in robot.servos]), np.array([s.kv for s in robot.servos])
+        files = write_servo_tables(lib, kp, kd, table, step)
+        click.echo(f"wrote {len(files)} files into {table}")

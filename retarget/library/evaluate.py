@@ -1,0 +1,122 @@
+"""A fall library over every direction: the robot pushed from `directions` directions at each push strength on
+each floor, once with the library in the loop (`simulate_library`), once with no reaction, and once with each of
+the library's falls played alone whatever the direction (the best of them is "the best single sequence": the one
+with the highest median ratio). Ratios are f*(no reaction) / f* (above 1: less damage than not reacting).
+
+The pushes are `push-front` turned by the direction (deg, counter-clockwise: 0 falls front, 90 left, 180 back); the
+strengths are multiples of the scenario's push speed.
+"""
+
+from __future__ import annotations
+
+import statistics
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from retarget.damage.score import score
+from retarget.library.closed_loop import simulate_library
+from retarget.library.library import FallLibrary
+from retarget.robots.model import Robot
+from retarget.sim.rollout import run_to_trigger, simulate_jobs
+from retarget.sim.scenarios import Scenario, scenario
+
+STRENGTHS = (0.7, 1.0, 1.3)  # push speed multiples
+GOAL_MIN_RATIO, GOAL_MEDIAN_RATIO = 1.5, 2.0
+
+
+@dataclass(frozen=True)
+class Case:
+    """One push of the evaluation and its damage: direction (deg), strength (x push speed), floor; the fall the
+    library picked and the tilt direction it measured (deg); f* with the library, with no reaction and with each
+    single fall (name → f*); valuable parts on the floor with the library. f* is None where that fall was not
+    scored (the robot did not fall, or the simulation diverged)."""
+
+    direction_deg: float
+    strength: float
+    floor: str
+    picked: str | None
+    measured_deg: float | None
+    f_library: float | None
+    f_none: float | None
+    f_single: dict[str, float | None]
+    library_valuable: tuple[str, ...]
+
+    def ratio(self, f: float | None) -> float | None:
+        return None if f is None or self.f_none is None or f <= 0 else self.f_none / f
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The cases, the best single fall, and the summary: min / median / max ratios (library, best single), the
+    worst direction (the lowest median ratio of the library) and whether the goal is met."""
+
+    robot: str
+    cases: tuple[Case, ...]
+    best_single: str
+    summary: dict
+
+    def as_dict(self) -> dict:
+        return {"robot": self.robot, "best_single": self.best_single, "summary": self.summary,
+                "cases": [asdict(c) for c in self.cases]}
+
+
+def _f(report) -> float | None:
+    return report.objective_unit_free if report.status == "ok" else None
+
+
+def evaluate_library(robot: Robot, library: FallLibrary, *, directions: int = 36,
+                     strengths: Sequence[float] = STRENGTHS, floors: Sequence[str] = ("hard", "carpet"),
+                     base: Scenario | None = None, nthread: int | None = None,
+                     progress: Callable[[int, int], None] | None = None) -> Evaluation:
+    """Evaluate `library` on `robot` (module doc); `base` gives the push's speed, timing and the simulated span
+    (default `push-front`); `progress(done, total)` after each case."""
+    base = base or scenario("push-front")
+    grid = [(360.0 * k / directions, s, fl) for fl in floors for s in strengths for k in range(directions)]
+    scens = [replace(base, floor=fl, friction=None, push=replace(base.push, angle_deg=a, speed=base.push.speed * s))
+             for a, s, fl in grid]
+    names = [f.name for f in library.falls]
+    singles = [f.sequence for f in library.falls]
+    cases = []
+    for k, ((a, s, fl), scen) in enumerate(zip(grid, scens)):
+        pre = run_to_trigger(robot, scen)  # the scenario's own detector, as `simulate` plays a sequence
+        (none,), alone = simulate_jobs(robot, [(replace(scen, reaction="hold"), pre, [None]), (scen, pre, singles)],
+                                       nthread=nthread)
+        result, runtime = simulate_library(robot, scen, library)
+        lib_report = score(result, robot)
+        cases.append(Case(a, s, fl, runtime.fall.name if runtime.fall else None, runtime.direction_deg,
+                          _f(lib_report), _f(score(none, robot)),
+                          {n: _f(score(r, robot)) for n, r in zip(names, alone)},
+                          tuple(c.part for c in lib_report.valuable_contacts)))
+        if progress:
+            progress(k + 1, len(grid))
+    return summarize(robot.name, cases, names)
+
+
+def _range(values: list[float]) -> dict:
+    return ({"min": min(values), "median": statistics.median(values), "max": max(values)} if values
+            else {"min": None, "median": None, "max": None})
+
+
+def summarize(robot: str, cases: list[Case], names: list[str]) -> Evaluation:
+    """The summary of evaluated cases (see `Evaluation`)."""
+    single_median = {n: _range([r for c in cases if (r := c.ratio(c.f_single[n])) is not None])["median"]
+                     for n in names}
+    best = max(names, key=lambda n: -np.inf if single_median[n] is None else single_median[n])
+    lib = [r for c in cases if (r := c.ratio(c.f_library)) is not None]
+    by_dir: dict[float, list[float]] = {}
+    for c in cases:
+        if (r := c.ratio(c.f_library)) is not None:
+            by_dir.setdefault(c.direction_deg, []).append(r)
+    per_dir = {d: statistics.median(v) for d, v in sorted(by_dir.items())}
+    worst = min(per_dir, key=per_dir.get) if per_dir else None
+    summary = {"library": _range(lib), "best_single": _range([r for c in cases if (r := c.ratio(c.f_single[best]))
+                                                             is not None]),
+               "single_medians": single_median, "per_direction_median": per_dir, "worst_direction_deg": worst,
+               "scored": len(lib), "cases": len(cases),
+               "valuable_on_floor": sum(1 for c in cases if c.library_valuable),
+               "goal": {"min": GOAL_MIN_RATIO, "median": GOAL_MEDIAN_RATIO,
+                        "met": bool(lib) and min(lib) >= GOAL_MIN_RATIO
+                        and statistics.median(lib) >= GOAL_MEDIAN_RATIO}}
+    return Evaluation(robot, tuple(cases), best, summary)

@@ -1,0 +1,86 @@
+"""What `retarget library evaluate` writes: evaluation.json (every case, the summary, provenance), evaluation.md
+(the summary and the ratio per direction) and polar.png (the median ratio to no reaction per direction, the library
+beside the best single fall, the goal's minimum drawn as a circle)."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from statistics import median
+
+from retarget.io import write_bytes_atomic, write_json_atomic, write_text_atomic
+from retarget.library.evaluate import GOAL_MIN_RATIO, Evaluation
+
+
+def _fmt(v: float | None, spec: str = ".2f") -> str:
+    return "—" if v is None else format(v, spec)
+
+
+def summary_lines(ev: Evaluation) -> list[str]:
+    """The summary in a few lines (printed by the CLI, the head of evaluation.md)."""
+    s = ev.summary
+    lib, single = s["library"], s["best_single"]
+    goal = "met" if s["goal"]["met"] else "**not met**"
+    worst = s["worst_direction_deg"]
+    return [f"{ev.robot}: {s['scored']} of {s['cases']} pushes scored; ratio f*(no reaction) / f* with the library: "
+            f"min {_fmt(lib['min'])}, median {_fmt(lib['median'])}, max {_fmt(lib['max'])} (goal: min >= "
+            f"{s['goal']['min']:g}, median >= {s['goal']['median']:g}: {goal})",
+            f"best single fall ({ev.best_single}) played in every direction: min {_fmt(single['min'])}, median "
+            f"{_fmt(single['median'])}, max {_fmt(single['max'])}",
+            f"worst direction: {_fmt(worst, 'g')} deg (median ratio "
+            f"{_fmt(s['per_direction_median'].get(worst) if worst is not None else None)}); a valuable part on "
+            f"the floor in {s['valuable_on_floor']} of {s['cases']} pushes with the library"]
+
+
+def polar_png(ev: Evaluation) -> bytes:
+    """The polar plot (module doc) as PNG bytes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    dirs = sorted({c.direction_deg for c in ev.cases})
+
+    def medians(f) -> list[float]:
+        out = []
+        for d in dirs:
+            r = [x for c in ev.cases if c.direction_deg == d and (x := c.ratio(f(c))) is not None]
+            out.append(float(np.median(r)) if r else np.nan)
+        return out
+
+    theta = np.radians(dirs + dirs[:1])
+    fig = plt.figure(figsize=(5.5, 5.5))
+    ax = fig.add_subplot(projection="polar")
+    for label, f, style in (("library", lambda c: c.f_library, "-o"),
+                            (f"best single ({ev.best_single})", lambda c: c.f_single[ev.best_single], "--s")):
+        m = medians(f)
+        ax.plot(theta, m + m[:1], style, markersize=3, label=label)
+    ax.plot(np.linspace(0, 2 * np.pi, 181), np.full(181, GOAL_MIN_RATIO), ":", color="grey",
+            label=f"goal minimum {GOAL_MIN_RATIO:g}")
+    ax.plot(np.linspace(0, 2 * np.pi, 181), np.ones(181), "-", color="black", linewidth=0.8, label="no reaction")
+    ax.set_theta_zero_location("N")  # 0 deg (falls front) up, 90 (falls left) to the left
+    ax.set_title(f"{ev.robot}: median f*(no reaction) / f* per fall direction", fontsize=10)
+    ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.15), fontsize=8)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def write_evaluation(ev: Evaluation, folder: str | Path, provenance: dict) -> list[Path]:
+    """Write evaluation.json, evaluation.md and polar.png into `folder` (atomically)."""
+    folder = Path(folder)
+    rows = ["| direction (deg) | picked | median ratio, library | median ratio, best single | pushes scored |",
+            "|---|---|---|---|---|"]
+    for d in sorted({c.direction_deg for c in ev.cases}):
+        cs = [c for c in ev.cases if c.direction_deg == d]
+        lib = [r for c in cs if (r := c.ratio(c.f_library)) is not None]
+        one = [r for c in cs if (r := c.ratio(c.f_single[ev.best_single])) is not None]
+        picked = ", ".join(sorted({c.picked for c in cs if c.picked}))
+        rows.append(f"| {d:g} | {picked} | {_fmt(median(lib) if lib else None)} | "
+                    f"{_fmt(median(one) if one else None)} | {len(lib)} / {len(cs)} |")
+    text = "\n".join(["# Fall library evaluation", "", *summary_lines(ev), "", "![polar plot](polar.png)", "",
+                      *rows, ""])
+    return [write_json_atomic(folder / "evaluation.json", {**ev.as_dict(), "provenance": provenance}),
+            write_text_atomic(folder / "evaluation.md", text), write_bytes_atomic(folder / "polar.png", polar_png(ev))]
