@@ -212,9 +212,22 @@ SEQUENCE_COMMANDS = {
     "compare": ("compare", "{in}", "hold", "-o", "{out}"),
     "optimize": ("optimize", "{in}", "--budget", "30", "-o", "{out}"),
     "design": ("design", "{in}", "-o", "{out}"),
+    "library_build": ("library", "build", "--design", "front={in}", "-o", "{out}/library.json"),
 }
 # options: (command line, the place named); a number CLI type refuses NaN and infinities up front
 OPTIONS: dict[str, tuple[tuple[str, ...], str]] = {
+    "library_design_syntax": (("library", "build", "--design", "front", "-o", "{out}/l.json"), "--design"),
+    "library_design_direction": (("library", "build", "--design", "up={seq}", "-o", "{out}/l.json"), "--design"),
+    "library_design_folder": (("library", "build", "--design", "front={out}", "-o", "{out}/l.json"),
+                              "no designed fall"),
+    "library_show_sequence": (("library", "show", "{seq}"), "not a fall library"),
+    "library_evaluate_strengths": (("library", "evaluate", "{seq}", "--strengths", "x", "-o", "{out}"),
+                                   "--strengths"),
+    "library_evaluate_strength_zero": (("library", "evaluate", "{seq}", "--strengths", "0", "-o", "{out}"),
+                                       "--strengths"),
+    "library_evaluate_floors": (("library", "evaluate", "{seq}", "--floors", "ice", "-o", "{out}"), "--floors"),
+    "library_export_nothing": (("library", "export", "{seq}"), "nothing to export"),
+    "library_export_dt": (("library", "export", "{seq}", "--table", "{out}/t", "--dt", "0"), "--dt"),
     **{f"score_push_speed_{v}": (("score", "{seq}", "--push-speed", v, "-o", "{out}"), "--push-speed")
        for v in ("nan", "inf", "-inf")},
     "score_push_speed_negative": (("score", "{seq}", "--push-speed", "-1", "-o", "{out}"), "push speed"),

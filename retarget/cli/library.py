@@ -110,8 +110,6 @@ def evaluate(path, directions, strengths, push_speed, floors, output):
     from retarget.robots.mujoco_model import FLOORS
     from retarget.sim.scenarios import scenario
 
-    lib = load_library(path)
-    robot = load_robot(lib.robot)
     try:
         scales = [float(s) for s in strengths.split(",")]
     except ValueError:
@@ -123,6 +121,8 @@ def evaluate(path, directions, strengths, push_speed, floors, output):
     bad = [f for f in floor_list if f not in FLOORS]
     if bad:
         raise RetargetError(f"unknown floor {bad[0]!r}", where="--floors", fix=f"use {', '.join(FLOORS)}")
+    lib = load_library(path)
+    robot = load_robot(lib.robot)
     total = directions * len(scales) * len(floor_list)
     with tqdm(total=total, unit="push", disable=None) as bar:
         ev = evaluate_library(robot, lib, directions=directions, strengths=scales, floors=floor_list,
@@ -152,9 +152,11 @@ def export(path, naoqi, table, dt):
     from retarget.library.library import load_library
     from retarget.robots.model import load_robot
 
-    lib = load_library(path)
     if not naoqi and not table:
         raise RetargetError("nothing to export", fix="give --naoqi FILE.py and/or --table FOLDER")
+    if dt is not None and not 1e-4 <= dt <= 1.0:
+        raise RetargetError(f"--dt {dt} s must lie in [0.0001, 1]", where="--dt")
+    lib = load_library(path)
     if naoqi:
         if lib.robot != "nao":
             raise RetargetError(f"the NAOqi module is for the NAO, not {lib.robot!r}", where="--naoqi",
@@ -162,8 +164,6 @@ def export(path, naoqi, table, dt):
         click.echo(f"wrote {write_naoqi_module(lib, naoqi)}")
     if table:
         step = dt or lib.control_period_s
-        if not 1e-4 <= step <= 1.0:
-            raise RetargetError(f"--dt {step} s must lie in [0.0001, 1]", where="--dt")
         robot = load_robot(lib.robot)
         kp, kd = np.array([s.kp for s in robot.servos]), np.array([s.kv for s in robot.servos])
         files = write_servo_tables(lib, kp, kd, table, step)

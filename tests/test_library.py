@@ -1,0 +1,277 @@
+"""The fall library: the tilt direction's known answers, the file's round trip and its refusals, the pick by
+direction, the numpy-only runtime against the sequences it plays, the closed loop against the open-loop playback,
+the evaluation over directions, and the NAOqi module run against a fake ALProxy."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from scipy.spatial.transform import Rotation
+
+from retarget.cli import cli
+from retarget.detector import Detector, tilt_deg, tilt_direction_deg
+from retarget.errors import RetargetError, RetargetWarning
+from retarget.library.closed_loop import simulate_library
+from retarget.library.deploy import IMU_KEYS, naoqi_library, naoqi_module, write_servo_tables
+from retarget.library.evaluate import evaluate_library
+from retarget.library.library import (
+    FallLibrary,
+    LibraryFall,
+    build_library,
+    library_from_dict,
+    library_to_dict,
+    load_library,
+    save_library,
+)
+from retarget.library.report import write_evaluation
+from retarget.library.runtime import FallRuntime
+from retarget.retargeting.sequence import FallSequence, Stiffness, to_naoqi
+from retarget.sim.rollout import simulate
+from retarget.sim.scenarios import scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+CASE_STUDY = ROOT / "docs" / "case_study"
+DIRECTIONS = {"front": 0.0, "left": 90.0, "back": 180.0, "right": -90.0}
+
+
+def _lean(direction_deg: float, tilt: float, heading: float = 0.0) -> list[float]:
+    """w-x-y-z quaternion of a body turned to `heading` (deg) and leaning `tilt` (deg) towards `direction_deg`
+    (in its heading)."""
+    d = math.radians(direction_deg)
+    r = (Rotation.from_euler("z", heading, degrees=True)
+         * Rotation.from_rotvec(np.array([-math.sin(d), math.cos(d), 0.0]) * math.radians(tilt)))
+    x, y, z, w = r.as_quat()
+    return [w, x, y, z]
+
+
+@pytest.fixture(scope="module")
+def nao_library(nao) -> FallLibrary:
+    """The NAO's library from the case study's four designs."""
+    return build_library("nao", nao.joint_names, {d: CASE_STUDY / "nao" / d / "search" for d in DIRECTIONS})
+
+
+def test_tilt_and_its_direction_have_known_answers():
+    """A body leaning by 30 deg towards each direction, whatever its heading: tilt 30, direction as leaned; an
+    upright body tilts 0 towards 0."""
+    for heading in (0.0, 70.0, -130.0, 179.0):
+        for d in (0.0, 45.0, 90.0, 180.0, -90.0, -135.0, 10.0):
+            q = _lean(d, 30.0, heading)
+            assert tilt_deg(q) == pytest.approx(30.0)
+            assert tilt_direction_deg(q) == pytest.approx(d if d != -180 else 180.0, abs=1e-9)
+    assert tilt_deg([1, 0, 0, 0]) == 0.0 and tilt_direction_deg([1, 0, 0, 0]) == 0.0
+
+
+def test_the_library_round_trips_and_picks_by_direction(nao_library, tmp_path):
+    """Saved and read back, the library is the same; each direction goes to its range (the back range wraps
+    through 180 deg), and a direction in a gap goes to the nearest range."""
+    path = save_library(nao_library, tmp_path / "lib.json")
+    back = load_library(path)
+    assert library_to_dict(back) == library_to_dict(nao_library)
+    for name, d in DIRECTIONS.items():
+        for off in (-44.0, 0.0, 44.0):
+            assert back.pick(d + off).name == name
+    assert back.pick(-179.5).name == back.pick(179.5).name == "back"
+    assert back.gaps() == [] and back.overlaps() == []
+    narrow = FallLibrary("nao", back.joint_names, (LibraryFall("front", -10, 10, back.falls[0].sequence),
+                                                    LibraryFall("left", 80, 100, back.falls[1].sequence)))
+    assert narrow.pick(30.0).name == "front" and narrow.pick(60.0).name == "left"
+    with pytest.warns(RetargetWarning, match="no fall covers"):
+        library_from_dict(library_to_dict(narrow))
+
+
+@pytest.mark.parametrize("edit, says", [
+    (lambda d: d.update(format="retarget-library/9"), "format"),
+    (lambda d: d.pop("falls"), "falls"),
+    (lambda d: d.update(falls=[]), "falls"),
+    (lambda d: d["detector"].update(latency="0.02"), "detector.latency"),
+    (lambda d: d["detector"].pop("rate"), "detector"),
+    (lambda d: d["falls"][1].update(from_deg=float("nan")), "falls[1].from_deg"),
+    (lambda d: d["falls"][2]["sequence"].update(robot="h1"), "falls[2]"),
+    (lambda d: d["falls"][0]["sequence"]["targets"][1].pop(), "targets[1]"),
+    (lambda d: d.update(control_period_s=0), "control_period_s"),
+])
+def test_a_bad_library_file_is_refused_naming_the_place(nao_library, tmp_path, edit, says):
+    d = json.loads(json.dumps(library_to_dict(nao_library)))
+    edit(d)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(d))
+    with pytest.raises(RetargetError) as exc:
+        load_library(path)
+    assert says in exc.value.render() and str(path) in exc.value.render()
+
+
+def test_the_runtime_imports_numpy_only():
+    """The runtime needs no simulator, IK, robot model, SciPy or OpenCV."""
+    code = ("import sys, retarget.library.runtime; print(sorted(m for m in ('mujoco', 'pinocchio', 'placo', 'pink', "
+            "'coal', 'scipy', 'cv2', 'matplotlib', 'retarget.sim', 'retarget.robots') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_the_runtime_detects_picks_and_plays_the_sequence_open_loop(nao_library):
+    """Upright: no command. Leaning left past the detector: it picks the left fall and, from the latency on, returns
+    the sequence's targets and stiffness at the time since the start, whatever the IMU says after the pick, and
+    holds the last keyframe after the end."""
+    lib = nao_library
+    rt = FallRuntime(lib)
+    for k in range(20):
+        assert rt.step(0.01 * k, [1.0, 0, 0, 0], [0.0, 0.0, 0.0]) is None
+    assert rt.step(0.2, _lean(95.0, 25.0, heading=40.0), [0.5, 0, 0]) is None  # detected; latency not over
+    assert rt.fall.name == "left" and rt.direction_deg == pytest.approx(95.0)
+    assert rt.start == pytest.approx(0.2 + lib.detector.latency)
+    seq = next(f for f in lib.falls if f.name == "left").sequence
+    for u in (0.0, 0.013, 0.4, 1.7, seq.duration, seq.duration + 1.0):
+        cmd = rt.step(rt.start + u, _lean(-90.0, 60.0), [9.0, 9.0, 9.0])  # the IMU after the pick changes nothing
+        assert cmd.fall == "left"
+        np.testing.assert_allclose(cmd.targets, seq.sample([u])[0], atol=1e-12)
+        np.testing.assert_allclose(cmd.stiffness, seq.stiffness.per_joint(lib.joint_names, seq.times, [u])[0],
+                                   atol=1e-12)
+
+
+def test_the_runtime_step_is_cheap(nao_library):
+    """Well under the 0.1 ms per control step the NAO's 100 Hz loop needs (the benchmark measures it)."""
+    import time
+
+    rt = FallRuntime(nao_library)
+    rt.step(0.0, _lean(0.0, 30.0), [0, 0, 0])
+    t0 = time.perf_counter()
+    for k in range(2000):
+        rt.step(0.03 + 0.001 * k, _lean(0.0, 30.0), [0, 0, 0])
+    assert (time.perf_counter() - t0) / 2000 < 1e-3
+
+
+def test_the_closed_loop_at_the_simulation_rate_is_the_open_loop_playback(nao, nao_library):
+    """Fed at every simulation step with the scenario's own detector, the runtime in the loop gives the same fall
+    as playing its picked sequence open-loop (`simulate`, Python engine); at 100 Hz it picks the same fall."""
+    scen = scenario("push-front", angle_deg=90.0, after=1.0)
+    fine = FallLibrary(nao_library.robot, nao_library.joint_names, nao_library.falls, Detector(), scen.timestep)
+    result, rt = simulate_library(nao, scen, fine)
+    assert rt.fall.name == "left"
+    ref = simulate(nao, scen, rt.fall.sequence, engine="python")
+    assert result.start_time == pytest.approx(ref.start_time)
+    np.testing.assert_allclose(result.qpos, ref.qpos, atol=1e-9)
+    coarse, rt100 = simulate_library(nao, scen, nao_library)
+    assert rt100.fall.name == "left" and coarse.status == "ok"
+    assert coarse.trigger_time == pytest.approx(round(coarse.trigger_time / 0.01) * 0.01)  # on a control step
+
+
+def test_the_evaluation_pushes_every_direction_and_compares(nao, nao_library, tmp_path):
+    """Four directions: the library picks each direction's fall, its ratios to no reaction are the f* ratios, the
+    best single fall is the one with the highest median ratio, and the files are written."""
+    ev = evaluate_library(nao, nao_library, directions=4, strengths=(1.0,), floors=("hard",),
+                          base=scenario("push-front", after=1.5))
+    assert [c.picked for c in ev.cases] == ["front", "left", "back", "right"]
+    for c in ev.cases:
+        assert c.f_library > 0 and c.f_none > 0 and c.ratio(c.f_library) == pytest.approx(c.f_none / c.f_library)
+    medians = ev.summary["single_medians"]
+    assert ev.best_single == max(medians, key=medians.get)
+    lib_ratios = [c.ratio(c.f_library) for c in ev.cases]
+    assert ev.summary["library"]["min"] == pytest.approx(min(lib_ratios))
+    assert ev.summary["goal"]["met"] == (min(lib_ratios) >= 1.5 and float(np.median(lib_ratios)) >= 2.0)
+    files = write_evaluation(ev, tmp_path, {"test": True})
+    assert (tmp_path / "polar.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert json.loads((tmp_path / "evaluation.json").read_text())["best_single"] == ev.best_single
+    assert len(files) == 3
+
+
+class _Fake:
+    """A stand-in for NAOqi's ALProxy: records every call; `post` records asynchronous calls."""
+
+    def __init__(self, calls, name, replies=None):
+        self._calls, self._name, self._replies = calls, name, replies or {}
+        self.post = self
+
+    def __getattr__(self, method):
+        def call(*args):
+            self._calls.append((self._name, method, args))
+            reply = self._replies.get(method)
+            return reply(*args) if callable(reply) else reply
+        return call
+
+
+def test_the_naoqi_module_plays_the_library_s_timelines(nao_library, tmp_path):
+    """The generated module, run against fake ALMemory and ALMotion proxies fed a fall to the right: it disables
+    the fall manager, plays the right fall's stiffness and angle timelines exactly as the library's, and restores
+    the fall manager."""
+    path = tmp_path / "fall_library.py"
+    path.write_text(naoqi_module(nao_library, path.name))
+    namespace: dict = {"__name__": "fall_library"}
+    exec(compile(path.read_text(), str(path), "exec"), namespace)
+    assert namespace["LIBRARY"] == naoqi_library(nao_library)
+    samples = iter([[0.0, 0.0, 0.3, 0, 0, 0]] * 5 + [[0.1, 0.0, 0.3, 0.5, 0, 0], [0.3, 0.05, 0.3, 2.5, 0, 0]])
+    calls: list = []
+    memory = _Fake(calls, "ALMemory", {"getListData": lambda keys: next(samples)})
+    motion = _Fake(calls, "ALMotion", {"getFallManagerEnabled": True})
+    clock = iter(range(1000))
+    assert namespace["run"](memory, motion, clock=lambda: next(clock), sleep=lambda s: None) == "right"
+    seq = next(f for f in nao_library.falls if f.name == "right").sequence
+    expected = to_naoqi(seq)
+    motion_calls = [(m, a) for n, m, a in calls if n == "ALMotion"]
+    assert motion_calls[0] == ("getFallManagerEnabled", ()) and motion_calls[1] == ("setFallManagerEnabled", (False,))
+    assert motion_calls[2] == ("stiffnessInterpolation", (expected["stiffness"]["names"],
+                                                          expected["stiffness"]["stiffnessLists"],
+                                                          expected["stiffness"]["timeLists"]))
+    assert motion_calls[3] == ("angleInterpolation", (expected["names"], expected["angleLists"],
+                                                      expected["timeLists"], True))
+    assert motion_calls[-1] == ("setFallManagerEnabled", (True,))
+    assert all(a == (IMU_KEYS,) for n, m, a in calls if n == "ALMemory")
+
+
+def test_servo_tables_hold_each_fall_and_its_range(nao, nao_library, tmp_path):
+    kp = np.array([s.kp for s in nao.servos])
+    files = write_servo_tables(nao_library, kp, kp * 0.1, tmp_path, 0.01)
+    ranges = json.loads((tmp_path / "ranges.json").read_text())
+    assert [f["name"] for f in ranges["falls"]] == [f.name for f in nao_library.falls] and len(files) == 5
+    rows = (tmp_path / "front.csv").read_text().splitlines()
+    seq = nao_library.falls[0].sequence
+    assert len(rows) - 1 == len(np.arange(0.0, seq.times[-1] + 1e-12, 0.01))
+    first = rows[1].split(",")
+    assert float(first[1]) == pytest.approx(seq.targets[0, 0], abs=1e-5)
+
+
+def test_the_cli_builds_shows_exports_and_evaluates(tmp_path):
+    runner = CliRunner()
+    lib = tmp_path / "nao.json"
+    args = ["library", "build", "--robot", "nao", "-o", str(lib)]
+    for d in DIRECTIONS:
+        args += ["--design", f"{d}={CASE_STUDY / 'nao' / d / 'search'}"]
+    res = runner.invoke(cli, args)
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(cli, ["library", "show", str(lib)])
+    assert res.exit_code == 0 and "back" in res.output and "135 .. -135" in res.output
+    res = runner.invoke(cli, ["library", "export", str(lib), "--naoqi", str(tmp_path / "nao_falls.py"),
+                              "--table", str(tmp_path / "tables")])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "nao_falls.py").is_file() and (tmp_path / "tables" / "left.csv").is_file()
+    res = runner.invoke(cli, ["library", "evaluate", str(lib), "--directions", "2", "--strengths", "1",
+                              "--floors", "hard", "-o", str(tmp_path / "ev")])
+    assert res.exit_code == 0, res.output
+    assert "worst direction" in res.output and (tmp_path / "ev" / "polar.png").is_file()
+
+
+def test_a_library_missing_directions_warns_and_still_picks(nao, tmp_path):
+    """Two designs only: the library warns about the uncovered directions, and every direction still gets a fall."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        lib = build_library("nao", nao.joint_names, {d: CASE_STUDY / "nao" / d / "search" for d in ("front", "back")})
+    assert any("no fall covers" in str(w.message) for w in caught)
+    assert lib.pick(90.0).name in ("front", "back") and lib.pick(60.0).name == "front"
+
+
+def test_a_sequence_without_stiffness_plays_at_full_stiffness(nao, nao_library):
+    seq = nao_library.falls[0].sequence
+    plain = FallSequence("nao", seq.joint_names, seq.times, seq.targets)
+    lib = FallLibrary("nao", nao.joint_names, (LibraryFall("all", -180, 180, plain),))
+    rt = FallRuntime(lib)
+    rt.step(0.0, _lean(10.0, 40.0), [0, 0, 0])
+    cmd = rt.step(1.0, [1, 0, 0, 0], [0, 0, 0])
+    assert (cmd.stiffness == 1.0).all()
+    assert isinstance(nao_library.falls[0].sequence.stiffness, Stiffness)
