@@ -1,8 +1,9 @@
 """Regenerate the figures the README quotes, between its `<!-- NAME:start -->` / `<!-- NAME:end -->` markers:
 the demo's output (demo), the baseline falls (baselines), the floors (floors, from docs/floors.md), the time-step
-study (convergence, from docs/convergence.md) and retargeting with the floor in the IK (retarget_floor, from
-docs/retarget_floor.md). Run benchmarks/bench_floors.py, bench_convergence.py and bench_retarget_floor.py first when
-the model changed; the case study (examples/case_study.py) fills its own section.
+study (convergence, from docs/convergence.md), retargeting with the floor in the IK (retarget_floor, from
+docs/retarget_floor.md) and the fall libraries (library, from docs/library/summary.md). Run
+benchmarks/bench_floors.py, bench_convergence.py, bench_retarget_floor.py and bench_library.py first when the model
+changed; the case study (examples/case_study.py) fills its own section.
 
     python benchmarks/readme_figures.py [--skip-demo]
 """
@@ -69,6 +70,7 @@ def main() -> None:
     text = replace_block(text, "floors", table_of(ROOT / "docs" / "floors.md"))
     text = replace_block(text, "convergence", table_of(ROOT / "docs" / "convergence.md"))
     text = replace_block(text, "retarget_floor", table_of(ROOT / "docs" / "retarget_floor.md"))
+    text = replace_block(text, "library", table_of(ROOT / "docs" / "library" / "summary.md"))
     write_text_atomic(readme, text)
     print(f"updated {readme}")
 

@@ -1,0 +1,100 @@
+"""Benchmark: the fall library on NAO and H1, built from the case study's designs (docs/case_study/<robot>/*/search).
+
+For each robot: the runtime's cost per control step on one core (before a fall: the detector; during one: the
+playback), and a full `library evaluate` (36 directions x 3 strengths x 2 floors by default, the runtime in the
+simulated loop, against no reaction and each single fall) timed on this machine's cores. Writes
+docs/library/<robot>/ (evaluation.json, evaluation.md, polar.png) and docs/library/summary.md, which the README
+quotes through benchmarks/readme_figures.py.
+
+    python benchmarks/bench_library.py [--robots nao h1] [--directions 36] [--strengths 0.7 1 1.3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+from retarget.io import provenance, write_text_atomic
+from retarget.library.evaluate import STRENGTHS, evaluate_library
+from retarget.library.library import build_library, save_library
+from retarget.library.report import write_evaluation
+from retarget.library.runtime import FallRuntime
+from retarget.robots.model import load_robot
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs" / "library"
+TARGET_STEP_S = 1e-4  # the issue's: 0.1 ms per control step in Python on one core
+
+
+def step_cost(lib, n: int = 20000) -> tuple[float, float]:
+    """Seconds per `FallRuntime.step` before a fall (upright samples) and while one plays."""
+    rt = FallRuntime(lib)
+    upright, gyro = [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+    t0 = time.perf_counter()
+    for k in range(n):
+        rt.step(0.01 * k, upright, gyro)
+    before = (time.perf_counter() - t0) / n
+    a = math.radians(30.0)
+    lean = [math.cos(a / 2), 0.0, math.sin(a / 2), 0.0]
+    rt.step(0.0, lean, gyro)
+    t0 = time.perf_counter()
+    for k in range(n):
+        rt.step(rt.start + 3.0 * k / n, lean, gyro)
+    return before, (time.perf_counter() - t0) / n
+
+
+def _fmt(r: dict) -> str:
+    return " / ".join("—" if r[k] is None else f"{r[k]:.2f}" for k in ("min", "median", "max"))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robots", nargs="+", default=["nao", "h1"])
+    parser.add_argument("--directions", type=int, default=36)
+    parser.add_argument("--strengths", type=float, nargs="+", default=list(STRENGTHS))
+    parser.add_argument("--floors", nargs="+", default=["hard", "carpet"])
+    args = parser.parse_args()
+    rows = ["| robot | pushes scored | ratio with the library, min / median / max | best single fall: ratio min / "
+            "median / max | worst direction (median ratio) | valuable part on the floor | goal met | evaluate "
+            f"time ({os.cpu_count()} cores) | runtime step before / during a fall |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    for name in args.robots:
+        robot = load_robot(name)
+        designs = {d: ROOT / "docs" / "case_study" / name / d / "search" for d in ("front", "left", "back", "right")}
+        lib = build_library(name, robot.joint_names, designs)
+        save_library(lib, DOCS / name / "library.json")
+        before, during = step_cost(lib)
+        t0 = time.perf_counter()
+        ev = evaluate_library(robot, lib, directions=args.directions, strengths=args.strengths, floors=args.floors,
+                              progress=lambda done, n, robot=name: print(f"\r{robot}: {done} / {n} pushes", end="",
+                                                                         flush=True))
+        seconds = time.perf_counter() - t0
+        print()
+        write_evaluation(ev, DOCS / name, provenance(directions=args.directions, strengths=args.strengths,
+                                                      floors=args.floors, evaluate_seconds=seconds))
+        s = ev.summary
+        worst = s["worst_direction_deg"]
+        rows.append(f"| {name} | {s['scored']} / {s['cases']} | {_fmt(s['library'])} | {ev.best_single}: "
+                    f"{_fmt(s['best_single'])} | {worst:g} deg ({s['per_direction_median'][worst]:.2f}) | "
+                    f"{s['valuable_on_floor']} / {s['cases']} | {'yes' if s['goal']['met'] else '**no**'} | "
+                    f"{seconds:.0f} s | {before * 1e6:.1f} / {during * 1e6:.1f} µs (target < "
+                    f"{TARGET_STEP_S * 1e6:.0f}) |")
+        print(rows[-1])
+    text = "\n".join(["# Fall libraries, evaluated", "",
+                      "Written by `benchmarks/bench_library.py`: each robot's library holds the case study's four "
+                      f"designs; pushes from {args.directions} directions x strengths {args.strengths} x floors "
+                      f"{args.floors}, the runtime in the simulated loop; ratios f*(no reaction) / f* (goal: min >= "
+                      "1.5, median >= 2); the best single fall is the library fall with the highest median ratio "
+                      "when played whatever the direction. Runtime step: Python, one core.", "", *rows, "",
+                      *(f"- {n}: [evaluation]({n}/evaluation.md), ![{n} polar plot]({n}/polar.png)"
+                        for n in args.robots), ""])
+    write_text_atomic(DOCS / "summary.md", text)
+    print(text)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
