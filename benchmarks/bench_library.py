@@ -70,6 +70,7 @@ def main() -> None:
         before, during = step_cost(lib)
         t0 = time.perf_counter()
         ev = evaluate_library(robot, lib, directions=args.directions, strengths=args.strengths, floors=args.floors,
+                              workers=os.cpu_count() or 1,
                               progress=lambda done, n, robot=name: print(f"\r{robot}: {done} / {n} pushes", end="",
                                                                          flush=True))
         seconds = time.perf_counter() - t0

@@ -182,6 +182,13 @@ def test_the_evaluation_pushes_every_direction_and_compares(nao, nao_library, tm
     assert len(files) == 3
 
 
+def test_workers_share_the_pushes_and_give_the_same_numbers(nao, nao_library):
+    base = scenario("push-front", after=1.0)
+    one = evaluate_library(nao, nao_library, directions=2, strengths=(1.0,), floors=("hard",), base=base)
+    two = evaluate_library(nao, nao_library, directions=2, strengths=(1.0,), floors=("hard",), base=base, workers=2)
+    assert one.cases == two.cases and one.summary == two.summary
+
+
 class _Fake:
     """A stand-in for NAOqi's ALProxy: records every call; `post` records asynchronous calls."""
 

@@ -95,9 +95,11 @@ def _show(lib) -> None:
               help="Push strengths, multiples of --push-speed (comma-separated).")
 @click.option("--push-speed", type=FINITE, default=1.0, show_default=True, help="Push strength (m/s) at 1.0.")
 @click.option("--floors", default="hard,carpet", show_default=True, help="Floor types (comma-separated).")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Processes sharing the pushes (default: one per core).")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/library-evaluation",
               show_default=True)
-def evaluate(path, directions, strengths, push_speed, floors, output):
+def evaluate(path, directions, strengths, push_speed, floors, workers, output):
     """Push the robot from every direction with the library in the loop, with no reaction and with each single
     fall; write evaluation.json, evaluation.md and polar.png."""
     from tqdm import tqdm
@@ -123,13 +125,15 @@ def evaluate(path, directions, strengths, push_speed, floors, output):
         raise RetargetError(f"unknown floor {bad[0]!r}", where="--floors", fix=f"use {', '.join(FLOORS)}")
     lib = load_library(path)
     robot = load_robot(lib.robot)
+    import os
+
     total = directions * len(scales) * len(floor_list)
     with tqdm(total=total, unit="push", disable=None) as bar:
         ev = evaluate_library(robot, lib, directions=directions, strengths=scales, floors=floor_list,
-                              base=scenario("push-front", speed=push_speed),
+                              base=scenario("push-front", speed=push_speed), workers=workers or os.cpu_count() or 1,
                               progress=lambda done, n: bar.update(done - bar.n))
     prov = command_provenance({"library": path}, directions=directions, strengths=scales, push_speed=push_speed,
-                              floors=floor_list)
+                              floors=floor_list, workers=workers)
     for line in summary_lines(ev):
         click.echo(line)
     write_evaluation(ev, output, prov)

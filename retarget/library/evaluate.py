@@ -9,8 +9,10 @@ strengths are multiples of the scenario's push speed.
 
 from __future__ import annotations
 
+import multiprocessing
 import statistics
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -28,7 +30,7 @@ GOAL_MIN_RATIO, GOAL_MEDIAN_RATIO = 1.5, 2.0
 
 @dataclass(frozen=True)
 class Case:
-    """One push of the evaluation and its damage: direction (deg), strength (x push speed), floor; the fall the
+    """One push of the evaluation and its damage: direction (deg), strength (the push's speed, m/s), floor; the fall the
     library picked and the tilt direction it measured (deg); f* with the library, with no reaction and with each
     single fall (name → f*); valuable parts on the floor with the library. f* is None where that fall was not
     scored (the robot did not fall, or the simulation diverged)."""
@@ -68,30 +70,50 @@ def _f(report) -> float | None:
 
 def evaluate_library(robot: Robot, library: FallLibrary, *, directions: int = 36,
                      strengths: Sequence[float] = STRENGTHS, floors: Sequence[str] = ("hard", "carpet"),
-                     base: Scenario | None = None, nthread: int | None = None,
+                     base: Scenario | None = None, workers: int = 1,
                      progress: Callable[[int, int], None] | None = None) -> Evaluation:
     """Evaluate `library` on `robot` (module doc); `base` gives the push's speed, timing and the simulated span
-    (default `push-front`); `progress(done, total)` after each case."""
+    (default `push-front`); the pushes are shared among `workers` processes (the closed loop steps in Python, so
+    threads would not run it in parallel); `progress(done, total)` after each push. The same inputs give the same
+    numbers whatever the number of workers."""
     base = base or scenario("push-front")
     grid = [(360.0 * k / directions, s, fl) for fl in floors for s in strengths for k in range(directions)]
     scens = [replace(base, floor=fl, friction=None, push=replace(base.push, angle_deg=a, speed=base.push.speed * s))
              for a, s, fl in grid]
-    names = [f.name for f in library.falls]
-    singles = [f.sequence for f in library.falls]
-    cases = []
-    for k, ((a, s, fl), scen) in enumerate(zip(grid, scens)):
-        pre = run_to_trigger(robot, scen)  # the scenario's own detector, as `simulate` plays a sequence
-        (none,), alone = simulate_jobs(robot, [(replace(scen, reaction="hold"), pre, [None]), (scen, pre, singles)],
-                                       nthread=nthread)
-        result, runtime = simulate_library(robot, scen, library)
-        lib_report = score(result, robot)
-        cases.append(Case(a, s, fl, runtime.fall.name if runtime.fall else None, runtime.direction_deg,
-                          _f(lib_report), _f(score(none, robot)),
-                          {n: _f(score(r, robot)) for n, r in zip(names, alone)},
-                          tuple(c.part for c in lib_report.valuable_contacts)))
-        if progress:
-            progress(k + 1, len(grid))
-    return summarize(robot.name, cases, names)
+    cases: list[Case | None] = [None] * len(grid)
+    if workers <= 1:
+        for k, scen in enumerate(scens):
+            cases[k] = evaluate_case(robot, library, scen)
+            if progress:
+                progress(k + 1, len(grid))
+    else:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {pool.submit(_case_in_worker, str(robot.folder), library, scen): k
+                       for k, scen in enumerate(scens)}
+            for done, future in enumerate(as_completed(futures), 1):
+                cases[futures[future]] = future.result()
+                if progress:
+                    progress(done, len(grid))
+    return summarize(robot.name, cases, [f.name for f in library.falls])
+
+
+def evaluate_case(robot: Robot, library: FallLibrary, scen: Scenario) -> Case:
+    """One push (`scen`, a turned `push-front`) scored with the library, with no reaction and with each fall alone."""
+    pre = run_to_trigger(robot, scen)  # the scenario's own detector, as `simulate` plays a sequence
+    (none,), alone = simulate_jobs(robot, [(replace(scen, reaction="hold"), pre, [None]),
+                                           (scen, pre, [f.sequence for f in library.falls])], nthread=1)
+    result, runtime = simulate_library(robot, scen, library)
+    lib_report = score(result, robot)
+    return Case(scen.push.angle_deg, scen.push.speed, scen.floor, runtime.fall.name if runtime.fall else None,
+                runtime.direction_deg, _f(lib_report), _f(score(none, robot)),
+                {f.name: _f(score(r, robot)) for f, r in zip(library.falls, alone)},
+                tuple(c.part for c in lib_report.valuable_contacts))
+
+
+def _case_in_worker(robot_folder: str, library: FallLibrary, scen: Scenario) -> Case:
+    from retarget.robots.model import load_robot
+
+    return evaluate_case(load_robot(robot_folder), library, scen)
 
 
 def _range(values: list[float]) -> dict:
