@@ -20,7 +20,7 @@ from retarget.sim.scenarios import scenario
 ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "retarget"
 # each stage may import the stages to its left (and the shared top-level modules)
-ORDER = ["mocap", "robots", "retargeting", "sim", "damage", "tracking", "reports", "design", "library", "cli"]
+ORDER = ["mocap", "robots", "retargeting", "sim", "damage", "tracking", "reports", "library", "design", "cli"]
 SHARED = {"conventions", "detector", "errors", "io", "data"}
 # tracking measures video and is compared with the simulator only by the CLI: it must not need sim, damage or IK
 FORBIDDEN = {"tracking": {"sim", "damage", "retargeting", "design", "robots"}}

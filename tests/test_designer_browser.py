@@ -170,3 +170,36 @@ def test_page_without_its_token_says_how_to_open_it(browser, tmp_path):
         _wait(browser, lambda d: "token" in d.find_element(By.ID, "message").text)
         assert "retarget design" in browser.find_element(By.ID, "message").text
         assert browser.find_element(By.ID, "status").text == "could not start"
+
+
+def test_the_library_panel_switches_falls_and_replaces_one(browser, tmp_path):
+    """A designer started on a fall library shows its falls; choosing one and opening it loads its keyframes,
+    and "Replace in library" writes the design back into the file."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import Select
+
+    from retarget.design import session as designer
+    from retarget.library.library import build_library, load_library, save_library
+    from retarget.robots.model import load_robot
+    from retarget.sim.scenarios import scenario
+
+    nao = load_robot("nao")
+    root = ARTIFACTS.parent / "docs" / "case_study" / "nao"
+    path = save_library(build_library("nao", nao.joint_names, {d: root / d / "search" for d in
+                                                               ("front", "left", "back", "right")}),
+                        tmp_path / "lib.json")
+    s = designer.new_session(nao, load_library(path).falls[0].sequence, scenario("push-front"), tmp_path / "out")
+    designer.open_library(s, path)
+    with running(s) as base:
+        browser.get(page_url(base))
+        _wait(browser, lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "1")
+        assert browser.find_element(By.ID, "library").is_displayed()
+        assert [o.get_attribute("value") for o in Select(browser.find_element(By.ID, "library-fall")).options] == \
+            ["front", "left", "back", "right"]
+        Select(browser.find_element(By.ID, "library-fall")).select_by_value("left")
+        browser.find_element(By.ID, "library-open").click()
+        _wait(browser, lambda d: "designing left" in d.find_element(By.ID, "library-status").text)
+        assert call(base, "GET", "/api/design")[1]["scenario"]["name"] == "push-left"
+        browser.find_element(By.ID, "library-replace").click()
+        _wait(browser, lambda d: "library updated" in d.find_element(By.ID, "status").text)
+    assert load_library(path).falls[1].source["edited_with"] == "retarget design"

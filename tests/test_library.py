@@ -282,3 +282,60 @@ def test_a_sequence_without_stiffness_plays_at_full_stiffness(nao, nao_library):
     cmd = rt.step(1.0, [1, 0, 0, 0], [0, 0, 0])
     assert (cmd.stiffness == 1.0).all()
     assert isinstance(nao_library.falls[0].sequence.stiffness, Stiffness)
+
+
+def test_the_designer_opens_a_library_switches_falls_and_replaces_one(nao, nao_library, tmp_path):
+    """Through the designer's API: the library's falls are listed, opening one loads its keyframes and its push,
+    an edited design replaces that fall in the file (the others untouched), and a fall it lacks is refused."""
+    from designer_fixtures import call, running
+
+    from retarget.design import session as designer
+
+    path = save_library(nao_library, tmp_path / "lib.json")
+    session = designer.new_session(nao, nao_library.falls[0].sequence, scenario("push-front"), tmp_path / "out")
+    designer.open_library(session, path)
+    with running(session) as base:
+        status, lib = call(base, "GET", "/api/library")
+        assert status == 200 and [f["name"] for f in lib["falls"]] == ["front", "left", "back", "right"]
+        assert lib["current"] == "front"
+        status, d = call(base, "POST", "/api/library/open", {"name": "back"})
+        left_before = load_library(path).falls[1].sequence
+        back = load_library(path).falls[2].sequence
+        assert status == 200 and d["scenario"]["name"] == "push-back"
+        np.testing.assert_allclose(d["targets"], back.targets, atol=1e-9)
+        d["targets"][-1][nao.index("LKneePitch")] = 1.2
+        assert call(base, "PUT", "/api/design", {"times": d["times"], "targets": d["targets"]})[0] == 200
+        status, r = call(base, "POST", "/api/library/replace", {})
+        assert status == 200 and r["path"] == str(path.resolve())
+        status, err = call(base, "POST", "/api/library/open", {"name": "up"})
+        assert status == 400 and "front, left, back, right" in err["error"]
+    after = load_library(path)
+    assert after.falls[2].sequence.targets[-1][nao.index("LKneePitch")] == pytest.approx(1.2)
+    assert after.falls[2].source["edited_with"] == "retarget design"
+    np.testing.assert_array_equal(after.falls[1].sequence.targets, left_before.targets)
+
+
+def test_retarget_design_opens_a_library_file(tmp_path, nao_library, monkeypatch):
+    """`retarget design LIBRARY.json --fall left` opens that fall before serving; an unknown fall is refused."""
+    path = save_library(nao_library, tmp_path / "lib.json")
+    served = {}
+
+    def fake_server(session, port):
+        served["fall"] = session.library_fall
+
+        class Stop:
+            url = "http://127.0.0.1:0/"
+
+            def serve_forever(self):
+                raise KeyboardInterrupt
+
+            def server_close(self):
+                pass
+        return Stop()
+
+    monkeypatch.setattr("retarget.design.webapp.make_server", fake_server)
+    res = CliRunner().invoke(cli, ["design", str(path), "--fall", "left", "-o", str(tmp_path / "out")])
+    assert res.exit_code == 0, res.output
+    assert served["fall"] == "left" and "designing left" in res.output
+    res = CliRunner().invoke(cli, ["design", str(path), "--fall", "up", "-o", str(tmp_path / "out")])
+    assert res.exit_code == 2 and "no fall 'up'" in res.output

@@ -17,11 +17,15 @@ from retarget.cli.group import cli
 @scenario_options
 @click.option("--port", type=click.IntRange(0, 65535), default=8765, show_default=True,
               help="Local port (0: any free port).")
+@click.option("--fall", "library_fall", default=None,
+              help="With a library file: the fall to open first (default its first; the page switches between them).")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/design", show_default=True,
               help="Folder for saved sequences, exports and optimizer runs.")
-def design(fall, robot_name, scenario_name, push_speed, timestep, after, floor, friction, port, output):
+def design(fall, robot_name, scenario_name, push_speed, timestep, after, floor, friction, port, library_fall,
+           output):
     """The interactive fall designer: a local web app (127.0.0.1 only, works offline) to edit the keyframes of
-    FALL (a sequence file, or a BVH file whose first fall is retargeted), run the fall and see its damage.
+    FALL (a sequence file, a BVH file whose first fall is retargeted, or a fall library whose falls it opens one
+    by one and can replace), run the fall and see its damage.
     It answers only its own page: open the address it prints, whose ?token= is new each time."""
     from retarget.design import session as designer
     from retarget.design.webapp import make_server
@@ -29,7 +33,11 @@ def design(fall, robot_name, scenario_name, push_speed, timestep, after, floor, 
     from retarget.robots.model import load_robot
 
     scen = make_scenario(scenario_name, push_speed, timestep, friction, floor, after)
-    if Path(fall).suffix.lower() == ".bvh":
+    library = _library(fall)
+    if library is not None:
+        robot = load_robot(robot_name or library.robot)
+        seq = library.falls[0].sequence
+    elif Path(fall).suffix.lower() == ".bvh":
         from retarget.retargeting.pipeline import retarget_file
 
         robot = load_robot(robot_name or "nao")
@@ -40,6 +48,10 @@ def design(fall, robot_name, scenario_name, push_speed, timestep, after, floor, 
         seq = load_sequence(fall)
     check_sequence(seq, robot, scen, fall)
     session = designer.new_session(robot, with_warnings(seq), scen, output)
+    if library is not None:
+        designer.open_library(session, fall, library_fall)
+        click.echo(f"library {fall}: falls {', '.join(f.name for f in library.falls)}; designing "
+                   f"{session.library_fall} (the page's Library panel switches falls and replaces one)")
     try:
         server = make_server(session, port)
     except OSError as exc:
@@ -55,3 +67,18 @@ def design(fall, robot_name, scenario_name, push_speed, timestep, after, floor, 
         click.echo("stopped")
     finally:
         server.server_close()
+
+
+def _library(path: str):
+    """The fall library in `path`, or None when the file is not one (a sequence or a BVH file)."""
+    import json
+
+    from retarget.library.library import LIBRARY_FORMAT, library_from_dict
+
+    if Path(path).suffix.lower() != ".json":
+        return None
+    try:
+        d = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None  # the sequence reader names what is wrong
+    return library_from_dict(d, Path(path)) if isinstance(d, dict) and d.get("format") == LIBRARY_FORMAT else None

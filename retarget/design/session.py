@@ -21,6 +21,7 @@ from retarget.damage.evaluate import evaluate_named
 from retarget.damage.measures import MEASURES
 from retarget.damage.report import DamageReport
 from retarget.errors import RetargetError
+from retarget.library.library import load_library, replace_fall, save_library
 from retarget.retargeting.sequence import (
     FallSequence,
     export_sequence,
@@ -58,6 +59,8 @@ class Session:
     baselines: dict = field(default_factory=dict)  # scenario key -> no-reaction summary
     optimizer: dict = field(default_factory=lambda: {"state": "idle"})
     lock: threading.RLock = field(default_factory=threading.RLock)
+    library: Path | None = None  # a fall library file being edited (`open_library`)
+    library_fall: str | None = None  # the library's fall being designed
 
 
 def new_session(robot: Robot, seq: FallSequence, scen: Scenario, out: str | Path) -> Session:
@@ -290,6 +293,53 @@ def export(s: Session, name: str) -> Path:
     """Export as CSV (.csv) or a NAOqi timeline (.naoqi.json) in the output folder."""
     with s.lock:
         return export_sequence(current_sequence(s), _out_file(s, name, (".csv", ".naoqi.json")))
+
+
+def open_library(s: Session, path: str | Path, fall: str | None = None) -> None:
+    """Design the falls of a library file: load its fall `fall` (default its first) into the session."""
+    lib = load_library(path)
+    if lib.robot != s.robot.name:
+        raise RetargetError(f"the library is for robot {lib.robot!r}, not {s.robot.name!r}", file=path,
+                            fix=f"start the designer with --robot {lib.robot}")
+    with s.lock:
+        s.library = Path(path)
+    open_library_fall(s, fall or lib.falls[0].name)
+
+
+def library_status(s: Session) -> dict[str, Any]:
+    """The library being designed: its file, its falls (name, direction range) and the one open; {} if none."""
+    if s.library is None:
+        return {}
+    lib = load_library(s.library)
+    return {"file": str(s.library.resolve()), "current": s.library_fall,
+            "falls": [{"name": f.name, "from_deg": f.from_deg, "to_deg": f.to_deg} for f in lib.falls]}
+
+
+def open_library_fall(s: Session, name: str) -> None:
+    """Load one of the library's falls; for a fall named after a direction, switch to that push's scenario."""
+    if s.library is None:
+        raise RetargetError("no library is open", fix="start the designer on a library file")
+    lib = load_library(s.library)
+    fall = next((f for f in lib.falls if f.name == name), None)
+    if fall is None:
+        raise RetargetError(f"the library has no fall {name!r}", file=s.library, where="name",
+                            fix=f"use one of {', '.join(f.name for f in lib.falls)}")
+    load(s, fall.sequence)
+    with s.lock:
+        s.library_fall = name
+        if f"push-{name}" in SCENARIOS:
+            s.scen = scenario(f"push-{name}", speed=s.scen.push.speed if s.scen.push else None,
+                              friction=s.scen.friction, floor=s.scen.floor, after=s.scen.after,
+                              timestep=s.scen.timestep)
+
+
+def replace_in_library(s: Session) -> Path:
+    """Write the design into the library file in place of the open fall (atomically); returns the file."""
+    if s.library is None or s.library_fall is None:
+        raise RetargetError("no library fall is open", fix="start the designer on a library file")
+    with s.lock:
+        lib = replace_fall(load_library(s.library), s.library_fall, current_sequence(s))
+        return save_library(lib, s.library)
 
 
 def load(s: Session, seq: FallSequence) -> None:

@@ -16,6 +16,9 @@ bug 500 (the details in the server's terminal only), and the server keeps runnin
 - POST /api/load               {"name": "x.json" | "x.bvh", "text": file contents}: start from a file
 - POST /api/optimize           {"budget": N}: hand the design to the optimizer (background)
 - GET  /api/optimize           its progress; POST /api/optimize/take loads its best fall
+- GET  /api/library            the fall library being designed (file, falls and their ranges, the open one); {}
+- POST /api/library/open       {"name": fall}: design that fall of the library (its push scenario too)
+- POST /api/library/replace    write the design into the library file in place of the open fall
 
 Who may talk to it. Listening on 127.0.0.1 keeps other machines out, not the web pages the user visits: any
 of them can send requests to 127.0.0.1, and one whose own name resolves to 127.0.0.1 (DNS rebinding) can read
@@ -281,6 +284,10 @@ def _routes(s: designer.Session) -> dict[tuple[str, str], Callable[[dict], Any]]
         designer.take_optimized(s)
         return design(b)
 
+    def open_fall(b: dict) -> dict:
+        designer.open_library_fall(s, _text(b, "name", max_len=MAX_NAME))
+        return design(b)
+
     def out_file(b: dict) -> str:
         return _text(b, "name", max_len=MAX_NAME)
 
@@ -298,6 +305,9 @@ def _routes(s: designer.Session) -> dict[tuple[str, str], Callable[[dict], Any]]
         ("POST", "/api/optimize"): start_opt,
         ("GET", "/api/optimize"): lambda _: designer.optimizer_status(s),
         ("POST", "/api/optimize/take"): take,
+        ("GET", "/api/library"): lambda _: designer.library_status(s),
+        ("POST", "/api/library/open"): open_fall,
+        ("POST", "/api/library/replace"): lambda _: {"path": str(designer.replace_in_library(s).resolve())},
     }
 
 

@@ -156,6 +156,17 @@ def _warn_coverage(lib: FallLibrary, file: str | Path | None) -> None:
              + "; the first listed wins", file=file, where="falls", fix="make the ranges meet without overlap")
 
 
+def replace_fall(lib: FallLibrary, name: str, seq: FallSequence) -> FallLibrary:
+    """The library with fall `name`'s sequence replaced by `seq` (its range kept, its source marked edited)."""
+    if name not in [f.name for f in lib.falls]:
+        raise RetargetError(f"the library has no fall {name!r}", where="falls",
+                            fix=f"use one of {', '.join(f.name for f in lib.falls)}")
+    seq = _in_order(seq, lib.joint_names, None)
+    falls = tuple(replace(f, sequence=seq, source={**f.source, "edited_with": "retarget design"})
+                  if f.name == name else f for f in lib.falls)
+    return replace(lib, falls=falls)
+
+
 def save_library(lib: FallLibrary, path: str | Path) -> Path:
     """Write the library as JSON (atomically)."""
     return write_json_atomic(path, library_to_dict(lib))

@@ -401,6 +401,36 @@ async function optimize() {
   await poll();
 }
 
+// ---------- fall library ----------
+async function showLibrary() {
+  const lib = await api("GET", "/api/library");
+  if (!lib.falls) return;
+  $("library").hidden = false;
+  const sel = $("library-fall");
+  sel.replaceChildren(...lib.falls.map((f) => {
+    const o = document.createElement("option");
+    o.value = f.name;
+    o.textContent = `${f.name} (${f.from_deg}° .. ${f.to_deg}°)`;
+    return o;
+  }));
+  sel.value = lib.current;
+  $("library-status").textContent = `designing ${lib.current} of ${lib.file}`;
+}
+
+async function openLibraryFall() {
+  const d = await api("POST", "/api/library/open", { name: $("library-fall").value });
+  st.sel = 0;
+  applyDesign(d);
+  await showLibrary();
+  setStatus(`library fall ${$("library-fall").value} loaded: run it to see its damage`);
+}
+
+async function replaceInLibrary() {
+  const r = await api("POST", "/api/library/replace", {});
+  message(`the library's ${$("library-fall").value} fall is replaced: ${r.path}`, "info");
+  setStatus("library updated");
+}
+
 // ---------- start ----------
 async function init() {
   st.robot = await api("GET", "/api/robot");
@@ -448,6 +478,9 @@ async function init() {
     applyDesign(await api("POST", "/api/optimize/take", {}));
     message("the optimized fall is loaded: run it to see its damage", "info");
   }));
+  $("library-open").addEventListener("click", () => guarded(openLibraryFall));
+  $("library-replace").addEventListener("click", () => guarded(replaceInLibrary));
+  await showLibrary();
   setStatus("ready: edit a keyframe, then run the fall");
   document.body.dataset.ready = "1";
 }
