@@ -58,10 +58,11 @@ def main() -> None:
     parser.add_argument("--strengths", type=float, nargs="+", default=list(STRENGTHS))
     parser.add_argument("--floors", nargs="+", default=["hard", "carpet"])
     args = parser.parse_args()
-    rows = ["| robot | pushes scored | ratio with the library, min / median / max | best single fall: ratio min / "
-            "median / max | worst direction (median ratio) | valuable part on the floor | goal met | evaluate "
+    rows = ["| robot | pushes scored | ratio with the library, min / median / max | interpolating between neighbours "
+            "instead | best single fall: ratio min / median / max | worst direction (median ratio) | valuable part on "
+            "the floor | goal met | evaluate "
             f"time ({os.cpu_count()} cores) | runtime step before / during a fall |",
-            "|---|---|---|---|---|---|---|---|---|"]
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for name in args.robots:
         robot = load_robot(name)
         designs = {d: ROOT / "docs" / "case_study" / name / d / "search" for d in ("front", "left", "back", "right")}
@@ -79,7 +80,8 @@ def main() -> None:
                                                       floors=args.floors, evaluate_seconds=seconds))
         s = ev.summary
         worst = s["worst_direction_deg"]
-        rows.append(f"| {name} | {s['scored']} / {s['cases']} | {_fmt(s['library'])} | {ev.best_single}: "
+        rows.append(f"| {name} | {s['scored']} / {s['cases']} | {_fmt(s['library'])} | {_fmt(s['other_mode'])} | "
+                    f"{ev.best_single}: "
                     f"{_fmt(s['best_single'])} | {worst:g} deg ({s['per_direction_median'][worst]:.2f}) | "
                     f"{s['valuable_on_floor']} / {s['cases']} | {'yes' if s['goal']['met'] else '**no**'} | "
                     f"{seconds:.0f} s | {before * 1e6:.1f} / {during * 1e6:.1f} µs (target < "

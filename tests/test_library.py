@@ -339,3 +339,26 @@ def test_retarget_design_opens_a_library_file(tmp_path, nao_library, monkeypatch
     assert served["fall"] == "left" and "designing left" in res.output
     res = CliRunner().invoke(cli, ["design", str(path), "--fall", "up", "-o", str(tmp_path / "out")])
     assert res.exit_code == 2 and "no fall 'up'" in res.output
+
+
+def test_a_blending_library_interpolates_between_the_falls_around_the_direction(nao_library, tmp_path):
+    """Between two range middles the weight grows linearly with the angle; the runtime's command is that mix of
+    the two falls at the same time since the start; the NAOqi export, which plays one fall, refuses it."""
+    from dataclasses import replace
+
+    lib = replace(nao_library, blend=True)
+    assert [(a.name, b.name, round(w, 6)) for a, b, w in map(lib.neighbours, (0.0, 30.0, 135.0, -30.0))] == \
+        [("front", "left", 0.0), ("front", "left", 0.333333), ("left", "back", 0.5), ("right", "front", 0.666667)]
+    rt = FallRuntime(lib)
+    rt.step(0.0, _lean(30.0, 25.0), [0, 0, 0])
+    fall = {f.name: f.sequence for f in lib.falls}
+    u = 0.37
+    cmd = rt.step(rt.start + u, [1, 0, 0, 0], [0, 0, 0])
+    w = 1 / 3
+    np.testing.assert_allclose(cmd.targets, (1 - w) * fall["front"].sample([u])[0] + w * fall["left"].sample([u])[0],
+                               atol=1e-9)
+    assert cmd.fall == "front"
+    path = save_library(lib, tmp_path / "blend.json")
+    assert load_library(path).blend
+    res = CliRunner().invoke(cli, ["library", "export", str(path), "--naoqi", str(tmp_path / "m.py")])
+    assert res.exit_code == 2 and "interpolates" in res.output and not (tmp_path / "m.py").exists()

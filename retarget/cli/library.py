@@ -27,8 +27,11 @@ def library() -> None:
               help="Design the directions not given (retarget optimize with its defaults and --budget).")
 @click.option("--budget", type=click.IntRange(min=1), default=300, show_default=True,
               help="Candidate evaluations per missing direction.")
+@click.option("--blend/--no-blend", default=False, show_default=True,
+              help="The runtime interpolates between the two falls around the measured direction instead of picking "
+                   "one (evaluate measures both).")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default="out/library.json", show_default=True)
-def build(robot_name, designs, design_missing, budget, output):
+def build(robot_name, designs, design_missing, budget, blend, output):
     """Assemble a fall library (retarget-library/1) from one design per direction."""
     from retarget.errors import RetargetError
     from retarget.library.library import build_library, save_library
@@ -59,7 +62,7 @@ def build(robot_name, designs, design_missing, budget, output):
     if not given:
         raise RetargetError("no designs given", where="--design",
                             fix="give --design DIRECTION=PATH for each direction, or --design-missing")
-    lib = build_library(robot.name, robot.joint_names, given)
+    lib = build_library(robot.name, robot.joint_names, given, blend=blend)
     save_library(lib, output)
     _show(lib)
     click.echo(f"wrote {output}")
@@ -76,7 +79,8 @@ def show(path):
 
 def _show(lib) -> None:
     d = lib.detector
-    click.echo(f"{lib.robot}: {len(lib.falls)} falls; detector: tilt >= {d.tilt_deg:g} deg, or >= "
+    mode = "interpolates between the two falls around the direction" if lib.blend else "picks one fall"
+    click.echo(f"{lib.robot}: {len(lib.falls)} falls, the runtime {mode}; detector: tilt >= {d.tilt_deg:g} deg, or >= "
                f"{d.min_tilt_deg:g} deg while turning >= {d.rate:g} rad/s, latency {d.latency * 1000:g} ms; "
                f"control period {lib.control_period_s * 1000:g} ms")
     for f in lib.falls:
@@ -165,6 +169,10 @@ def export(path, naoqi, table, dt):
         if lib.robot != "nao":
             raise RetargetError(f"the NAOqi module is for the NAO, not {lib.robot!r}", where="--naoqi",
                                 fix="use --table for other robots")
+        if lib.blend:
+            raise RetargetError("the NAOqi module plays one fall's timelines; this library interpolates between "
+                                "falls", file=path, where="blend",
+                                fix="build the library without --blend for the NAO (evaluate says which is better)")
         click.echo(f"wrote {write_naoqi_module(lib, naoqi)}")
     if table:
         step = dt or lib.control_period_s

@@ -1,7 +1,9 @@
 """A fall library over every direction: the robot pushed from `directions` directions at each push strength on
-each floor, once with the library in the loop (`simulate_library`), once with no reaction, and once with each of
-the library's falls played alone whatever the direction (the best of them is "the best single sequence": the one
-with the highest median ratio). Ratios are f*(no reaction) / f* (above 1: less damage than not reacting).
+each floor, with the library in the loop (`simulate_library`) both picking one fall and interpolating between the
+two around the direction (`FallLibrary.blend`), once with no reaction, and once with each of the library's falls
+played alone whatever the direction (the best of them is "the best single sequence": the one with the highest
+median ratio). Ratios are f*(no reaction) / f* (above 1: less damage than not reacting); "library" is the
+library's own mode, and the summary says whether the other measures better.
 
 The pushes are `push-front` turned by the direction (deg, counter-clockwise: 0 falls front, 90 left, 180 back); the
 strengths are multiples of the scenario's push speed.
@@ -31,9 +33,9 @@ GOAL_MIN_RATIO, GOAL_MEDIAN_RATIO = 1.5, 2.0
 @dataclass(frozen=True)
 class Case:
     """One push of the evaluation and its damage: direction (deg), strength (the push's speed, m/s), floor; the fall the
-    library picked and the tilt direction it measured (deg); f* with the library, with no reaction and with each
-    single fall (name → f*); valuable parts on the floor with the library. f* is None where that fall was not
-    scored (the robot did not fall, or the simulation diverged)."""
+    library picked and the tilt direction it measured (deg); f* with the library in its own mode and in the other
+    (picking / interpolating), with no reaction and with each single fall (name → f*); valuable parts on the floor
+    with the library. f* is None where that fall was not scored (the robot did not fall, or it diverged)."""
 
     direction_deg: float
     strength: float
@@ -41,6 +43,7 @@ class Case:
     picked: str | None
     measured_deg: float | None
     f_library: float | None
+    f_other_mode: float | None
     f_none: float | None
     f_single: dict[str, float | None]
     library_valuable: tuple[str, ...]
@@ -94,7 +97,7 @@ def evaluate_library(robot: Robot, library: FallLibrary, *, directions: int = 36
                 cases[futures[future]] = future.result()
                 if progress:
                     progress(done, len(grid))
-    return summarize(robot.name, cases, [f.name for f in library.falls])
+    return summarize(robot.name, cases, [f.name for f in library.falls], library.blend)
 
 
 def evaluate_case(robot: Robot, library: FallLibrary, scen: Scenario) -> Case:
@@ -104,8 +107,9 @@ def evaluate_case(robot: Robot, library: FallLibrary, scen: Scenario) -> Case:
                                            (scen, pre, [f.sequence for f in library.falls])], nthread=1)
     result, runtime = simulate_library(robot, scen, library)
     lib_report = score(result, robot)
+    other, _ = simulate_library(robot, scen, replace(library, blend=not library.blend))
     return Case(scen.push.angle_deg, scen.push.speed, scen.floor, runtime.fall.name if runtime.fall else None,
-                runtime.direction_deg, _f(lib_report), _f(score(none, robot)),
+                runtime.direction_deg, _f(lib_report), _f(score(other, robot)), _f(score(none, robot)),
                 {f.name: _f(score(r, robot)) for f, r in zip(library.falls, alone)},
                 tuple(c.part for c in lib_report.valuable_contacts))
 
@@ -121,8 +125,8 @@ def _range(values: list[float]) -> dict:
             else {"min": None, "median": None, "max": None})
 
 
-def summarize(robot: str, cases: list[Case], names: list[str]) -> Evaluation:
-    """The summary of evaluated cases (see `Evaluation`)."""
+def summarize(robot: str, cases: list[Case], names: list[str], blend: bool = False) -> Evaluation:
+    """The summary of evaluated cases (see `Evaluation`) of a library that picks (`blend` False) or interpolates."""
     single_median = {n: _range([r for c in cases if (r := c.ratio(c.f_single[n])) is not None])["median"]
                      for n in names}
     best = max(names, key=lambda n: -np.inf if single_median[n] is None else single_median[n])
@@ -133,8 +137,12 @@ def summarize(robot: str, cases: list[Case], names: list[str]) -> Evaluation:
             by_dir.setdefault(c.direction_deg, []).append(r)
     per_dir = {d: statistics.median(v) for d, v in sorted(by_dir.items())}
     worst = min(per_dir, key=per_dir.get) if per_dir else None
-    summary = {"library": _range(lib), "best_single": _range([r for c in cases if (r := c.ratio(c.f_single[best]))
-                                                             is not None]),
+    other = _range([r for c in cases if (r := c.ratio(c.f_other_mode)) is not None])
+    single = _range([r for c in cases if (r := c.ratio(c.f_single[best])) is not None])
+    mode, other_mode = ("interpolate", "pick") if blend else ("pick", "interpolate")
+    summary = {"mode": mode, "library": _range(lib), "other_mode": {"mode": other_mode, **other},
+               "other_mode_better": bool(lib) and other["median"] is not None
+               and other["median"] > statistics.median(lib), "best_single": single,
                "single_medians": single_median, "per_direction_median": per_dir, "worst_direction_deg": worst,
                "scored": len(lib), "cases": len(cases),
                "valuable_on_floor": sum(1 for c in cases if c.library_valuable),

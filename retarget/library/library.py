@@ -61,7 +61,9 @@ class LibraryFall:
 
 @dataclass(frozen=True)
 class FallLibrary:
-    """A robot's falls, the detector that starts them, and the control period (s) the runtime is fed at."""
+    """A robot's falls, the detector that starts them, the control period (s) the runtime is fed at, and whether
+    the runtime plays the picked fall (`blend` False) or interpolates between the two falls whose range middles
+    surround the direction (`neighbours`)."""
 
     robot: str
     joint_names: tuple[str, ...]
@@ -69,6 +71,7 @@ class FallLibrary:
     detector: Detector = field(default_factory=Detector)
     control_period_s: float = DEFAULT_CONTROL_PERIOD_S
     provenance: Mapping[str, Any] = field(default_factory=dict)
+    blend: bool = False
 
     def pick(self, direction_deg: float) -> LibraryFall:
         """The fall for a tilt direction (deg): the one whose range holds it, else the nearest range middle."""
@@ -76,6 +79,18 @@ class FallLibrary:
             if f.covers(direction_deg):
                 return f
         return min(self.falls, key=lambda f: abs(wrap_deg(direction_deg - f.middle_deg)))
+
+    def neighbours(self, direction_deg: float) -> tuple[LibraryFall, LibraryFall, float]:
+        """The falls A and B whose range middles surround the direction (counter-clockwise from A to B) and the
+        weight w (0..1) of B: w = the angle from A's middle to the direction over that from A's to B's."""
+        ordered = sorted(self.falls, key=lambda f: f.middle_deg % 360.0)
+        if len(ordered) == 1:
+            return ordered[0], ordered[0], 0.0
+        d = direction_deg % 360.0
+        k = max((i for i, f in enumerate(ordered) if f.middle_deg % 360.0 <= d), default=len(ordered) - 1)
+        a, b = ordered[k], ordered[(k + 1) % len(ordered)]
+        span = (b.middle_deg - a.middle_deg) % 360.0 or 360.0
+        return a, b, ((direction_deg - a.middle_deg) % 360.0) / span
 
     def gaps(self) -> list[tuple[float, float]]:
         """The direction ranges (deg, from, to) that no fall covers, at 1 deg resolution."""
@@ -97,7 +112,7 @@ class FallLibrary:
 def library_to_dict(lib: FallLibrary) -> dict[str, Any]:
     """The library as its file's JSON object."""
     return {"format": LIBRARY_FORMAT, "robot": lib.robot, "joint_names": list(lib.joint_names),
-            "detector": lib.detector.__dict__, "control_period_s": lib.control_period_s,
+            "detector": lib.detector.__dict__, "control_period_s": lib.control_period_s, "blend": lib.blend,
             "falls": [{"name": f.name, "from_deg": f.from_deg, "to_deg": f.to_deg, "source": dict(f.source),
                        "sequence": sequence_to_dict(f.sequence)} for f in lib.falls],
             "provenance": dict(lib.provenance)}
@@ -141,7 +156,10 @@ def library_from_dict(d: Any, file: str | Path | None = None) -> FallLibrary:
                                 fix="build the library from designs of one robot (retarget library build)")
         falls.append(LibraryFall(f["name"], _number(f, "from_deg", file, where, -360, 360),
                                  _number(f, "to_deg", file, where, -360, 360), seq, dict(f.get("source", {}))))
-    lib = FallLibrary(d["robot"], names, tuple(falls), detector, period, dict(d.get("provenance", {})))
+    blend = d.get("blend", False)
+    if not isinstance(blend, bool):
+        raise RetargetError(f"blend must be true or false, not {blend!r}", file=file, where="blend")
+    lib = FallLibrary(d["robot"], names, tuple(falls), detector, period, dict(d.get("provenance", {})), blend)
     _warn_coverage(lib, file)
     return lib
 
@@ -200,7 +218,7 @@ def design_source(path: str | Path) -> tuple[FallSequence, dict[str, Any]]:
 
 def build_library(robot_name: str, joint_names: tuple[str, ...], designs: Mapping[str, str | Path], *,
                   detector: Detector | None = None, control_period_s: float = DEFAULT_CONTROL_PERIOD_S,
-                  ranges: Mapping[str, tuple[float, float]] = DIRECTION_RANGES) -> FallLibrary:
+                  ranges: Mapping[str, tuple[float, float]] = DIRECTION_RANGES, blend: bool = False) -> FallLibrary:
     """A library from one design per direction name (`designs`: name → optimize folder or sequence file), each
     meant for its `ranges` entry; the sequences are put in the robot's joint order `joint_names`."""
     falls = []
@@ -216,7 +234,7 @@ def build_library(robot_name: str, joint_names: tuple[str, ...], designs: Mappin
         falls.append(LibraryFall(name, *ranges[name], _in_order(seq, joint_names, path), source))
     lib = FallLibrary(robot_name, tuple(joint_names), tuple(falls), detector or Detector(), control_period_s,
                       provenance({k: Path(v) / "best.json" if Path(v).is_dir() else Path(v)
-                                  for k, v in designs.items()}))
+                                  for k, v in designs.items()}), blend)
     _warn_coverage(lib, None)
     return lib
 

@@ -25,6 +25,10 @@ def summary_lines(ev: Evaluation) -> list[str]:
     return [f"{ev.robot}: {s['scored']} of {s['cases']} pushes scored; ratio f*(no reaction) / f* with the library: "
             f"min {_fmt(lib['min'])}, median {_fmt(lib['median'])}, max {_fmt(lib['max'])} (goal: min >= "
             f"{s['goal']['min']:g}, median >= {s['goal']['median']:g}: {goal})",
+            f"the library {s['other_mode']['mode']}ing instead of {s['mode']}ing: min {_fmt(s['other_mode']['min'])}, "
+            f"median {_fmt(s['other_mode']['median'])}, max {_fmt(s['other_mode']['max'])} ("
+            + ("measures better: build with --blend" if s["other_mode_better"] and s["mode"] == "pick" else
+               "measures better: build without --blend" if s["other_mode_better"] else "not better") + ")",
             f"best single fall ({ev.best_single}) played in every direction: min {_fmt(single['min'])}, median "
             f"{_fmt(single['median'])}, max {_fmt(single['max'])}",
             f"worst direction: {_fmt(worst, 'g')} deg (median ratio "

@@ -6,7 +6,9 @@ and its angular rate, rad/s) at time t (s). Until the detector (`retarget.detect
 (the robot's own controller keeps running). When it fires, the runtime measures the tilt direction, picks the
 library's fall for it (`FallLibrary.pick`) and, from `latency` s later, returns that fall's joint targets (rad) and
 stiffness scale (0-1, times the robot's fall gains) at each step, in the library's joint order, holding the last
-keyframe once the sequence ends. After the pick it plays the fall open-loop: later IMU samples change nothing.
+keyframe once the sequence ends; a library with `blend` interpolates instead between the two falls around the
+direction (`FallLibrary.neighbours`), each at its own time since the start. After the pick it plays open-loop:
+later IMU samples change nothing.
 """
 
 from __future__ import annotations
@@ -60,7 +62,8 @@ class FallRuntime:
         self._timelines = {f.name: _Timeline(f, library.joint_names) for f in library.falls}
         self.detected_at: float | None = None  # s
         self.direction_deg: float | None = None  # the tilt direction measured at detection
-        self.fall: LibraryFall | None = None
+        self.fall: LibraryFall | None = None  # the fall picked (with `blend`: the nearer of the two)
+        self._mix: tuple[str, str, float] | None = None  # with `blend`: falls A, B and B's weight
 
     @property
     def start(self) -> float | None:
@@ -75,7 +78,14 @@ class FallRuntime:
                 return None
             self.detected_at, self.direction_deg = float(t), tilt_direction_deg(quat_wxyz)
             self.fall = self.library.pick(self.direction_deg)
+            if self.library.blend:
+                a, b, w = self.library.neighbours(self.direction_deg)
+                self._mix, self.fall = (a.name, b.name, w), (b if w > 0.5 else a)
         if t < self.start - 1e-12:
             return None
+        if self._mix is not None:
+            a, b, w = self._mix
+            (qa, sa), (qb, sb) = self._timelines[a].at(t - self.start), self._timelines[b].at(t - self.start)
+            return Command(self.fall.name, (1.0 - w) * qa + w * qb, (1.0 - w) * sa + w * sb)
         targets, stiffness = self._timelines[self.fall.name].at(t - self.start)
         return Command(self.fall.name, targets, stiffness)
