@@ -7,6 +7,7 @@ docs/library/<robot>/ (evaluation.json, evaluation.md, polar.png) and docs/libra
 quotes through benchmarks/readme_figures.py.
 
     python benchmarks/bench_library.py [--robots nao h1] [--directions 36] [--strengths 0.7 1 1.3]
+    python benchmarks/bench_library.py --replot   # evaluation.md and polar.png again from evaluation.json
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from pathlib import Path
 from retarget.io import provenance, write_text_atomic
 from retarget.library.evaluate import STRENGTHS, evaluate_library
 from retarget.library.library import build_library, save_library
-from retarget.library.report import write_evaluation
+from retarget.library.report import load_evaluation, write_evaluation
 from retarget.library.runtime import FallRuntime
 from retarget.robots.model import load_robot
 
@@ -57,7 +58,14 @@ def main() -> None:
     parser.add_argument("--directions", type=int, default=36)
     parser.add_argument("--strengths", type=float, nargs="+", default=list(STRENGTHS))
     parser.add_argument("--floors", nargs="+", default=["hard", "carpet"])
+    parser.add_argument("--replot", action="store_true", help="rewrite the pages and plots from evaluation.json")
     args = parser.parse_args()
+    if args.replot:
+        for name in args.robots:
+            ev, prov = load_evaluation(DOCS / name / "evaluation.json")
+            write_evaluation(ev, DOCS / name, prov)
+            print(f"rewrote {DOCS / name}")
+        return
     rows = ["| robot | pushes scored | ratio with the library, min / median / max | interpolating between neighbours "
             "instead | best single fall: ratio min / median / max | worst direction (median ratio) | valuable part on "
             "the floor | goal met | evaluate "

@@ -31,7 +31,7 @@ from retarget.library.library import (
     load_library,
     save_library,
 )
-from retarget.library.report import write_evaluation
+from retarget.library.report import load_evaluation, write_evaluation
 from retarget.library.runtime import FallRuntime
 from retarget.retargeting.sequence import FallSequence, Stiffness, to_naoqi
 from retarget.sim.rollout import simulate
@@ -180,6 +180,9 @@ def test_the_evaluation_pushes_every_direction_and_compares(nao, nao_library, tm
     assert (tmp_path / "polar.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert json.loads((tmp_path / "evaluation.json").read_text())["best_single"] == ev.best_single
     assert len(files) == 3
+    again, prov = load_evaluation(tmp_path / "evaluation.json")  # read back: the same cases and summary
+    assert again.cases == ev.cases and prov == {"test": True}
+    assert json.loads(json.dumps(again.summary)) == json.loads(json.dumps(ev.summary))
 
 
 def test_workers_share_the_pushes_and_give_the_same_numbers(nao, nao_library):

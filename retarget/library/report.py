@@ -1,6 +1,7 @@
 """What `retarget library evaluate` writes: evaluation.json (every case, the summary, provenance), evaluation.md
-(the summary and the ratio per direction) and polar.png (the median ratio to no reaction per direction, the library
-beside the best single fall, the goal's minimum drawn as a circle)."""
+(the summary and the ratio per direction) and polar.png (left: the median ratio to no reaction per direction, the
+library beside the best single fall, the goal's minimum drawn as a circle; right: the distribution of the ratios
+over every push)."""
 
 from __future__ import annotations
 
@@ -8,8 +9,10 @@ import io
 from pathlib import Path
 from statistics import median
 
-from retarget.io import write_bytes_atomic, write_json_atomic, write_text_atomic
-from retarget.library.evaluate import GOAL_MIN_RATIO, Evaluation
+from retarget.io import read_json, write_bytes_atomic, write_json_atomic, write_text_atomic
+from retarget.library.evaluate import GOAL_MIN_RATIO, Case, Evaluation, summarize
+
+MODES = {"pick": "picking one fall", "interpolate": "interpolating between the falls around the direction"}
 
 
 def _fmt(v: float | None, spec: str = ".2f") -> str:
@@ -25,7 +28,8 @@ def summary_lines(ev: Evaluation) -> list[str]:
     return [f"{ev.robot}: {s['scored']} of {s['cases']} pushes scored; ratio f*(no reaction) / f* with the library: "
             f"min {_fmt(lib['min'])}, median {_fmt(lib['median'])}, max {_fmt(lib['max'])} (goal: min >= "
             f"{s['goal']['min']:g}, median >= {s['goal']['median']:g}: {goal})",
-            f"the library {s['other_mode']['mode']}ing instead of {s['mode']}ing: min {_fmt(s['other_mode']['min'])}, "
+            f"the library {MODES[s['other_mode']['mode']]} instead of {MODES[s['mode']]}: min "
+            f"{_fmt(s['other_mode']['min'])}, "
             f"median {_fmt(s['other_mode']['median'])}, max {_fmt(s['other_mode']['max'])} ("
             + ("measures better: build with --blend" if s["other_mode_better"] and s["mode"] == "pick" else
                "measures better: build without --blend" if s["other_mode_better"] else "not better") + ")",
@@ -54,8 +58,8 @@ def polar_png(ev: Evaluation) -> bytes:
         return out
 
     theta = np.radians(dirs + dirs[:1])
-    fig = plt.figure(figsize=(5.5, 5.5))
-    ax = fig.add_subplot(projection="polar")
+    fig = plt.figure(figsize=(10.5, 5.0))
+    ax = fig.add_subplot(1, 2, 1, projection="polar")
     for label, f, style in (("library", lambda c: c.f_library, "-o"),
                             (f"best single ({ev.best_single})", lambda c: c.f_single[ev.best_single], "--s")):
         m = medians(f)
@@ -66,10 +70,31 @@ def polar_png(ev: Evaluation) -> bytes:
     ax.set_theta_zero_location("N")  # 0 deg (falls front) up, 90 (falls left) to the left
     ax.set_title(f"{ev.robot}: median f*(no reaction) / f* per fall direction", fontsize=10)
     ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.15), fontsize=8)
+    fig.subplots_adjust(wspace=0.4)
+    hist = fig.add_subplot(1, 2, 2)
+    series = {"library": [c.ratio(c.f_library) for c in ev.cases],
+              f"best single ({ev.best_single})": [c.ratio(c.f_single[ev.best_single]) for c in ev.cases]}
+    values = [v for vs in series.values() for v in vs if v is not None]
+    bins = np.linspace(0.0, max([GOAL_MIN_RATIO * 2, *values]), 25)
+    for label, vs in series.items():
+        hist.hist([v for v in vs if v is not None], bins=bins, alpha=0.55, label=label)
+    hist.axvline(1.0, color="black", linewidth=0.8)
+    hist.axvline(GOAL_MIN_RATIO, color="grey", linestyle=":")
+    hist.set_xlabel("f*(no reaction) / f* per push (above 1: less damage than not reacting)")
+    hist.set_ylabel("pushes")
+    hist.legend(fontsize=8)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
     plt.close(fig)
     return buf.getvalue()
+
+
+def load_evaluation(path: str | Path) -> tuple[Evaluation, dict]:
+    """An evaluation.json read back: the evaluation (its summary recomputed from the cases) and its provenance."""
+    d = read_json(path, "evaluation file")
+    cases = [Case(**{**c, "library_valuable": tuple(c["library_valuable"])}) for c in d["cases"]]
+    names = list(d["summary"]["single_medians"])
+    return summarize(d["robot"], cases, names, d["summary"]["mode"] == "interpolate"), d.get("provenance", {})
 
 
 def write_evaluation(ev: Evaluation, folder: str | Path, provenance: dict) -> list[Path]:
