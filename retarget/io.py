@@ -81,6 +81,21 @@ def read_json(path: str | Path, what: str = "file", error=None):
         raise error(f"invalid JSON: {exc.msg}", file=path, where=f"line {exc.lineno} column {exc.colno}") from None
 
 
+def versioned_object(d: Any, fmt: str, what: str, made_by: str, required: tuple[str, ...],
+                     file: str | Path | None = None) -> dict:
+    """`d` if it is a JSON object of format `fmt` holding every `required` field, else a `RetargetError` naming the
+    file and the field ("not a <what> file" with how such a file is made, or the missing field)."""
+    from retarget.errors import RetargetError
+
+    if not isinstance(d, dict) or d.get("format") != fmt:
+        raise RetargetError(f"not a {what} file", file=file, where="format",
+                            fix=f'a {what} file has "format": "{fmt}" (made by {made_by})')
+    for key in required:
+        if key not in d:
+            raise RetargetError(f"missing field {key!r}", file=file, where=key)
+    return d
+
+
 def shipped_dir(name: str) -> Path:
     """The folder of shipped data `name` ("robots" or "mocap"): inside the installed package (a wheel puts the
     repository's robots/ and mocap_data/ at retarget/data/), or at the top of a source checkout."""

@@ -19,7 +19,7 @@ from typing import Any
 
 from retarget.detector import Detector
 from retarget.errors import RetargetError, warn
-from retarget.io import file_sha256, provenance, read_json, write_json_atomic
+from retarget.io import file_sha256, provenance, read_json, versioned_object, write_json_atomic
 from retarget.retargeting.sequence import FallSequence, load_sequence, sequence_from_dict, sequence_to_dict
 
 LIBRARY_FORMAT = "retarget-library/1"
@@ -128,12 +128,8 @@ def _number(d: Mapping, key: str, file, where: str, lo: float = -math.inf, hi: f
 
 def library_from_dict(d: Any, file: str | Path | None = None) -> FallLibrary:
     """The library of a file's JSON object; anything else gets a `RetargetError` naming the field."""
-    if not isinstance(d, dict) or d.get("format") != LIBRARY_FORMAT:
-        raise RetargetError("not a fall library file", file=file, where="format",
-                            fix=f'a library file has "format": "{LIBRARY_FORMAT}" (made by retarget library build)')
-    for key in ("robot", "joint_names", "falls", "detector"):
-        if key not in d:
-            raise RetargetError(f"missing field {key!r}", file=file, where=key)
+    versioned_object(d, LIBRARY_FORMAT, "fall library", "retarget library build",
+                     ("robot", "joint_names", "falls", "detector"), file)
     det = d["detector"]
     if not isinstance(det, dict) or set(det) != set(Detector.__dataclass_fields__):
         raise RetargetError(f"detector must have exactly {', '.join(Detector.__dataclass_fields__)}", file=file,

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from retarget.errors import RetargetError, warn
-from retarget.io import read_json, write_json_atomic, write_text_atomic
+from retarget.io import read_json, versioned_object, write_json_atomic, write_text_atomic
 
 SEQUENCE_FORMAT = "retarget-fall/1"
 BASE_DECIMALS = 6  # a file keeps the base trajectory to 1e-6 (m, quaternion components)
@@ -159,12 +159,8 @@ def _base_from_dict(bt: Any, file: str | Path | None) -> BaseTrajectory | None:
 
 def sequence_from_dict(d: Any, file: str | Path | None = None) -> FallSequence:
     """The sequence of a file's JSON object; one that is not a sequence gets a `RetargetError` naming the field."""
-    if not isinstance(d, dict) or d.get("format") != SEQUENCE_FORMAT:
-        raise RetargetError("not a fall sequence file", file=file, where="format",
-                            fix=f'a sequence file has "format": "{SEQUENCE_FORMAT}" (made by retarget seed)')
-    for key in ("robot", "joint_names", "times", "targets"):
-        if key not in d:
-            raise RetargetError(f"missing field {key!r}", file=file, where=key)
+    versioned_object(d, SEQUENCE_FORMAT, "fall sequence", "retarget seed", ("robot", "joint_names", "times", "targets"),
+                     file)
     if not isinstance(d["robot"], str) or not d["robot"]:
         raise RetargetError(f"the robot's name must be text, not {_shown(d['robot'])}", file=file, where="robot")
     names = d["joint_names"]
