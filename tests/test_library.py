@@ -365,3 +365,17 @@ def test_a_blending_library_interpolates_between_the_falls_around_the_direction(
     assert load_library(path).blend
     res = CliRunner().invoke(cli, ["library", "export", str(path), "--naoqi", str(tmp_path / "m.py")])
     assert res.exit_code == 2 and "interpolates" in res.output and not (tmp_path / "m.py").exists()
+
+
+@pytest.mark.slow
+def test_build_designs_the_missing_direction(tmp_path):
+    """`library build --design-missing` runs the optimizer for the direction not given and puts its design in."""
+    args = ["library", "build", "--robot", "nao", "--design-missing", "--budget", "8", "-o", str(tmp_path / "l.json")]
+    for d in ("front", "back", "left"):
+        args += ["--design", f"{d}={CASE_STUDY / 'nao' / d / 'search'}"]
+    res = CliRunner().invoke(cli, args)
+    assert res.exit_code == 0, res.output
+    lib = load_library(tmp_path / "l.json")
+    right = next(f for f in lib.falls if f.name == "right")
+    assert right.source["file"] == str(tmp_path / "l" / "design-right" / "best.json")
+    assert right.source["scenario"] == "push-right" and "spreads" in right.source
