@@ -21,7 +21,7 @@ from retarget.cli.group import cli
 @click.option("-o", "--output", type=click.Path(file_okay=False), default=None,
               help="Output folder (default: the spec's output, else out/sweep).")
 def sweep(spec, ray_address, cells, batch, output):
-    """Design a fall library: one CMA-ES design per cell of the grid in SPEC (.toml or .json: robots × seeds ×
+    """Design falls in a batch: one CMA-ES design per cell of the grid in SPEC (.toml or .json: robots × seeds ×
     scenario sets × optimizer settings), the cells in parallel. One folder per cell and summary.md/.csv/.html;
     run it again to resume: finished cells are kept, interrupted ones resume from their history."""
     from tqdm import tqdm
