@@ -48,6 +48,25 @@ def step_cost(lib, n: int = 20000) -> tuple[float, float]:
     return before, (time.perf_counter() - t0) / n
 
 
+PERIODS = (None, 0.002, 0.005, 0.01)  # s: the control loops a design is played under (None: every 0.5 ms step)
+
+
+def control_sensitivity(robot, lib) -> list[str]:
+    """Table rows: f* of each fall of the library in its own direction's nominal push, played under each control
+    loop of PERIODS (the detector and the targets updated only every period, held in between)."""
+    from retarget.damage.score import score
+    from retarget.sim.rollout import simulate
+    from retarget.sim.scenarios import scenario
+
+    rows = []
+    for f in lib.falls:
+        fs = [score(simulate(robot, scenario(f"push-{f.name}", control_period=p, detector=lib.detector),
+                             f.sequence), robot).objective_unit_free for p in PERIODS]
+        rows.append(f"| {robot.name} | {f.name} | " + " | ".join(f"{v:.4f}" for v in fs)
+                    + f" | {100 * (fs[-1] / fs[0] - 1):+.0f} % |")
+    return rows
+
+
 def _fmt(r: dict) -> str:
     return " / ".join("—" if r[k] is None else f"{r[k]:.2f}" for k in ("min", "median", "max"))
 
@@ -71,11 +90,14 @@ def main() -> None:
             "the floor | goal met | evaluate "
             f"time ({os.cpu_count()} cores) | runtime step before / during a fall |",
             "|---|---|---|---|---|---|---|---|---|---|"]
+    sensitivity = ["| robot | fall | f* every step (0.5 ms) | 2 ms loop | 5 ms loop | 10 ms loop | 10 ms against every "
+                   "step |", "|---|---|---|---|---|---|---|"]
     for name in args.robots:
         robot = load_robot(name)
         designs = {d: ROOT / "docs" / "case_study" / name / d / "search" for d in ("front", "left", "back", "right")}
         lib = build_library(name, robot.joint_names, designs)
         save_library(lib, DOCS / name / "library.json")
+        sensitivity += control_sensitivity(robot, lib)
         before, during = step_cost(lib)
         t0 = time.perf_counter()
         ev = evaluate_library(robot, lib, directions=args.directions, strengths=args.strengths, floors=args.floors,
@@ -105,6 +127,13 @@ def main() -> None:
                         for n in args.robots), ""])
     write_text_atomic(DOCS / "summary.md", text)
     print(text)
+    control = "\n".join(["# A design's damage under the robot's control loop", "",
+                          "Written by `benchmarks/bench_library.py`: each library fall in its own direction's nominal "
+                          "push (1 m/s, hard floor), the detector and the servo targets updated every step or only "
+                          "every 2, 5 or 10 ms (held in between), as on a robot whose loop runs at that rate.", "",
+                          *sensitivity, ""])
+    write_text_atomic(DOCS / "control_period.md", control)
+    print(control)
 
 
 if __name__ == "__main__":

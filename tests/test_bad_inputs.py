@@ -216,6 +216,8 @@ SEQUENCE_COMMANDS = {
 }
 # options: (command line, the place named); a number CLI type refuses NaN and infinities up front
 OPTIONS: dict[str, tuple[tuple[str, ...], str]] = {
+    "score_control_period": (("score", "{seq}", "--control-period", "0.5", "-o", "{out}"), "control period"),
+    "optimize_control_period": (("optimize", "{seq}", "--control-period", "1e-6", "-o", "{out}"), "control period"),
     "library_design_syntax": (("library", "build", "--design", "front", "-o", "{out}/l.json"), "--design"),
     "library_design_direction": (("library", "build", "--design", "up={seq}", "-o", "{out}/l.json"), "--design"),
     "library_design_folder": (("library", "build", "--design", "front={out}", "-o", "{out}/l.json"),

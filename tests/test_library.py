@@ -163,6 +163,23 @@ def test_the_closed_loop_at_the_simulation_rate_is_the_open_loop_playback(nao, n
     assert coarse.trigger_time == pytest.approx(round(coarse.trigger_time / 0.01) * 0.01)  # on a control step
 
 
+def test_a_scenario_s_control_period_plays_as_the_runtime_does(nao, nao_library):
+    """A scenario with the library's control period (detector and targets at 100 Hz, held in between) gives exactly
+    the fall the runtime in the loop gives, in both simulation paths."""
+    from dataclasses import replace
+
+    scen = scenario("push-front", angle_deg=180.0, after=1.0, control_period=nao_library.control_period_s)
+    result, rt = simulate_library(nao, scen, nao_library)
+    for engine in ("python", "rollout"):
+        ref = simulate(nao, scen, rt.fall.sequence, engine=engine)
+        assert ref.trigger_time == pytest.approx(rt.detected_at)
+        np.testing.assert_allclose(ref.qpos, result.qpos, atol=1e-9)
+    ideal = simulate(nao, replace(scen, control_period=None), rt.fall.sequence)
+    assert ideal.trigger_time < rt.detected_at  # the detector at every step fires earlier
+    with pytest.raises(RetargetError, match="control period"):
+        scenario("push-front", control_period=1e-5)
+
+
 def test_the_evaluation_pushes_every_direction_and_compares(nao, nao_library, tmp_path):
     """Four directions: the library picks each direction's fall, its ratios to no reaction are the f* ratios, the
     best single fall is the one with the highest median ratio, and the files are written."""

@@ -60,14 +60,20 @@ def scenario_options(f):
                      help="Seconds simulated after the reaction starts (default 2.5); a longer sequence is cut.")(f)
     f = click.option("--floor", type=click.Choice(["hard", "carpet"]), default="hard", show_default=True,
                      help="Floor type: hard (lab floor: concrete, tiles) or carpet (artificial turf).")(f)
+    f = click.option("--control-period", type=FINITE, default=None, help=CONTROL_PERIOD_HELP)(f)
     return click.option("--friction", type=FINITE, default=None,
                         help="Floor friction coefficient; default: the floor type's (hard 0.7, carpet 0.9).")(f)
 
 
-def make_scenario(name: str, push_speed, timestep, friction, floor="hard", after=None):
+CONTROL_PERIOD_HELP = ("The robot's control loop (s), e.g. 0.01 for the NAO's 100 Hz: the detector and the servo "
+                       "targets update only then, as the fall runtime runs on the robot; default every step.")
+
+
+def make_scenario(name: str, push_speed, timestep, friction, floor="hard", after=None, control_period=None):
     from retarget.sim.scenarios import scenario
 
-    return scenario(name, speed=push_speed, timestep=timestep, friction=friction, floor=floor, after=after)
+    return scenario(name, speed=push_speed, timestep=timestep, friction=friction, floor=floor, after=after,
+                    control_period=control_period)
 
 
 def sequence_robot(fall: str, robot_name: str | None):

@@ -21,8 +21,8 @@ from retarget.cli.group import cli
               help="With a library file: the fall to open first (default its first; the page switches between them).")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/design", show_default=True,
               help="Folder for saved sequences, exports and optimizer runs.")
-def design(fall, robot_name, scenario_name, push_speed, timestep, after, floor, friction, port, library_fall,
-           output):
+def design(fall, robot_name, scenario_name, push_speed, timestep, after, floor, friction, control_period, port,
+           library_fall, output):
     """The interactive fall designer: a local web app (127.0.0.1 only, works offline) to edit the keyframes of
     FALL (a sequence file, a BVH file whose first fall is retargeted, or a fall library whose falls it opens one
     by one and can replace), run the fall and see its damage.
@@ -32,7 +32,7 @@ def design(fall, robot_name, scenario_name, push_speed, timestep, after, floor, 
     from retarget.retargeting.sequence import load_sequence
     from retarget.robots.model import load_robot
 
-    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor, after)
+    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor, after, control_period)
     library = _library(fall)
     if library is not None:
         robot = load_robot(robot_name or library.robot)

@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from retarget.cli.common import (
+    CONTROL_PERIOD_HELP,
     FINITE,
     SCENARIO_HELP,
     check_sequence,
@@ -26,6 +27,7 @@ from retarget.cli.group import cli
 @click.option("--scenario", "scenario_name", default="push-back", show_default=True, help=SCENARIO_HELP)
 @click.option("--push-speed", type=FINITE, default=None, help="Push strength (m/s); default 1.0.")
 @click.option("--floor", type=click.Choice(["hard", "carpet"]), default="hard", show_default=True, help="Floor type.")
+@click.option("--control-period", type=FINITE, default=None, help=CONTROL_PERIOD_HELP)
 @click.option("--strategies/--no-strategies", default=True, show_default=True,
               help="Start from the strategy seeds (hold, limp, crouch, crouch-then-limp, brace, roll) too.")
 @click.option("--budget", type=click.IntRange(min=1), default=600, show_default=True,
@@ -37,8 +39,8 @@ from retarget.cli.group import cli
               help="Score the result over the uncertainty set (min / median / max).")
 @click.option("--resume/--no-resume", default=True, show_default=True, help="Resume the runs from their histories.")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/optimize", show_default=True)
-def optimize(fall, robot_name, scenario_name, push_speed, floor, strategies, budget, n_starts, seed, with_spread,
-             resume, output):
+def optimize(fall, robot_name, scenario_name, push_speed, floor, control_period, strategies, budget, n_starts, seed,
+             with_spread, resume, output):
     """Design a fall: the strategy seeds and FALL (a sequence file, or a BVH whose first fall is retargeted; optional)
     scored over a sample of the uncertainty set, the best refined by CMA-ES, the result scored against no reaction
     (spread over the whole set) and reported."""
@@ -51,7 +53,7 @@ def optimize(fall, robot_name, scenario_name, push_speed, floor, strategies, bud
         seeds["human" if Path(fall).suffix.lower() == ".bvh" else Path(fall).stem] = seq
     else:
         robot = load_robot(robot_name or "nao")
-    scen = scenario(scenario_name, speed=push_speed, floor=floor)
+    scen = scenario(scenario_name, speed=push_speed, floor=floor, control_period=control_period)
     if fall:
         check_sequence(seeds[next(iter(seeds))], robot, scen, fall)
     design_and_report(robot, scen, output, seeds=seeds, strategies=strategies, budget=budget, n_starts=n_starts,

@@ -34,14 +34,14 @@ DEMO_BUDGET = 96
               help="Also score the fall and the baseline over the model's uncertainty set (pushes, floors, friction, "
                    "damping, time step, start): min / median / max of f and of the ratio (spread.json).")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/score", show_default=True)
-def score(fall, robot_name, scenario_name, push_speed, timestep, after, floor, friction, baseline, with_spread,
-          output):
+def score(fall, robot_name, scenario_name, push_speed, timestep, after, floor, friction, control_period, baseline,
+          with_spread, output):
     """Simulate a fall sequence in a scenario and score its damage (report with tables and plots). Exit status 3
     where a fall was not scored (the robot did not fall, or the simulation diverged): the report says why."""
     from retarget.damage.evaluate import evaluate_named
 
     robot = sequence_robot(fall, robot_name)
-    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor, after)
+    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor, after, control_period)
     seq = load_fall(fall, robot, scen)
     falls = [evaluate_named(robot, scen, seq, "sequence")]
     if baseline != "none":
@@ -60,7 +60,7 @@ def score(fall, robot_name, scenario_name, push_speed, timestep, after, floor, f
 @click.option("--robot", "robot_name", default="nao", show_default=True)
 @scenario_options
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/compare", show_default=True)
-def compare(a, b, robot_name, scenario_name, push_speed, timestep, after, floor, friction, output):
+def compare(a, b, robot_name, scenario_name, push_speed, timestep, after, floor, friction, control_period, output):
     """Compare two falls (sequence files, or the baselines hold / limp) side by side, with ratios (exit status 3
     where one was not scored)."""
 
@@ -68,7 +68,7 @@ def compare(a, b, robot_name, scenario_name, push_speed, timestep, after, floor,
     from retarget.robots.model import load_robot
 
     robot = load_robot(robot_name)
-    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor, after)
+    scen = make_scenario(scenario_name, push_speed, timestep, friction, floor, after, control_period)
     seqs = [load_fall(x, robot, scen) for x in (a, b)]
     falls = [evaluate_named(robot, scen, seq, Path(x).stem) for x, seq in zip((a, b), seqs)]
     inputs = {k: v for k, v in (("a", a), ("b", b)) if Path(v).is_file()}

@@ -24,15 +24,15 @@ from retarget.sim.scenarios import Scenario
 
 
 def simulate_library(robot: Robot, scen: Scenario, library: FallLibrary) -> tuple[SimResult, FallRuntime]:
-    """One fall of `robot` under `scen` (its push, floor, time step; its detector is replaced by the library's)
-    with the runtime in the loop; returns the result and the runtime (which fall it picked, the direction it
-    measured)."""
+    """One fall of `robot` under `scen` (its push, floor, time step; its detector and control period are replaced by
+    the library's) with the runtime in the loop; returns the result and the runtime (which fall it picked, the
+    direction it measured)."""
     if library.robot != robot.name:
         raise SimulationError(f"the library is for robot {library.robot!r}, not {robot.name!r}",
                               fix=f"build a library for {robot.name} (retarget library build)")
     if tuple(library.joint_names) != tuple(robot.joint_names):
         raise SimulationError("the library's joints are not the robot's", fix="rebuild the library for this robot")
-    scen = replace(scen, detector=library.detector, reaction="sequence")
+    scen = replace(scen, detector=library.detector, reaction="sequence", control_period=library.control_period_s)
     model = scenario_model(robot, scen)
     idx = MjIndex.of(model, robot)
     quat, gyro = idx.sensors[sensors.IMU_QUAT], idx.sensors[sensors.IMU_GYRO]

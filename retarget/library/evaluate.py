@@ -101,8 +101,10 @@ def evaluate_library(robot: Robot, library: FallLibrary, *, directions: int = 36
 
 
 def evaluate_case(robot: Robot, library: FallLibrary, scen: Scenario) -> Case:
-    """One push (`scen`, a turned `push-front`) scored with the library, with no reaction and with each fall alone."""
-    pre = run_to_trigger(robot, scen)  # the scenario's own detector, as `simulate` plays a sequence
+    """One push (`scen`, a turned `push-front`) scored with the library, with no reaction and with each fall alone,
+    all three under the library's detector and control loop (what the library's closed loop runs)."""
+    scen = replace(scen, detector=library.detector, control_period=library.control_period_s)
+    pre = run_to_trigger(robot, scen)
     (none,), alone = simulate_jobs(robot, [(replace(scen, reaction="hold"), pre, [None]),
                                            (scen, pre, [f.sequence for f in library.falls])], nthread=1)
     result, runtime = simulate_library(robot, scen, library)

@@ -153,7 +153,7 @@ def run_to_trigger(robot: Robot, scen: Scenario, detect: Detect | None = None) -
         if trigger is None and data.time > (scen.push.start if scen.push else 0.0):
             if detect is not None:
                 trigger = detect(data)
-            else:
+            elif control_tick(data.time, model.opt.timestep, scen.control_period):
                 tilt, rate = _tilt_and_rate(data.sensordata, idx.sensors[sensors.IMU_QUAT],
                                             idx.sensors[sensors.IMU_GYRO])
                 trigger = data.time if scen.detector.fires(tilt, rate) else None
@@ -171,6 +171,23 @@ def run_to_trigger(robot: Robot, scen: Scenario, detect: Detect | None = None) -
                         trigger, start, problems)
 
 
+def control_tick(time: float, timestep: float, period: float | None) -> bool:
+    """Whether simulation time `time` (s, a multiple of `timestep`) is a control step of a loop of `period` s
+    (every step for None)."""
+    return period is None or round(time / timestep) % max(1, round(period / timestep)) == 0
+
+
+def held_times(start: float, n_steps: int, timestep: float, period: float | None) -> np.ndarray:
+    """(n_steps,) the time since the reaction's start (s) of the command the servos hold at each reaction step: the
+    step's own, or with a control loop of `period` s the last control step's at or before it (negative before the
+    first control step after the start: no command yet)."""
+    if period is None:
+        return np.arange(n_steps) * timestep
+    t = start + np.arange(n_steps) * timestep
+    every = max(1, round(period / timestep))
+    return np.floor(np.round(t / timestep) / every) * every * timestep - start
+
+
 def _warnings(data: mujoco.MjData) -> list[str]:
     return [f"MuJoCo warning {mujoco.mjtWarning(i).name}: {w.number} time(s)"
             for i, w in enumerate(data.warning) if w.number > 0]
@@ -183,10 +200,11 @@ def reaction_gains(robot: Robot, idx: MjIndex, scen: Scenario) -> tuple[np.ndarr
 
 
 def reaction_controls(robot: Robot, model: mujoco.MjModel, scen: Scenario, seqs: list[FallSequence | None],
-                      target0: np.ndarray) -> np.ndarray:
-    """(B, N, nu) actuator controls after the reaction starts, one row per sequence: the servo targets of the
-    sequence rate-limited to the joint speeds (reaction "sequence"), or the targets `target0` (m,) held ("hold",
-    "limp"), with the reaction's gains (`reaction_gains`). The rate limiter runs over all sequences at once."""
+                      target0: np.ndarray, start: float = 0.0) -> np.ndarray:
+    """(B, N, nu) actuator controls after the reaction starts (at `start` s), one row per sequence: the servo targets
+    of the sequence (held between control steps, `held_times`) rate-limited to the joint speeds (reaction
+    "sequence"), or the targets `target0` (m,) held ("hold", "limp"), with the reaction's gains
+    (`reaction_gains`). The rate limiter runs over all sequences at once."""
     n_steps = int(round(scen.after / model.opt.timestep))
     B = len(seqs)
     idx = MjIndex.of(model, robot)
@@ -194,7 +212,8 @@ def reaction_controls(robot: Robot, model: mujoco.MjModel, scen: Scenario, seqs:
     m = len(idx.motor_joint)
     if scen.reaction != "sequence":
         return servo_controls(idx, model.nu, np.broadcast_to(target0, (B, n_steps, m)), kp, kv)
-    t = np.arange(n_steps) * model.opt.timestep
+    t = held_times(start, n_steps, model.opt.timestep, scen.control_period)
+    waiting = t < -1e-12  # before the first control step: the standing targets and full stiffness still hold
     targets = np.empty((B, n_steps, m))
     scale = np.ones((B, n_steps, m))
     for b, seq in enumerate(seqs):
@@ -204,8 +223,10 @@ def reaction_controls(robot: Robot, model: mujoco.MjModel, scen: Scenario, seqs:
             raise SimulationError(f"the sequence is for robot {seq.robot!r}, not {robot.name!r}",
                                   fix=f"retarget the fall onto {robot.name}")
         targets[b] = _reorder(seq, robot, seq.sample(t))[:, idx.motor_joint]
+        targets[b, waiting] = target0
         if seq.stiffness is not None:
             scale[b] = seq.stiffness.per_joint(robot.joint_names, seq.times, t)[:, idx.motor_joint]
+            scale[b, waiting] = 1.0
     if any(seq.stiffness is not None for seq in seqs):
         scale = rate_limited(scale, np.ones((B, m)), STIFFNESS_RATE * model.opt.timestep)
     max_step = robot.speed_limit[idx.motor_joint] * model.opt.timestep
@@ -299,11 +320,17 @@ def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, e
         return play(robot, scen, pre, lambda k, data: (None, None))
     if seq is None:
         raise SimulationError("reaction 'sequence' needs a fall sequence")
-    t = np.arange(n_steps) * model.opt.timestep
+    t = held_times(pre.start_time or 0.0, n_steps, model.opt.timestep, scen.control_period)
     targets = _reorder(seq, robot, seq.sample(t))[:, idx.motor_joint]
     stiff = (seq.stiffness.per_joint(robot.joint_names, seq.times, t)[:, idx.motor_joint]
              if seq.stiffness is not None else None)
-    return play(robot, scen, pre, lambda k, data: (targets[k], None if stiff is None else stiff[k]))
+
+    def command(k: int, data: mujoco.MjData) -> tuple[np.ndarray | None, np.ndarray | None]:
+        if t[k] < -1e-12:  # no control step since the start yet
+            return None, None
+        return targets[k], None if stiff is None else stiff[k]
+
+    return play(robot, scen, pre, command)
 
 
 Command = Callable[[int, mujoco.MjData], "tuple[np.ndarray | None, np.ndarray | None]"]
@@ -382,8 +409,8 @@ def simulate_jobs(robot: Robot, jobs: Sequence[tuple[Scenario, TriggerState, lis
     for (_, n_steps), ks in groups.items():
         model = jobs[ks[0]][1].model
         owner = [(k, b) for k in ks for b in range(len(jobs[k][2]))]  # (job, candidate) of each rollout row
-        controls = np.concatenate([reaction_controls(robot, model, jobs[k][0], jobs[k][2], jobs[k][1].target0)
-                                   for k in ks])
+        controls = np.concatenate([reaction_controls(robot, model, jobs[k][0], jobs[k][2], jobs[k][1].target0,
+                                                     jobs[k][1].start_time) for k in ks])
         states = np.stack([jobs[k][1].state for k, _ in owner])
         warm = np.stack([jobs[k][1].warmstart for k, _ in owner])
         for k in ks:

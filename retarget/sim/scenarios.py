@@ -83,6 +83,9 @@ class Scenario:
     perturbation: float = 0.0  # rad: standard deviation of a random offset of each standing joint angle (seeded)
     self_collisions: bool = True  # False: the robot's shapes collide with the floor only (for comparisons)
     seed: int = 0
+    control_period: float | None = None
+    """s: the robot's control loop (e.g. 0.01 for the NAO's 100 Hz): the detector sees the IMU and the servos get new
+    targets only at multiples of it, held in between, as the fall runtime runs on the robot; None: every step."""
 
     def __post_init__(self) -> None:
         for key in ("after", "max_wait", "timestep", "damping_scale", "perturbation"):
@@ -107,6 +110,11 @@ class Scenario:
                 raise RetargetError(f"{key} {span} s: a simulated span must be positive and at most {MAX_STEPS} "
                                     f"steps ({MAX_STEPS * self.timestep:g} s at the timestep {self.timestep} s)",
                                     where=key, fix="give a shorter span (--after) or a longer --timestep")
+        if self.control_period is not None:
+            _finite("control_period", self.control_period)
+            if not self.timestep - 1e-12 <= self.control_period <= 0.1:
+                raise RetargetError(f"control period {self.control_period} s must lie between the timestep "
+                                    f"({self.timestep} s) and 0.1 s", where="control_period")
         if self.push is not None and self.push.direction not in DIRECTIONS:
             raise RetargetError(f"unknown push direction {self.push.direction!r}",
                                 fix=f"use one of {', '.join(DIRECTIONS)}")
