@@ -200,7 +200,7 @@ def set_scenario(s: Session, name: str, push_speed: float | None = None, frictio
         raise RetargetError(f"push speed {push_speed} m/s is out of range", fix="use a speed in (0, 5] m/s")
     if friction is not None and not 0 < friction <= 3:
         raise RetargetError(f"floor friction {friction} is out of range", fix="use a friction in (0, 3]")
-    new = scenario(name, speed=push_speed, friction=friction)
+    new = scenario(name, speed=push_speed, friction=friction, control_period=s.scen.control_period)
     with s.lock:
         s.scen = new
 
@@ -330,7 +330,7 @@ def open_library_fall(s: Session, name: str) -> None:
         if f"push-{name}" in SCENARIOS:
             s.scen = scenario(f"push-{name}", speed=s.scen.push.speed if s.scen.push else None,
                               friction=s.scen.friction, floor=s.scen.floor, after=s.scen.after,
-                              timestep=s.scen.timestep)
+                              timestep=s.scen.timestep, control_period=s.scen.control_period)
 
 
 def replace_in_library(s: Session) -> Path:
