@@ -501,3 +501,12 @@ def test_the_panel_scores_the_design_over_the_uncertainty_set(tmp_path):
     nominal = r["variants"][0]
     assert nominal["ratio_unit_free"] == pytest.approx(nominal["no_reaction_objective_unit_free"]
                                                        / nominal["objective_unit_free"])
+
+
+def test_a_scenario_change_keeps_the_session_s_floor_step_span_and_loop(tmp_path):
+    s = designer.new_session(load_robot("nao"), cmu_nao_sequence(),
+                             scenario("push-back", floor="carpet", timestep=0.001, after=1.5, control_period=0.01),
+                             tmp_path)
+    designer.set_scenario(s, "push-left", push_speed=1.2)
+    assert (s.scen.name, s.scen.floor, s.scen.timestep, s.scen.after, s.scen.control_period, s.scen.push.speed) == \
+        ("push-left", "carpet", 0.001, 1.5, 0.01, 1.2)

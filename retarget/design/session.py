@@ -195,12 +195,14 @@ def set_keyframes(s: Session, times: list[float], targets: list[list[float]]) ->
 
 
 def set_scenario(s: Session, name: str, push_speed: float | None = None, friction: float | None = None) -> None:
-    """Switch to a named scenario (push strength m/s, floor friction optional)."""
+    """Switch to a named scenario (push strength m/s, floor friction optional), keeping the session's floor type,
+    time step, simulated span and control period."""
     if push_speed is not None and not 0 < push_speed <= 5:
         raise RetargetError(f"push speed {push_speed} m/s is out of range", fix="use a speed in (0, 5] m/s")
     if friction is not None and not 0 < friction <= 3:
         raise RetargetError(f"floor friction {friction} is out of range", fix="use a friction in (0, 3]")
-    new = scenario(name, speed=push_speed, friction=friction, control_period=s.scen.control_period)
+    new = scenario(name, speed=push_speed, friction=friction, floor=s.scen.floor, timestep=s.scen.timestep,
+                   after=s.scen.after, control_period=s.scen.control_period)
     with s.lock:
         s.scen = new
 
