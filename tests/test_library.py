@@ -396,3 +396,25 @@ def test_build_designs_the_missing_direction(tmp_path):
     right = next(f for f in lib.falls if f.name == "right")
     assert right.source["file"] == str(tmp_path / "l" / "design-right" / "best.json")
     assert right.source["scenario"] == "push-right" and "spreads" in right.source
+
+
+def test_an_interrupted_evaluation_resumes_from_its_journal(nao, nao_library, tmp_path):
+    """Every finished push is in the journal at once; run again after an interruption (here: the journal cut in its
+    last line) it simulates only the pushes missing and gives the same numbers; other settings start again."""
+    base = scenario("push-front", after=1.0)
+    journal = tmp_path / "pushes.jsonl"
+    full = evaluate_library(nao, nao_library, directions=3, strengths=(1.0,), floors=("hard",), base=base,
+                            journal=journal)
+    lines = journal.read_text().splitlines()
+    assert len(lines) == 4  # the fingerprint and three pushes
+    journal.write_text("\n".join(lines[:2]) + "\n" + lines[2][:25])  # one push kept, the next cut mid-line
+    ran = []
+    with pytest.warns(RetargetWarning, match="cut or damaged"):
+        again = evaluate_library(nao, nao_library, directions=3, strengths=(1.0,), floors=("hard",), base=base,
+                                 journal=journal, progress=lambda done, n: ran.append(done))
+    assert ran == [1, 2, 3] and again.cases == full.cases
+    assert len(journal.read_text().splitlines()) == 4
+    with pytest.warns(RetargetWarning, match="another library or other settings"):
+        other = evaluate_library(nao, nao_library, directions=1, strengths=(1.0,), floors=("hard",),
+                                 base=scenario("push-front", after=0.8), journal=journal)
+    assert len(other.cases) == 1 and len(journal.read_text().splitlines()) == 2

@@ -105,7 +105,8 @@ def _show(lib) -> None:
               show_default=True)
 def evaluate(path, directions, strengths, push_speed, floors, workers, output):
     """Push the robot from every direction with the library in the loop, with no reaction and with each single
-    fall; write evaluation.json, evaluation.md and polar.png."""
+    fall; write evaluation.json, evaluation.md and polar.png. Each finished push goes to pushes.jsonl at once: run
+    it again after an interruption and it goes on from there."""
     from tqdm import tqdm
 
     from retarget.errors import RetargetError
@@ -135,7 +136,8 @@ def evaluate(path, directions, strengths, push_speed, floors, workers, output):
     with tqdm(total=total, unit="push", disable=None) as bar:
         ev = evaluate_library(robot, lib, directions=directions, strengths=scales, floors=floor_list,
                               base=scenario("push-front", speed=push_speed), workers=workers or os.cpu_count() or 1,
-                              progress=lambda done, n: bar.update(done - bar.n))
+                              progress=lambda done, n: bar.update(done - bar.n),
+                              journal=Path(output) / "pushes.jsonl")
     prov = command_provenance({"library": path}, directions=directions, strengths=scales, push_speed=push_speed,
                               floors=floor_list, workers=workers)
     for line in summary_lines(ev):

@@ -11,17 +11,22 @@ strengths are multiples of the scenario's push speed.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import multiprocessing
+import os
 import statistics
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
 from retarget.damage.score import score
+from retarget.errors import warn
 from retarget.library.closed_loop import simulate_library
-from retarget.library.library import FallLibrary
+from retarget.library.library import FallLibrary, library_to_dict
 from retarget.robots.model import Robot
 from retarget.sim.rollout import run_to_trigger, simulate_jobs
 from retarget.sim.scenarios import Scenario, scenario
@@ -47,6 +52,11 @@ class Case:
     f_none: float | None
     f_single: dict[str, float | None]
     library_valuable: tuple[str, ...]
+
+    @staticmethod
+    def from_dict(d: dict) -> Case:
+        """A case from its JSON object (`dataclasses.asdict`)."""
+        return Case(**{**d, "library_valuable": tuple(d["library_valuable"])})
 
     def ratio(self, f: float | None) -> float | None:
         return None if f is None or self.f_none is None or f <= 0 else self.f_none / f
@@ -74,30 +84,96 @@ def _f(report) -> float | None:
 def evaluate_library(robot: Robot, library: FallLibrary, *, directions: int = 36,
                      strengths: Sequence[float] = STRENGTHS, floors: Sequence[str] = ("hard", "carpet"),
                      base: Scenario | None = None, workers: int = 1,
-                     progress: Callable[[int, int], None] | None = None) -> Evaluation:
+                     progress: Callable[[int, int], None] | None = None,
+                     journal: str | Path | None = None) -> Evaluation:
     """Evaluate `library` on `robot` (module doc); `base` gives the push's speed, timing and the simulated span
     (default `push-front`); the pushes are shared among `workers` processes (the closed loop steps in Python, so
-    threads would not run it in parallel); `progress(done, total)` after each push. The same inputs give the same
-    numbers whatever the number of workers."""
+    threads would not run it in parallel); `progress(done, total)` after each push. With a `journal` file each
+    finished push is appended to it (flushed and fsynced) and the pushes it already holds for the same library and
+    settings are not simulated again, so an interrupted evaluation resumes. The same inputs give the same numbers
+    whatever the number of workers and interruptions."""
     base = base or scenario("push-front")
     grid = [(360.0 * k / directions, s, fl) for fl in floors for s in strengths for k in range(directions)]
     scens = [replace(base, floor=fl, friction=None, push=replace(base.push, angle_deg=a, speed=base.push.speed * s))
              for a, s, fl in grid]
     cases: list[Case | None] = [None] * len(grid)
+    log = _Journal(journal, _fingerprint(library, base), len(grid)) if journal else None
+    if log:
+        for k, case in log.done.items():
+            cases[k] = case
+    todo = [k for k in range(len(grid)) if cases[k] is None]
+    done = len(grid) - len(todo)
+    if progress and done:
+        progress(done, len(grid))
     if workers <= 1:
-        for k, scen in enumerate(scens):
-            cases[k] = evaluate_case(robot, library, scen)
+        for k in todo:
+            cases[k] = evaluate_case(robot, library, scens[k])
+            done += 1
+            if log:
+                log.add(k, cases[k])
             if progress:
-                progress(k + 1, len(grid))
+                progress(done, len(grid))
     else:
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = {pool.submit(_case_in_worker, str(robot.folder), library, scen): k
-                       for k, scen in enumerate(scens)}
-            for done, future in enumerate(as_completed(futures), 1):
-                cases[futures[future]] = future.result()
+            futures = {pool.submit(_case_in_worker, str(robot.folder), library, scens[k]): k for k in todo}
+            for future in as_completed(futures):
+                k = futures[future]
+                cases[k] = future.result()
+                done += 1
+                if log:
+                    log.add(k, cases[k])
                 if progress:
                     progress(done, len(grid))
     return summarize(robot.name, cases, [f.name for f in library.falls], library.blend)
+
+
+def _fingerprint(library: FallLibrary, base: Scenario) -> str:
+    """What the journal's pushes depend on: the library and the base scenario (SHA-256 of their JSON)."""
+    text = json.dumps([library_to_dict(replace(library, provenance={})), base.as_dict()], sort_keys=True,
+                      default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+class _Journal:
+    """The finished pushes of an evaluation, one JSON line each after a header line with the fingerprint."""
+
+    def __init__(self, path: str | Path, fingerprint: str, n: int) -> None:
+        self.path, self.done = Path(path), {}
+        lines = self.path.read_text().splitlines() if self.path.is_file() else []
+        header = _json_line(lines[0]) if lines else None
+        if header != {"fingerprint": fingerprint}:
+            if lines:
+                warn("it holds pushes of another library or other settings; starting again", file=self.path,
+                     fix="give another output folder to keep both")
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.path.write_text(json.dumps({"fingerprint": fingerprint}) + "\n")
+            return
+        for number, line in enumerate(lines[1:], 2):
+            row = _json_line(line)
+            try:
+                k = int(row["push"])
+                case = Case.from_dict(row["case"])
+                if not 0 <= k < n:
+                    raise ValueError(k)
+            except (TypeError, KeyError, ValueError):
+                warn("a cut or damaged line is dropped; its push runs again", file=self.path, where=f"line {number}")
+                continue
+            self.done[k] = case
+        self.path.write_text("\n".join([lines[0], *(json.dumps({"push": k, "case": asdict(c)})
+                                                      for k, c in sorted(self.done.items()))]) + "\n")
+
+    def add(self, k: int, case: Case) -> None:
+        with open(self.path, "a") as f:
+            f.write(json.dumps({"push": k, "case": asdict(case)}) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def _json_line(line: str):
+    try:
+        return json.loads(line)
+    except ValueError:
+        return None
 
 
 def evaluate_case(robot: Robot, library: FallLibrary, scen: Scenario) -> Case:

@@ -92,7 +92,7 @@ def polar_png(ev: Evaluation) -> bytes:
 def load_evaluation(path: str | Path) -> tuple[Evaluation, dict]:
     """An evaluation.json read back: the evaluation (its summary recomputed from the cases) and its provenance."""
     d = read_json(path, "evaluation file")
-    cases = [Case(**{**c, "library_valuable": tuple(c["library_valuable"])}) for c in d["cases"]]
+    cases = [Case.from_dict(c) for c in d["cases"]]
     names = list(d["summary"]["single_medians"])
     return summarize(d["robot"], cases, names, d["summary"]["mode"] == "interpolate"), d.get("provenance", {})
 
