@@ -90,8 +90,7 @@ def _keypoint_error(robot, motion, first: int, last: int, position, quaternion, 
     """Mean keypoint error (m) of a trajectory against this checkout's targets."""
     targets, _ = human_targets(motion, robot, first, last)
     model = pinocchio_model(robot)
-    qpins = np.array([to_pin_q(robot, model, position[t], quaternion[t], q[t]) for t in range(len(q))])
-    return keypoint_errors(robot, targets, qpins).mean
+    return keypoint_errors(robot, targets, to_pin_q(robot, model, position, quaternion, q)).mean
 
 
 def before(tree: Path, path: Path, first: int, last: int, robot_name: str, motion, repeats: int) -> dict:

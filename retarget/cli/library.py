@@ -107,6 +107,8 @@ def evaluate(path, directions, strengths, push_speed, floors, workers, output):
     """Push the robot from every direction with the library in the loop, with no reaction and with each single
     fall; write evaluation.json, evaluation.md and polar.png. Each finished push goes to pushes.jsonl at once: run
     it again after an interruption and it goes on from there."""
+    import os
+
     from tqdm import tqdm
 
     from retarget.errors import RetargetError
@@ -130,8 +132,6 @@ def evaluate(path, directions, strengths, push_speed, floors, workers, output):
         raise RetargetError(f"unknown floor {bad[0]!r}", where="--floors", fix=f"use {', '.join(FLOORS)}")
     lib = load_library(path)
     robot = load_robot(lib.robot)
-    import os
-
     total = directions * len(scales) * len(floor_list)
     with tqdm(total=total, unit="push", disable=None) as bar:
         ev = evaluate_library(robot, lib, directions=directions, strengths=scales, floors=floor_list,

@@ -19,7 +19,7 @@ from retarget.robots import sensors
 from retarget.robots.model import Robot
 from retarget.robots.mujoco_model import MjIndex
 from retarget.sim.result import SimResult
-from retarget.sim.rollout import SimulationError, play, run_to_trigger, scenario_model
+from retarget.sim.rollout import SimulationError, control_tick, play, run_to_trigger, scenario_model
 from retarget.sim.scenarios import Scenario
 
 
@@ -37,12 +37,9 @@ def simulate_library(robot: Robot, scen: Scenario, library: FallLibrary) -> tupl
     idx = MjIndex.of(model, robot)
     quat, gyro = idx.sensors[sensors.IMU_QUAT], idx.sensors[sensors.IMU_GYRO]
     runtime = FallRuntime(library)
-    period = library.control_period_s
-    every = max(1, round(period / model.opt.timestep))  # simulation steps per control step
 
     def tick(data: mujoco.MjData) -> bool:
-        """Whether the simulation time is a control step's."""
-        return round(data.time / model.opt.timestep) % every == 0
+        return control_tick(data.time, model.opt.timestep, scen.control_period)
 
     def detect(data: mujoco.MjData) -> float | None:
         if tick(data):

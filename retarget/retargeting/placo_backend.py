@@ -90,7 +90,6 @@ class PlacoIK:
             t.configure("floor contact", "soft", 0.0)
             self.contacts.append(t)
         self.pulled: set[int] = set()
-        self.near = np.zeros(len(self.floors), dtype=bool)
         self.height = np.full(len(self.floors), PARKED_M)  # of each floor piece's half-space, m
         self.collisions = s.add_avoid_self_collisions_constraint()
         self.collisions.configure("collisions", "hard")
@@ -154,7 +153,7 @@ class PlacoIK:
         place[:, 2] = height
         for k in np.flatnonzero(height != self.height).tolist():
             self.floors[k].placement.translation = place[k]
-        self.near, self.height = near, height
+        self.height = height
         self.active[:] = False
         self.active[tuple(self.shape_pair_ends[f.pairs].T)] = True
         self.active[tuple(self.floor_pair_ends[near].T)] = True
