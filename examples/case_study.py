@@ -6,8 +6,10 @@ authored breakfall), is searched over a sample of the uncertainty set (`retarget
 then judged at the default time step: in the nominal scenario, and over the whole uncertainty set (min / median /
 max of the unit-free ratio f*(no reaction) / f*). Beside it the measures fall-safety work reports (peak floor
 contact force, peak joint torque, valuable-part hits) with their reductions against no reaction, SafeFall's
-published reductions for comparison, the design cost's split, the winning start, the search time, and the design's
-f* at 0.25 ms (its time-step convergence). Writes docs/case_study/ (summary.md, summary.json, a report per fall)
+published reductions for comparison, the design cost's split, the winning start, the search time, the design's
+f* at 0.25 ms (its time-step convergence), and the valuable-part goal's price: the same search without the goal
+(`retarget.design.search.NO_VALUABLE_GOAL`), its design's nominal f* and valuable parts on the floor beside the
+design made with the goal. Writes docs/case_study/ (summary.md, summary.json, a report per fall)
 and the README's case-study section.
 
     python examples/case_study.py [--budget 300] [--robots nao,h1] [--directions front,back,left,right] [--rejudge]
@@ -23,7 +25,7 @@ from pathlib import Path
 
 from retarget.damage.evaluate import evaluate_named
 from retarget.design.optimizer import evaluations_to_fraction
-from retarget.design.search import SearchResult, design_fall
+from retarget.design.search import NO_VALUABLE_GOAL, SearchResult, design_fall
 from retarget.design.strategies import strategy_seeds
 from retarget.design.verdict import judge
 from retarget.io import provenance, write_json_atomic, write_text_atomic
@@ -77,6 +79,10 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
                            saved["refined"], saved["start_costs"], {}, saved["cost_parts"], folder / "search")
         e90, runs = earlier["evaluations_to_90_percent"], earlier["evaluations"]
     wall = time.perf_counter() - t0 if earlier is None else earlier["search_s"]
+    if earlier is None:  # the goal's price: the same search without it
+        design_fall(robot, scen, folder / "search_free", seeds=seeds, budget=budget, resume=False,
+                    penalties=NO_VALUABLE_GOAL)
+    free = evaluate_named(robot, scen, load_sequence(folder / "search_free" / "best.json")).damage
     res = replace(res, best=load_sequence(folder / "search" / "best.json"))
     v = judge(robot, scen, res, starts)
     head, start, low = v.falls
@@ -93,6 +99,8 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
         "low_f_star": d.objective_unit_free, "low_f_star_at_0.25ms": fine.objective_unit_free,
         "ratio": h.objective_unit_free / d.objective_unit_free if d.objective_unit_free else None,
         "ratio_paper_f": h.objective / d.objective if d.objective else None,
+        "free_f_star": free.objective_unit_free, "free_valuable": [c.part for c in free.valuable_contacts],
+        "goal_price": d.objective_unit_free / free.objective_unit_free if free.objective_unit_free else None,
         "spread": {"min": s.min, "median": s.median, "max": s.max, "n": len(v.spreads["designed"].labels)},
         "head_first_contact": h.first_contact, "low_first_contact": d.first_contact,
         "head_impact_speed": h.impact_speed, "low_impact_speed": d.impact_speed,
@@ -117,8 +125,9 @@ def _pct(x: float | None) -> str:
 def markdown(rows: list[dict]) -> str:
     lines = ["| robot | fall | f* no reaction → design | ratio (nominal) | ratio over the set min / median / max | "
              "goal met | head or torso computer on the floor (design) | first contact, speed: no reaction → design | "
-             "peak contact force | peak joint torque | valuable-part hits | winning start | search |",
-             "|" + "---|" * 13]
+             "peak contact force | peak joint torque | valuable-part hits | winning start | search | "
+             "without the goal: f* (valuable parts on the floor) | the goal's price in f* |",
+             "|" + "---|" * 15]
     for r in rows:
         m = r["measures"]
         s = r["spread"]
@@ -129,11 +138,16 @@ def markdown(rows: list[dict]) -> str:
             f"{r['low_first_contact']} {r['low_impact_speed']:.2f} m/s | "
             f"{_pct(m['peak_floor_force']['reduction_percent'])} | {_pct(m['peak_joint_torque']['reduction_percent'])} "
             f"| {_pct(m['valuable_hits']['reduction_percent'])} | {r['winner']}{'' if r['refined'] else ' (as is)'} | "
-            f"{r['search_s']:.0f} s |")
+            f"{r['search_s']:.0f} s | {r['free_f_star']:.4f} ({', '.join(r['free_valuable']) or 'none'}) | "
+            f"{_pct(100.0 * (r['goal_price'] - 1.0))} |")
     lines += ["", "Ratios are f*(no reaction) / f* (above 1: less damage than not reacting), f* the unit-free "
               "objective; the goal is a median of at least 2 and a minimum of at least 1.5 over the uncertainty set "
               "with no valuable part on the floor in the nominal fall. Reductions are against no reaction; SafeFall "
-              "(real G1) reports −68 % peak contact force, −78 % peak joint torque, −99 % valuable-part hits.", ""]
+              "(real G1) reports −68 % peak contact force, −78 % peak joint torque, −99 % valuable-part hits. "
+              "The goal's price: f* of the design made with the valuable-part goal against f* of the same "
+              "search made without it (nominal fall; positive: keeping the valuable parts off the floor costs "
+              "that much more damage elsewhere). Search: the time of the search with the goal (the strategy starts "
+              "and a human fall, the budget's candidates, 2 cores).", ""]
     for r in rows:
         if r["warnings"]:
             lines.append(f"- **{r['robot']} {r['fall']}**: " + "; ".join(f"**{w}**" for w in r["warnings"]))
@@ -167,7 +181,7 @@ def main() -> None:
         for direction in args.directions.split(","):
             rows.append(study(name, direction, args.budget, args.out, earlier.get((name, direction))))
             write_json_atomic(args.out / "summary.json", {"rows": rows})  # partial results are kept
-    for p in args.out.glob("*/*/search/start_*/history.jsonl"):  # keep the results, drop the bulky histories
+    for p in args.out.glob("*/*/search*/start_*/history.jsonl"):  # keep the results, drop the bulky histories
         p.unlink()
     md = markdown(rows)
     write_text_atomic(args.out / "summary.md", md)

@@ -185,3 +185,48 @@ def test_exports_carry_the_stiffness(tmp_path, nao):
     table = servo_table(seq, kp, kp * 0, 0.01).splitlines()
     assert table[0].startswith("time_s,HeadYaw_target_rad,HeadYaw_kp,HeadYaw_kd")
     assert float(table[-1].split(",")[2]) == 0.0  # limp at the end: kp 0
+
+
+def test_the_strategy_basis_moves_one_group_per_direction_and_no_two_alike(nao):
+    from retarget.design.strategies import strategy_basis
+
+    groups = nao.joint_groups()
+    for direction in ("front", "back", "left"):
+        names, B = strategy_basis(nao, direction, nao.actuated)
+        assert B.shape == (len(names), len(nao.actuated)) and len(names) >= 3
+        for name, row in zip(names, B):
+            group = name.split(":")[1]
+            outside = [k for k, j in enumerate(nao.actuated) if j not in groups[group]]
+            assert not row[outside].any(), name  # a direction moves its own group only
+        unit = B / np.linalg.norm(B, axis=1, keepdims=True)
+        cos = np.abs(unit @ unit.T) - np.eye(len(B))
+        assert cos.max() < 0.98  # no two directions alike
+
+
+def test_basis_coefficients_decode_to_the_strategy_posture(nao):
+    """x = 0 is the start's keyframes; a coefficient of 1 on crouch:legs at every keyframe of the hold start puts
+    the legs in the crouch posture and leaves the other joints standing."""
+    from retarget.design.strategies import strategy_postures, strategy_seeds
+
+    hold = strategy_seeds(nao, "front")["hold"]
+    d = design_from_sequence(nao, hold, parameterization="basis", direction="front")
+    joints_d = design_from_sequence(nao, hold)
+    assert d.dim < joints_d.dim / 3
+    K, b = len(d.key_q), list(d.basis_names).index("crouch:legs")
+    np.testing.assert_allclose(decode(d, nao, np.zeros(d.dim)).targets, decode(joints_d, nao, np.zeros(
+        joints_d.dim)).targets, atol=1e-12)
+    x = np.zeros(d.dim)
+    x[[k * len(d.basis) + b for k in range(K)]] = 1.0
+    q = decode(d, nao, x).targets
+    crouch = strategy_postures(nao, "front")["crouch"]
+    legs = [nao.index(j) for j in nao.joint_groups()["legs"]]
+    rest = [i for i in range(len(nao.joint_names)) if i not in legs]
+    np.testing.assert_allclose(q[:, legs], np.tile(np.clip(crouch, nao.lower, nao.upper)[legs], (K, 1)), atol=1e-9)
+    np.testing.assert_allclose(q[:, rest], np.tile(nao.standing[rest], (K, 1)), atol=1e-12)
+
+
+def test_unknown_parameterization_is_refused(nao):
+    from retarget.errors import RetargetError
+
+    with pytest.raises(RetargetError, match="parameterization"):
+        design_from_sequence(nao, _seed(), parameterization="pca")

@@ -30,17 +30,24 @@ from retarget.cli.group import cli
 @click.option("--control-period", type=FINITE, default=None, help=CONTROL_PERIOD_HELP)
 @click.option("--strategies/--no-strategies", default=True, show_default=True,
               help="Start from the strategy seeds (hold, limp, crouch, crouch-then-limp, brace, roll) too.")
-@click.option("--budget", type=click.IntRange(min=1), default=600, show_default=True,
+@click.option("--budget", type=click.IntRange(min=1), default=300, show_default=True,
               help="Candidate evaluations in all, the starts' own included (exactly).")
 @click.option("--starts", "n_starts", type=click.IntRange(min=1), default=2, show_default=True,
               help="How many of the best starts CMA-ES refines.")
+@click.option("--parameterization", type=click.Choice(["joints", "basis"]), default=None,
+              help="What CMA-ES varies per keyframe: every joint's angle (joints), or the coefficients of the "
+                   "strategies' postures per joint group (basis, the default: it wins more often at the same "
+                   "budget; benchmarks/bench_parameterization.py).")
+@click.option("--valuable-goal/--no-valuable-goal", default=True, show_default=True,
+              help="Keep the valuable parts (head, torso computer) off the floor as a goal of the cost; without it, "
+                   "the design's f* beside one made with it is the goal's price.")
 @click.option("--seed", type=int, default=1, show_default=True, help="Random seed (same seed, same result).")
 @click.option("--spread/--no-spread", "with_spread", default=True, show_default=True,
               help="Score the result over the uncertainty set (min / median / max).")
 @click.option("--resume/--no-resume", default=True, show_default=True, help="Resume the runs from their histories.")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/optimize", show_default=True)
-def optimize(fall, robot_name, scenario_name, push_speed, floor, control_period, strategies, budget, n_starts, seed,
-             with_spread, resume, output):
+def optimize(fall, robot_name, scenario_name, push_speed, floor, control_period, strategies, budget, n_starts,
+             parameterization, valuable_goal, seed, with_spread, resume, output):
     """Design a fall: the strategy seeds and FALL (a sequence file, or a BVH whose first fall is retargeted; optional)
     scored over a sample of the uncertainty set, the best refined by CMA-ES, the result scored against no reaction
     (spread over the whole set) and reported."""
@@ -57,7 +64,8 @@ def optimize(fall, robot_name, scenario_name, push_speed, floor, control_period,
     if fall:
         check_sequence(seeds[next(iter(seeds))], robot, scen, fall)
     design_and_report(robot, scen, output, seeds=seeds, strategies=strategies, budget=budget, n_starts=n_starts,
-                      seed=seed, with_spread=with_spread, resume=resume, inputs={"fall": fall} if fall else {})
+                      seed=seed, with_spread=with_spread, resume=resume, inputs={"fall": fall} if fall else {},
+                      parameterization=parameterization, valuable_goal=valuable_goal)
 
 
 def _seed_of(fall: str, robot_name: str | None):
@@ -74,29 +82,33 @@ def _seed_of(fall: str, robot_name: str | None):
 
 
 def design_and_report(robot, scen, output, *, seeds, strategies, budget, n_starts, seed, with_spread, resume,
-                      inputs, report_dir=None) -> None:
+                      inputs, report_dir=None, parameterization=None, valuable_goal=True) -> None:
     """Search, judge and report a design (shared by `optimize` and `demo`); the report goes to `report_dir`
-    (default output/report)."""
+    (default output/report); `parameterization` None: the search's default; `valuable_goal` False: the cost
+    without the valuable-part terms (`retarget.design.search.NO_VALUABLE_GOAL`)."""
     from tqdm import tqdm
 
-    from retarget.design.search import design_fall
+    from retarget.design.search import DEFAULT_PARAMETERIZATION, DEFAULT_PENALTIES, NO_VALUABLE_GOAL, design_fall
     from retarget.design.strategies import strategy_seeds
     from retarget.design.verdict import judge
     from retarget.io import write_json_atomic
     from retarget.reports.damage_report import write_report
     from retarget.retargeting.sequence import save_sequence
 
+    parameterization = parameterization or DEFAULT_PARAMETERIZATION
     starts = dict(strategy_seeds(robot, scen.push.direction if scen.push else "front")) if strategies else {}
     starts.update(seeds)
     click.echo(f"designing a {scen.name} fall on {robot.name} from {len(starts)} start(s) ({', '.join(starts)}), "
-               f"budget {budget} evaluations, seed {seed}")
+               f"budget {budget} evaluations, seed {seed}, parameterization {parameterization}"
+               + ("" if valuable_goal else ", without the valuable-part goal"))
     with tqdm(total=budget, unit="eval", disable=None) as bar:
         def progress(n, best):
             bar.update(n)
             bar.set_postfix(best=f"{best:.3f}")
 
         res = design_fall(robot, scen, output, seeds=seeds, strategies=strategies, budget=budget, n_starts=n_starts,
-                          seed=seed, resume=resume, progress=progress)
+                          seed=seed, resume=resume, progress=progress, parameterization=parameterization,
+                          penalties=DEFAULT_PENALTIES if valuable_goal else NO_VALUABLE_GOAL)
     click.echo(f"best start {res.winner} (cost {res.start_costs[res.winner]:.3f}); design cost {res.best_cost:.3f} "
                f"({'refined by CMA-ES' if res.refined else 'no candidate beat the start'}); cost parts: "
                + ", ".join(f"{k} {v:.3f}" for k, v in res.cost_parts.items() if k != "cost"))
@@ -112,7 +124,8 @@ def design_and_report(robot, scen, output, *, seeds, strategies, budget, n_start
     for w in verdict.warnings:
         click.echo(f"WARNING: {w}")
     save_sequence(with_warnings(res.best), Path(output) / "best.json")
-    prov = command_provenance(inputs, scenario=scen.as_dict(), budget=budget, seed=seed)
+    prov = command_provenance(inputs, scenario=scen.as_dict(), budget=budget, seed=seed,
+                              parameterization=parameterization, valuable_goal=valuable_goal)
     prov["design_warnings"] = verdict.warnings
     write_json_atomic(Path(output) / "verdict.json", {
         "warnings": verdict.warnings, "spreads": {k: v.as_dict() for k, v in verdict.spreads.items()},

@@ -1,10 +1,13 @@
 """Design better falls automatically: CMA-ES over the keyframes and the stiffness timeline of a start sequence.
 
-Parameterisation (`Design`): the start's keyframes; per keyframe the angle of every motor-driven joint, offset by
-x in units of `step` times the joint's range (so σ means the same share of every joint's range), and the
-stiffness scale of each joint group (legs, arms, trunk), offset by x times `stiffness_step` and clipped to [0, 1];
-and one global log time scale. Angles are clipped to the joint ranges, the servos' rate limiter keeps the joint
-speeds and stiffness changes. Coupled joints (the NAO's RHipYawPitch) follow their leader.
+Parameterisation (`Design`): the start's keyframes; per keyframe either the angle of every motor-driven joint,
+offset by x in units of `step` times the joint's range (so σ means the same share of every joint's range;
+"joints"), or the coefficients of a few posture directions taken from the strategy seeds (crouch, brace, roll and
+the chin tuck, each split by joint group; x = 1 adds the whole of one strategy's change from standing to that
+group; "basis", `strategy_basis`); the stiffness scale of each joint group (legs, arms, trunk), offset by x times
+`stiffness_step` and clipped to [0, 1]; and one global log time scale. Angles are clipped to the joint ranges, the
+servos' rate limiter keeps the joint speeds and stiffness changes. Coupled joints (the NAO's RHipYawPitch)
+follow their leader.
 
 Cost of a candidate in one scenario (`penalised_cost`): its objective relative to the no-reaction fall's in the
 same scenario (the unit-free f* by default: a ratio below 1 is a fall better than not reacting), times one plus
@@ -37,6 +40,7 @@ from retarget.damage.measures import penalties as measure_penalties
 from retarget.damage.objective import objective, unit_free_objective
 from retarget.damage.report import DamageReport
 from retarget.damage.score import score
+from retarget.design.strategies import strategy_basis
 from retarget.errors import RetargetError, warn
 from retarget.io import provenance, write_json_atomic, write_text_atomic
 from retarget.retargeting.sequence import FallSequence, Stiffness, extract_keyframes, save_sequence
@@ -88,16 +92,31 @@ class Design:
     groups: dict[str, tuple[str, ...]] = field(default_factory=dict)
     key_s: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     stiffness_step: float = 0.3  # perturbation unit of a stiffness scale
+    basis: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # (B, m) rad; empty: per joint
+    basis_names: tuple[str, ...] = ()
+
+    @property
+    def n_angles(self) -> int:
+        """How many of the parameters move the angles: K·B over a basis, K·m per joint."""
+        return len(self.key_q) * len(self.basis) if self.basis.size else self.key_q.size
 
     @property
     def dim(self) -> int:
-        return self.key_q.size + self.key_s.size + 1
+        return self.n_angles + self.key_s.size + 1
+
+
+PARAMETERIZATIONS = ("joints", "basis")
 
 
 def design_from_sequence(robot: Robot, seq: FallSequence, *, n_keyframes: int = 4, step: float = 0.25,
-                         stiffness_step: float = 0.3) -> Design:
+                         stiffness_step: float = 0.3, parameterization: str = "joints",
+                         direction: str = "front") -> Design:
     """The design space around a start sequence: `n_keyframes` keyframes taken where they best describe it,
-    with the stiffness of each joint group at each (the start's timeline, or full stiffness)."""
+    with the stiffness of each joint group at each (the start's timeline, or full stiffness); the angles per joint
+    or over the strategy basis for a fall towards `direction` (module doc)."""
+    if parameterization not in PARAMETERIZATIONS:
+        raise RetargetError(f"unknown parameterization {parameterization!r}",
+                            fix=f"use one of {', '.join(PARAMETERIZATIONS)}")
     if seq.robot != robot.name:
         raise RetargetError(f"the seed sequence is for {seq.robot!r}, not {robot.name!r}")
     keys = list(extract_keyframes(seq, count=max(2, n_keyframes)))
@@ -110,15 +129,20 @@ def design_from_sequence(robot: Robot, seq: FallSequence, *, n_keyframes: int = 
         key_s = seq.stiffness.values[keys]
     else:
         key_s = np.ones((len(keys), len(groups)))
-    return Design(robot.name, seq, joints, seq.times[keys], q, lower, upper, step, groups, key_s, stiffness_step)
+    names, basis = strategy_basis(robot, direction, joints) if parameterization == "basis" else ((), np.zeros((0, 0)))
+    return Design(robot.name, seq, joints, seq.times[keys], q, lower, upper, step, groups, key_s, stiffness_step,
+                  basis, names)
 
 
 def decode(design: Design, robot: Robot, x: np.ndarray) -> FallSequence:
     """The fall sequence of parameter vector x (dim,): keyframes and stiffness perturbed, clipped to the ranges."""
     x = np.asarray(x, dtype=float)
     K, m = design.key_q.shape
-    nq = K * m
-    q = design.key_q + x[:nq].reshape(K, m) * design.step * (design.upper - design.lower)
+    nq = design.n_angles
+    if design.basis.size:
+        q = design.key_q + x[:nq].reshape(K, len(design.basis)) @ design.basis
+    else:
+        q = design.key_q + x[:nq].reshape(K, m) * design.step * (design.upper - design.lower)
     q = np.clip(q, design.lower, design.upper)
     s = np.clip(design.key_s + x[nq:-1].reshape(design.key_s.shape) * design.stiffness_step, 0.0, 1.0)
     times = design.key_times * float(np.exp(np.clip(x[-1], -1.0, 1.0) * 0.5))
@@ -269,7 +293,8 @@ def _append(f, rec: dict) -> None:
 
 def optimize(robot: Robot, seed_seq: FallSequence, scenarios: list[Scenario], out: str | Path, *,
              budget: int = 3000, seed: int = 1, n_keyframes: int = 4, step: float = 0.25, sigma0: float = 0.3,
-             popsize: int | None = None, aggregate: str = "mean", penalties: Penalties = Penalties(),
+             popsize: int | None = None, parameterization: str = "joints", aggregate: str = "mean",
+             penalties: Penalties = Penalties(),
              resume: bool = True, progress: Callable[[int, float], None] | None = None,
              nthread: int | None = None, evaluator: Evaluator | None = None) -> OptimizeResult:
     """CMA-ES over the keyframes and stiffness of `seed_seq`, `budget` evaluations besides the start's own (one
@@ -281,10 +306,14 @@ def optimize(robot: Robot, seed_seq: FallSequence, scenarios: list[Scenario], ou
         raise RetargetError(f"budget {budget!r}: give a whole number of evaluations >= 1")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    design = design_from_sequence(robot, seed_seq, n_keyframes=n_keyframes, step=step)
+    push = next((sc.push for sc in scenarios if sc.push is not None), None)
+    design = design_from_sequence(robot, seed_seq, n_keyframes=n_keyframes, step=step,
+                                  parameterization=parameterization,
+                                  direction=push.direction if push is not None else "front")
     evaluate = evaluator or Evaluator(robot, scenarios, penalties, aggregate, nthread)
     params = {"budget": budget, "seed": seed, "n_keyframes": n_keyframes, "step": step, "sigma0": sigma0,
-              "popsize": popsize, "aggregate": aggregate, "penalties": asdict(penalties),
+              "popsize": popsize, "parameterization": parameterization, "aggregate": aggregate,
+              "penalties": asdict(penalties),
               "scenarios": [s.as_dict() for s in scenarios], "robot": robot.name, "dim": design.dim,
               "start": dict(seed_seq.provenance.get("parameters", seed_seq.provenance))}
     params = json.loads(json.dumps(params, default=str))

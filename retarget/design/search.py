@@ -1,5 +1,8 @@
 """A design search that can win: several starts (the strategy seeds and any human falls), each scored first, the best
 ones refined by CMA-ES (`retarget.design.optimizer.optimize`), every start and every run a candidate for the best.
+CMA-ES varies the coefficients of the strategy basis per keyframe by default (`DEFAULT_PARAMETERIZATION`: at the
+same budget it beat every joint's angle on three of four falls, and is the only one that beats holding on the H1's
+front and back falls; benchmarks/bench_parameterization.py).
 
 Candidates are scored over a sample of the uncertainty set (`retarget.sim.uncertainty.sample`: nominal, weaker
 and stronger push, lower friction), at a search time step of 1 ms and 2 s after the reaction's start (the fall is
@@ -26,7 +29,11 @@ from retarget.sim.uncertainty import sample
 
 SEARCH_TIMESTEP = 0.001  # s
 DEFAULT_PENALTIES = Penalties()
+# the same cost without the valuable-part goal (touching, clearance): a design made with it and one made without it
+# give the goal's price in f*
+NO_VALUABLE_GOAL = replace(DEFAULT_PENALTIES, valuable_touch=0.0, valuable_speed=0.0, clearance=0.0)
 SEARCH_AFTER = 2.0  # s simulated after the reaction starts
+DEFAULT_PARAMETERIZATION = "basis"  # of `retarget.design.optimizer.PARAMETERIZATIONS` (bench_parameterization.py)
 
 
 @dataclass(frozen=True)
@@ -58,7 +65,8 @@ def mean_parts(scenario_parts: list[dict]) -> dict[str, float]:
 def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[str, FallSequence] | None = None,
                 strategies: bool = True, budget: int = 600, n_starts: int = 2, seed: int = 1,
                 penalties: Penalties = DEFAULT_PENALTIES, nthread: int | None = None, resume: bool = True,
-                progress: Callable[[int, float], None] | None = None) -> SearchResult:
+                progress: Callable[[int, float], None] | None = None,
+                parameterization: str = DEFAULT_PARAMETERIZATION, n_keyframes: int = 4) -> SearchResult:
     """Design a fall for `robot` in `scen` (module doc): `budget` candidate evaluations in all, starts included.
     Writes out/best.json, out/search.json and one folder per CMA-ES run (out/start_<name>/)."""
     out = Path(out)
@@ -83,7 +91,8 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
     runs = {}
     for k, name in enumerate(ranked):
         runs[name] = optimize(robot, starts[name], scenarios, out / f"start_{name}", budget=share, seed=seed + k,
-                              penalties=penalties, resume=resume, progress=progress, evaluator=evaluate)
+                              penalties=penalties, resume=resume, progress=progress, evaluator=evaluate,
+                              parameterization=parameterization, n_keyframes=n_keyframes)
     best_start = min(start_costs, key=start_costs.get)
     best, best_cost, winner, refined = starts[best_start], start_costs[best_start], best_start, False
     parts = mean_parts(scored[list(starts).index(best_start)][1])
@@ -93,10 +102,12 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
             parts = mean_parts(r.best.diagnostics["scenarios"])
     best = replace(best, provenance={**best.provenance, "search": provenance(
         None, robot=robot.name, scenario=scen.as_dict(), budget=budget, n_starts=n_starts, seed=seed,
-        starts=list(starts), winner=winner, refined=refined, penalties=penalties.__dict__)["parameters"]})
+        starts=list(starts), winner=winner, refined=refined, penalties=penalties.__dict__,
+        parameterization=parameterization, n_keyframes=n_keyframes)["parameters"]})
     save_sequence(best, out / "best.json")
     write_json_atomic(out / "search.json", {
-        "robot": robot.name, "scenario": scen.as_dict(), "budget": budget, "winner": winner, "refined": refined,
+        "robot": robot.name, "scenario": scen.as_dict(), "budget": budget, "parameterization": parameterization,
+        "winner": winner, "refined": refined,
         "best_cost": best_cost, "cost_parts": parts, "start_costs": start_costs,
         "runs": {n: {"seed_cost": r.seed_cost, "best_cost": r.best_cost, "evaluations": r.evaluations,
                      "best_is_seed": r.best_is_seed} for n, r in runs.items()},

@@ -102,6 +102,35 @@ def strategy_postures(robot: Robot, direction: str) -> dict[str, np.ndarray]:
     return out
 
 
+BASIS_STRATEGIES = ("crouch", "brace", "roll", "tuck")
+MIN_BASIS_RAD = 0.1  # a strategy that moves a group by less than this (norm over its joints) adds no direction
+MAX_BASIS_COS = 0.98  # a direction this parallel to one already taken adds nothing either
+
+
+def strategy_basis(robot: Robot, direction: str, joints: tuple[str, ...]) -> tuple[tuple[str, ...], np.ndarray]:
+    """Posture directions for the design search over `joints` (m names): the change from standing (rad) of each
+    of BASIS_STRATEGIES (crouch, brace, roll as in the module doc; tuck: the trunk's pitch joints bent forward by
+    TUCK_RAD, negative: the head up), split by joint group (legs, arms, trunk), as rows of (B, m) named
+    "strategy:group"; a row moving its group by less than MIN_BASIS_RAD or nearly parallel to another
+    (cosine above MAX_BASIS_COS; the larger is kept) is left out."""
+    P = strategy_postures(robot, direction)
+    P["tuck"] = robot.standing.copy()
+    tuck(robot, P["tuck"])
+    col = [robot.index(j) for j in joints]
+    found = [(f"{strategy}:{group}", np.where([j in members for j in joints], (P[strategy] - robot.standing)[col], 0.0))
+             for strategy in BASIS_STRATEGIES for group, members in robot.joint_groups().items()]
+    kept: list[int] = []
+    for k in sorted(range(len(found)), key=lambda k: -np.linalg.norm(found[k][1])):  # the larger of two parallel
+        row = found[k][1]
+        size = np.linalg.norm(row)
+        if size >= MIN_BASIS_RAD and all(abs(row @ found[i][1]) < MAX_BASIS_COS * size * np.linalg.norm(found[i][1])
+                                         for i in kept):
+            kept.append(k)
+    names = [found[k][0] for k in sorted(kept)]
+    rows = [found[k][1] for k in sorted(kept)]
+    return tuple(names), np.array(rows).reshape(len(rows), len(joints))
+
+
 def tuck(robot: Robot, q: np.ndarray) -> None:
     """Bend the trunk group's pitch joints (axis along y) forward by TUCK_RAD in place, within their ranges."""
     for name in robot.joint_groups()["trunk"]:

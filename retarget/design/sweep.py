@@ -12,7 +12,7 @@ The spec (TOML or JSON; paths in it are relative to its folder):
     push_speed = [0.8, 1.0, 1.2]        # m/s; a list (here, or of friction) makes a robust set
     after = 2.0                         # s simulated after the reaction starts; also timestep, friction, floor
     [[settings]]                        # optimize's options: budget, seed, n_keyframes, step, sigma0, popsize,
-    budget = 1000                       # aggregate; a list makes one cell per value
+    budget = 1000                       # aggregate, parameterization; a list makes one cell per value
     seed = [1, 2]
 
 A seed is a strategy of `retarget.design.strategies` (built for the cell's robot and push direction), a BVH or
@@ -48,7 +48,7 @@ from pathlib import Path
 from typing import Any
 
 from retarget.design.backends import Backend, Scored
-from retarget.design.optimizer import Evaluator, optimize, read_history
+from retarget.design.optimizer import PARAMETERIZATIONS, Evaluator, optimize, read_history
 from retarget.design.strategies import STRATEGIES, strategy_seeds
 from retarget.errors import RetargetError
 from retarget.io import write_json_atomic, write_text_atomic
@@ -63,7 +63,7 @@ SCENARIO_KEYS = {"name": str, "label": str, "push_speed": float, "friction": flo
                  "timestep": float}
 ROBUST_KEYS = ("push_speed", "friction")  # a list of these makes a robust set
 SETTING_KEYS = {"label": str, "budget": int, "seed": int, "n_keyframes": int, "step": float, "sigma0": float,
-                "popsize": int, "aggregate": str}
+                "popsize": int, "aggregate": str, "parameterization": str}
 SETTING_MINIMA = {"budget": 1, "n_keyframes": 2, "popsize": 2}
 LABEL = re.compile(r"[A-Za-z0-9._+-]+")
 DEFAULTS = {k: p.default for k, p in inspect.signature(optimize).parameters.items()}
@@ -276,6 +276,9 @@ def _setting(key: str, value: Any, file: Path, where: str) -> Any:
     value = _typed(value, SETTING_KEYS[key], file, where)
     if key == "aggregate" and value not in ("mean", "max"):
         raise _fail(f"unknown aggregate {value!r}", file, where, fix="use mean or max")
+    if key == "parameterization" and value not in PARAMETERIZATIONS:
+        raise _fail(f"unknown parameterization {value!r}", file, where,
+                    fix=f"use one of {', '.join(PARAMETERIZATIONS)}")
     if key in SETTING_MINIMA and not value >= SETTING_MINIMA[key]:
         raise _fail(f"{key} {value} is too small", file, where, fix=f"give {key} >= {SETTING_MINIMA[key]}")
     if key in ("step", "sigma0") and not value > 0:

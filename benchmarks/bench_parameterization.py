@@ -1,0 +1,117 @@
+"""Benchmark: which design parameterisation wins at the same budget: the angles of every joint per keyframe
+("joints") against the coefficients of the strategy basis per keyframe ("basis",
+`retarget.design.strategies.strategy_basis`), and the same with two keyframes instead of four.
+
+For each robot and direction: `design_fall` from the strategy seeds with the given budget (the same starts, seeds
+and scenarios for every variant), then the design judged in the nominal scenario at the default time step. Printed
+and written to docs/parameterization.md: the search cost (mean over the search's sample of the uncertainty set),
+whether CMA-ES beat the best start, the nominal ratio f*(no reaction) / f*, evaluations to 90 % of each CMA-ES
+run's improvement, the search's wall time, and the dimension. Run `python benchmarks/bench_parameterization.py
+[--budget 300] [--cases nao:front,nao:back,h1:front,h1:back] [--variants ...]`; the rows of each budget are kept
+in docs/parameterization.json, so a run of some variants adds to (or replaces) theirs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from retarget.damage.score import score
+from retarget.design.optimizer import design_from_sequence, evaluations_to_fraction
+from retarget.design.search import design_fall
+from retarget.design.strategies import strategy_seeds
+from retarget.io import provenance, write_json_atomic, write_text_atomic
+from retarget.robots.model import load_robot
+from retarget.sim.rollout import simulate
+from retarget.sim.scenarios import scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "parameterization.md"
+CASE_ORDER = ("front", "back", "left", "right")
+ROWS = ROOT / "docs" / "parameterization.json"  # every row measured at each budget: a run of some variants
+# replaces their rows and keeps the others'
+VARIANTS = {"joints x 4 keyframes": ("joints", 4), "basis x 4 keyframes": ("basis", 4),
+            "joints x 2 keyframes": ("joints", 2), "basis x 2 keyframes": ("basis", 2)}
+
+
+def nominal_ratio(robot, scen, seq) -> float:
+    """f*(no reaction) / f*(seq) in the nominal scenario at its own (default) time step."""
+    f0 = score(simulate(robot, replace(scen, reaction="hold")), robot).objective_unit_free
+    f = score(simulate(robot, scen, seq), robot).objective_unit_free
+    return f0 / f
+
+
+def run_case(robot_name: str, direction: str, budget: int, variants: dict) -> list[dict]:
+    robot = load_robot(robot_name)
+    scen = scenario(f"push-{direction}")
+    rows = []
+    for label, (param, keys) in variants.items():
+        with tempfile.TemporaryDirectory() as out:
+            t0 = time.perf_counter()
+            res = design_fall(robot, scen, out, budget=budget, resume=False, parameterization=param,
+                              n_keyframes=keys)
+            wall = time.perf_counter() - t0
+        dim = design_from_sequence(robot, strategy_seeds(robot, direction)["hold"], n_keyframes=keys,
+                                   parameterization=param, direction=direction).dim
+        e90 = [evaluations_to_fraction(r.history, 0.9) for r in res.runs.values()]
+        row = {"robot": robot_name, "direction": direction, "variant": label, "dim": dim, "cost": res.best_cost,
+               "best start": min(res.start_costs.values()), "winner": res.winner, "refined": res.refined,
+               "ratio": nominal_ratio(robot, scen, res.best), "e90": e90, "wall_s": wall}
+        print(f"{robot_name} {direction:5s} {label:20s} dim {dim:3d}: cost {row['cost']:.3f} (best start "
+              f"{row['best start']:.3f}, {res.winner}{', refined' if res.refined else ''}), nominal ratio "
+              f"{row['ratio']:.2f}, 90 % after {e90} evaluations, {wall:.0f} s", flush=True)
+        rows.append(row)
+    return rows
+
+
+def table(rows: list[dict], budget: int) -> str:
+    lines = [f"Budget {budget} evaluations per design (the strategy starts' own included), 2 CMA-ES runs from the "
+             "two best starts, 2 cores; cost: the search's (mean over its sample of the uncertainty set; the best "
+             "start's in brackets); ratio: f*(no reaction) / f* of the design in the nominal scenario at 0.5 ms.", "",
+             "| robot | fall | parameterisation | dim | cost (best start) | CMA-ES beat the starts | ratio (nominal) | "
+             "evaluations to 90 % | search |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        e90 = ", ".join("—" if e is None else str(e) for e in r["e90"])
+        lines.append(f"| {r['robot']} | {r['direction']} | {r['variant']} | {r['dim']} | {r['cost']:.3f} "
+                     f"({r['best start']:.3f}) | {'yes' if r['refined'] else 'no'} | {r['ratio']:.2f} | {e90} | "
+                     f"{r['wall_s']:.0f} s |")
+    by = {}
+    for r in rows:
+        by.setdefault(r["variant"], []).append(r["cost"])
+    lines += ["", "Geometric mean of the cost over the cases: " + "; ".join(
+        f"{k} {float(np.exp(np.mean(np.log(v)))):.3f}" for k, v in by.items()) + "."]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--budget", type=int, default=300)
+    ap.add_argument("--cases", default="nao:front,nao:back,h1:front,h1:back")
+    ap.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated labels of VARIANTS")
+    args = ap.parse_args()
+    variants = {k: VARIANTS[k] for k in args.variants.split(",")}
+    saved = json.loads(ROWS.read_text()) if ROWS.is_file() else {}
+    rows = saved.get(str(args.budget), [])
+    for case in args.cases.split(","):
+        robot, direction = case.split(":")
+        new = run_case(robot, direction, args.budget, variants)
+        fresh = {(r["robot"], r["direction"], r["variant"]) for r in new}
+        rows = [r for r in rows if (r["robot"], r["direction"], r["variant"]) not in fresh] + new
+        rows.sort(key=lambda r: (r["robot"], CASE_ORDER.index(r["direction"]), list(VARIANTS).index(r["variant"])))
+        write_json_atomic(ROWS, {**saved, str(args.budget): rows})  # partial results are kept
+    prov = provenance(None, budget=args.budget, cases=args.cases, variants=list(variants))
+    text = (f"# Design parameterisations at the same budget\n\nWritten by `benchmarks/bench_parameterization.py` "
+            f"(retarget {prov['versions'].get('retarget', '?')}, mujoco {prov['versions'].get('mujoco', '?')}).\n\n"
+            + table(rows, args.budget))
+    write_text_atomic(DOC, text)
+    print(f"wrote {DOC}")
+
+
+if __name__ == "__main__":
+    main()
