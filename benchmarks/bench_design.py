@@ -1,8 +1,12 @@
-"""Benchmark: candidate falls (3 s) evaluated per second by the optimizer's evaluator on this machine, and how
-many evaluations a run needs to reach 90 % of its final improvement. Run `python benchmarks/bench_design.py`."""
+"""Benchmark: candidate falls (3 s) evaluated per second by the optimizer's evaluator on this machine, how many
+evaluations a run needs to reach 90 % of its final improvement, and the time to a design with the command's defaults
+(`retarget optimize --robot R --scenario push-D`: the search, the verdict over the uncertainty set and the report;
+target: under 2 minutes on 2 cores). Run `python benchmarks/bench_design.py [--only-cli]`."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import tempfile
 import time
 
@@ -16,7 +20,21 @@ from retarget.robots.model import load_robot
 from retarget.sim.scenarios import scenario
 
 
+def time_to_design(robot: str, direction: str) -> float:
+    """Wall seconds of `retarget optimize` with its defaults for one robot and direction (a fresh output folder)."""
+    with tempfile.TemporaryDirectory() as out:
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "retarget.cli", "optimize", "--robot", robot, "--scenario",
+                        f"push-{direction}", "-o", out], check=True, capture_output=True)
+        return time.perf_counter() - t
+
+
 def main(budget: int = 600) -> None:
+    for robot, direction in (("nao", "front"), ("h1", "front")):
+        print(f"time to a design, `retarget optimize --robot {robot} --scenario push-{direction}` (defaults): "
+              f"{time_to_design(robot, direction):.0f} s (target < 120 s)", flush=True)
+    if "--only-cli" in sys.argv:
+        return
     nao = load_robot("nao")
     seq = retarget_file(shipped_clip(), nao, check_self_collisions=False)
     scen = scenario("push-front", after=2.7)  # 3-second falls

@@ -1,14 +1,15 @@
 """Benchmark: which design parameterisation wins at the same budget: the angles of every joint per keyframe
 ("joints") against the coefficients of the strategy basis per keyframe ("basis",
-`retarget.design.strategies.strategy_basis`), and the same with two keyframes instead of four.
+`retarget.design.strategies.strategy_basis`), the same with two keyframes instead of four, and the search's
+portfolio (every joint's angle from the best start, the basis from the next: `retarget.design.search`).
 
 For each robot and direction: `design_fall` from the strategy seeds with the given budget (the same starts, seeds
 and scenarios for every variant), then the design judged in the nominal scenario at the default time step. Printed
 and written to docs/parameterization.md: the search cost (mean over the search's sample of the uncertainty set),
 whether CMA-ES beat the best start, the nominal ratio f*(no reaction) / f*, evaluations to 90 % of each CMA-ES
 run's improvement, the search's wall time, and the dimension. Run `python benchmarks/bench_parameterization.py
-[--budget 300] [--cases nao:front,nao:back,h1:front,h1:back] [--variants ...]`; the rows of each budget are kept
-in docs/parameterization.json, so a run of some variants adds to (or replaces) theirs.
+[--budget 300] [--cases nao:front,nao:back,h1:front,h1:back] [--variants ...] [--retable]`; the rows of each
+budget are kept in docs/parameterization.json, so a run of some variants adds to (or replaces) theirs.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import numpy as np
 
 from retarget.damage.score import score
 from retarget.design.optimizer import design_from_sequence, evaluations_to_fraction
-from retarget.design.search import design_fall
+from retarget.design.search import design_fall, run_parameterizations
 from retarget.design.strategies import strategy_seeds
 from retarget.io import provenance, write_json_atomic, write_text_atomic
 from retarget.robots.model import load_robot
@@ -37,7 +38,8 @@ CASE_ORDER = ("front", "back", "left", "right")
 ROWS = ROOT / "docs" / "parameterization.json"  # every row measured at each budget: a run of some variants
 # replaces their rows and keeps the others'
 VARIANTS = {"joints x 4 keyframes": ("joints", 4), "basis x 4 keyframes": ("basis", 4),
-            "joints x 2 keyframes": ("joints", 2), "basis x 2 keyframes": ("basis", 2)}
+            "joints x 2 keyframes": ("joints", 2), "basis x 2 keyframes": ("basis", 2),
+            "portfolio x 4 keyframes": ("portfolio", 4)}
 
 
 def nominal_ratio(robot, scen, seq) -> float:
@@ -57,13 +59,14 @@ def run_case(robot_name: str, direction: str, budget: int, variants: dict) -> li
             res = design_fall(robot, scen, out, budget=budget, resume=False, parameterization=param,
                               n_keyframes=keys)
             wall = time.perf_counter() - t0
-        dim = design_from_sequence(robot, strategy_seeds(robot, direction)["hold"], n_keyframes=keys,
-                                   parameterization=param, direction=direction).dim
+        dim = "+".join(str(design_from_sequence(robot, strategy_seeds(robot, direction)["hold"], n_keyframes=keys,
+                                                parameterization=kind, direction=direction).dim)
+                       for kind in dict.fromkeys(run_parameterizations(param, 2)))
         e90 = [evaluations_to_fraction(r.history, 0.9) for r in res.runs.values()]
         row = {"robot": robot_name, "direction": direction, "variant": label, "dim": dim, "cost": res.best_cost,
                "best start": min(res.start_costs.values()), "winner": res.winner, "refined": res.refined,
                "ratio": nominal_ratio(robot, scen, res.best), "e90": e90, "wall_s": wall}
-        print(f"{robot_name} {direction:5s} {label:20s} dim {dim:3d}: cost {row['cost']:.3f} (best start "
+        print(f"{robot_name} {direction:5s} {label:20s} dim {dim:>5s}: cost {row['cost']:.3f} (best start "
               f"{row['best start']:.3f}, {res.winner}{', refined' if res.refined else ''}), nominal ratio "
               f"{row['ratio']:.2f}, 90 % after {e90} evaluations, {wall:.0f} s", flush=True)
         rows.append(row)
@@ -81,11 +84,19 @@ def table(rows: list[dict], budget: int) -> str:
         lines.append(f"| {r['robot']} | {r['direction']} | {r['variant']} | {r['dim']} | {r['cost']:.3f} "
                      f"({r['best start']:.3f}) | {'yes' if r['refined'] else 'no'} | {r['ratio']:.2f} | {e90} | "
                      f"{r['wall_s']:.0f} s |")
-    by = {}
-    for r in rows:
-        by.setdefault(r["variant"], []).append(r["cost"])
-    lines += ["", "Geometric mean of the cost over the cases: " + "; ".join(
-        f"{k} {float(np.exp(np.mean(np.log(v)))):.3f}" for k, v in by.items()) + "."]
+    cases = {v: {(r["robot"], r["direction"]) for r in rows if r["variant"] == v} for v in VARIANTS}
+    ran = [v for v in VARIANTS if cases[v]]
+    common = set.intersection(*(cases[v] for v in ran)) if ran else set()
+    mean = {v: float(np.exp(np.mean([np.log(r["cost"]) for r in rows
+                                     if r["variant"] == v and (r["robot"], r["direction"]) in common]))) for v in ran}
+    lines += ["", f"Geometric mean of the cost over the {len(common)} falls every variant ran "
+              f"({', '.join(f'{a} {b}' for a, b in sorted(common))}): "
+              + "; ".join(f"{v} {m:.3f}" for v, m in mean.items()) + "."]
+    only = [v for v in ran if cases[v] != common]
+    if only:
+        lines.append("Over all the falls each ran: " + "; ".join(
+            f"{v} {float(np.exp(np.mean([np.log(r['cost']) for r in rows if r['variant'] == v]))):.3f} "
+            f"({len(cases[v])} falls)" for v in only) + ".")
     return "\n".join(lines) + "\n"
 
 
@@ -94,11 +105,12 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=300)
     ap.add_argument("--cases", default="nao:front,nao:back,h1:front,h1:back")
     ap.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated labels of VARIANTS")
+    ap.add_argument("--retable", action="store_true", help="rewrite the table from the saved rows; run nothing")
     args = ap.parse_args()
     variants = {k: VARIANTS[k] for k in args.variants.split(",")}
     saved = json.loads(ROWS.read_text()) if ROWS.is_file() else {}
     rows = saved.get(str(args.budget), [])
-    for case in args.cases.split(","):
+    for case in [] if args.retable else args.cases.split(","):
         robot, direction = case.split(":")
         new = run_case(robot, direction, args.budget, variants)
         fresh = {(r["robot"], r["direction"], r["variant"]) for r in new}

@@ -170,6 +170,17 @@ def test_a_search_never_returns_worse_than_its_best_start(tmp_path, nao):
     assert res.best_cost <= res.start_costs["human"]
     saved = json.loads((tmp_path / "s" / "search.json").read_text())
     assert saved["winner"] == res.winner and saved["best_cost"] == res.best_cost
+    assert saved["runs"]["human"]["parameterization"] == "joints"  # the portfolio's first run
+
+
+def test_the_portfolio_alternates_parameterizations():
+    from retarget.design.search import run_parameterizations
+    from retarget.errors import RetargetError
+
+    assert run_parameterizations("portfolio", 3) == ["joints", "basis", "joints"]
+    assert run_parameterizations("basis", 2) == ["basis", "basis"]
+    with pytest.raises(RetargetError, match="unknown parameterization"):
+        run_parameterizations("pca", 2)
 
 
 def test_exports_carry_the_stiffness(tmp_path, nao):
@@ -230,3 +241,19 @@ def test_unknown_parameterization_is_refused(nao):
 
     with pytest.raises(RetargetError, match="parameterization"):
         design_from_sequence(nao, _seed(), parameterization="pca")
+
+
+def test_the_cost_without_the_valuable_goal_has_no_valuable_terms(nao):
+    """The NAO's stiff backward fall lands on its head: the default cost counts it, NO_VALUABLE_GOAL does not, and
+    the objective part is the same."""
+    from retarget.damage.score import score
+    from retarget.design.optimizer import penalised_cost
+    from retarget.design.search import DEFAULT_PENALTIES, NO_VALUABLE_GOAL
+    from retarget.sim.rollout import simulate
+
+    d = score(simulate(nao, scenario("push-back", reaction="hold")), nao)
+    assert [c.part for c in d.valuable_contacts] == ["head"]
+    with_goal, parts = penalised_cost(d, nao, DEFAULT_PENALTIES, 1.0)
+    without, free = penalised_cost(d, nao, NO_VALUABLE_GOAL, 1.0)
+    assert parts["valuable"] > 0.4 and free["valuable"] == 0.0 and free["clearance"] == 0.0
+    assert free["objective"] == parts["objective"] and without < with_goal

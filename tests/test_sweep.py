@@ -116,6 +116,8 @@ def test_spec_lays_out_robots_seeds_scenario_sets_and_settings(tmp_path):
      "budget 0 is too small"),
     ('robots = ["nao"]\nseeds = ["crouch"]\nscenarios = ["push-back"]\n[settings]\naggregate = "worst"',
      "unknown aggregate 'worst'"),
+    ('robots = ["nao"]\nseeds = ["crouch"]\nscenarios = ["push-back"]\n[settings]\nparameterization = "pca"',
+     "unknown parameterization 'pca'"),
 ])
 def test_spec_errors_say_where_and_how_to_fix(tmp_path, text, message):
     with pytest.raises(RetargetError, match=message) as exc:

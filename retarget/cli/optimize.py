@@ -34,10 +34,11 @@ from retarget.cli.group import cli
               help="Candidate evaluations in all, the starts' own included (exactly).")
 @click.option("--starts", "n_starts", type=click.IntRange(min=1), default=2, show_default=True,
               help="How many of the best starts CMA-ES refines.")
-@click.option("--parameterization", type=click.Choice(["joints", "basis"]), default=None,
-              help="What CMA-ES varies per keyframe: every joint's angle (joints), or the coefficients of the "
-                   "strategies' postures per joint group (basis, the default: it wins more often at the same "
-                   "budget; benchmarks/bench_parameterization.py).")
+@click.option("--parameterization", type=click.Choice(["joints", "basis", "portfolio"]), default="portfolio",
+              show_default=True,
+              help="What CMA-ES varies per keyframe: every joint's angle (joints), the coefficients of the "
+                   "strategies' postures per joint group (basis), or joints from the best start and basis from the "
+                   "next (portfolio; benchmarks/bench_parameterization.py).")
 @click.option("--valuable-goal/--no-valuable-goal", default=True, show_default=True,
               help="Keep the valuable parts (head, torso computer) off the floor as a goal of the cost; without it, "
                    "the design's f* beside one made with it is the goal's price.")
@@ -88,14 +89,14 @@ def design_and_report(robot, scen, output, *, seeds, strategies, budget, n_start
     without the valuable-part terms (`retarget.design.search.NO_VALUABLE_GOAL`)."""
     from tqdm import tqdm
 
-    from retarget.design.search import DEFAULT_PARAMETERIZATION, DEFAULT_PENALTIES, NO_VALUABLE_GOAL, design_fall
+    from retarget.design.search import DEFAULT_PENALTIES, DEFAULT_SEARCH_PARAMETERIZATION, NO_VALUABLE_GOAL, design_fall
     from retarget.design.strategies import strategy_seeds
     from retarget.design.verdict import judge
     from retarget.io import write_json_atomic
     from retarget.reports.damage_report import write_report
     from retarget.retargeting.sequence import save_sequence
 
-    parameterization = parameterization or DEFAULT_PARAMETERIZATION
+    parameterization = parameterization or DEFAULT_SEARCH_PARAMETERIZATION
     starts = dict(strategy_seeds(robot, scen.push.direction if scen.push else "front")) if strategies else {}
     starts.update(seeds)
     click.echo(f"designing a {scen.name} fall on {robot.name} from {len(starts)} start(s) ({', '.join(starts)}), "

@@ -106,6 +106,9 @@ class Design:
 
 
 PARAMETERIZATIONS = ("joints", "basis")
+# at the same budget the basis beat every joint's angle on three of four falls, and is the only one that beats holding
+# on the H1's front and back falls (benchmarks/bench_parameterization.py, docs/parameterization.md)
+DEFAULT_PARAMETERIZATION = "basis"
 
 
 def design_from_sequence(robot: Robot, seq: FallSequence, *, n_keyframes: int = 4, step: float = 0.25,
@@ -293,7 +296,7 @@ def _append(f, rec: dict) -> None:
 
 def optimize(robot: Robot, seed_seq: FallSequence, scenarios: list[Scenario], out: str | Path, *,
              budget: int = 3000, seed: int = 1, n_keyframes: int = 4, step: float = 0.25, sigma0: float = 0.3,
-             popsize: int | None = None, parameterization: str = "joints", aggregate: str = "mean",
+             popsize: int | None = None, parameterization: str = DEFAULT_PARAMETERIZATION, aggregate: str = "mean",
              penalties: Penalties = Penalties(),
              resume: bool = True, progress: Callable[[int, float], None] | None = None,
              nthread: int | None = None, evaluator: Evaluator | None = None) -> OptimizeResult:

@@ -1,8 +1,7 @@
 """A design search that can win: several starts (the strategy seeds and any human falls), each scored first, the best
 ones refined by CMA-ES (`retarget.design.optimizer.optimize`), every start and every run a candidate for the best.
-CMA-ES varies the coefficients of the strategy basis per keyframe by default (`DEFAULT_PARAMETERIZATION`: at the
-same budget it beat every joint's angle on three of four falls, and is the only one that beats holding on the H1's
-front and back falls; benchmarks/bench_parameterization.py).
+By default the runs form a portfolio of parameterisations (`run_parameterizations`): every joint's angle from the
+best start, the strategy basis from the next.
 
 Candidates are scored over a sample of the uncertainty set (`retarget.sim.uncertainty.sample`: nominal, weaker
 and stronger push, lower friction), at a search time step of 1 ms and 2 s after the reaction's start (the fall is
@@ -18,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from retarget.design.optimizer import Evaluator, OptimizeResult, Penalties, optimize
+from retarget.design.optimizer import PARAMETERIZATIONS, Evaluator, OptimizeResult, Penalties, optimize
 from retarget.design.strategies import strategy_seeds
 from retarget.errors import RetargetError
 from retarget.io import provenance, write_json_atomic
@@ -33,7 +32,6 @@ DEFAULT_PENALTIES = Penalties()
 # give the goal's price in f*
 NO_VALUABLE_GOAL = replace(DEFAULT_PENALTIES, valuable_touch=0.0, valuable_speed=0.0, clearance=0.0)
 SEARCH_AFTER = 2.0  # s simulated after the reaction starts
-DEFAULT_PARAMETERIZATION = "basis"  # of `retarget.design.optimizer.PARAMETERIZATIONS` (bench_parameterization.py)
 
 
 @dataclass(frozen=True)
@@ -62,11 +60,28 @@ def mean_parts(scenario_parts: list[dict]) -> dict[str, float]:
     return {k: float(np.mean([p.get(k, 0.0) for p in scenario_parts])) for k in keys}
 
 
+PORTFOLIO = "portfolio"
+SEARCH_PARAMETERIZATIONS = (*PARAMETERIZATIONS, PORTFOLIO)
+DEFAULT_SEARCH_PARAMETERIZATION = PORTFOLIO
+
+
+def run_parameterizations(parameterization: str, n_runs: int) -> list[str]:
+    """The parameterisation of each CMA-ES run (best start first): the one named, or for "portfolio" every joint's
+    angle from the best start and the strategy basis from the next, alternating (no one parameterisation wins on
+    every fall: docs/parameterization.md)."""
+    if parameterization not in SEARCH_PARAMETERIZATIONS:
+        raise RetargetError(f"unknown parameterization {parameterization!r}",
+                            fix=f"use one of {', '.join(SEARCH_PARAMETERIZATIONS)}")
+    if parameterization != PORTFOLIO:
+        return [parameterization] * n_runs
+    return [("joints", "basis")[k % 2] for k in range(n_runs)]
+
+
 def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[str, FallSequence] | None = None,
                 strategies: bool = True, budget: int = 600, n_starts: int = 2, seed: int = 1,
                 penalties: Penalties = DEFAULT_PENALTIES, nthread: int | None = None, resume: bool = True,
                 progress: Callable[[int, float], None] | None = None,
-                parameterization: str = DEFAULT_PARAMETERIZATION, n_keyframes: int = 4) -> SearchResult:
+                parameterization: str = DEFAULT_SEARCH_PARAMETERIZATION, n_keyframes: int = 4) -> SearchResult:
     """Design a fall for `robot` in `scen` (module doc): `budget` candidate evaluations in all, starts included.
     Writes out/best.json, out/search.json and one folder per CMA-ES run (out/start_<name>/)."""
     out = Path(out)
@@ -89,10 +104,11 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
     ranked = sorted(start_costs, key=start_costs.get)[:n_starts]
     share = (budget - len(starts)) // len(ranked)
     runs = {}
+    kinds = run_parameterizations(parameterization, len(ranked))
     for k, name in enumerate(ranked):
         runs[name] = optimize(robot, starts[name], scenarios, out / f"start_{name}", budget=share, seed=seed + k,
                               penalties=penalties, resume=resume, progress=progress, evaluator=evaluate,
-                              parameterization=parameterization, n_keyframes=n_keyframes)
+                              parameterization=kinds[k], n_keyframes=n_keyframes)
     best_start = min(start_costs, key=start_costs.get)
     best, best_cost, winner, refined = starts[best_start], start_costs[best_start], best_start, False
     parts = mean_parts(scored[list(starts).index(best_start)][1])
@@ -110,6 +126,7 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
         "winner": winner, "refined": refined,
         "best_cost": best_cost, "cost_parts": parts, "start_costs": start_costs,
         "runs": {n: {"seed_cost": r.seed_cost, "best_cost": r.best_cost, "evaluations": r.evaluations,
-                     "best_is_seed": r.best_is_seed} for n, r in runs.items()},
+                     "best_is_seed": r.best_is_seed, "parameterization": kind}
+                 for (n, r), kind in zip(runs.items(), kinds)},
         "search_scenarios": [s.as_dict() for s in scenarios]})
     return SearchResult(best, float(best_cost), winner, refined, start_costs, runs, parts, out)

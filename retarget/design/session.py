@@ -371,8 +371,9 @@ def start_optimizer(s: Session, budget: int) -> None:
 
     def work() -> None:
         try:
+            # the user's own keyframes, refined joint by joint
             res = optimize(s.robot, seq, [scen], out, budget=budget, n_keyframes=max(2, min(len(seq.times), 8)),
-                           resume=False, progress=progress)
+                           parameterization="joints", resume=False, progress=progress)
             s.optimizer.update(state="done", best_cost=res.best_cost, seed_cost=res.seed_cost,
                                evaluations=res.evaluations, result=str(res.out / "best.json"))
             s.optimizer["sequence"] = res.best
