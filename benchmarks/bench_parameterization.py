@@ -9,7 +9,8 @@ and written to docs/parameterization.md: the search cost (mean over the search's
 whether CMA-ES beat the best start, the nominal ratio f*(no reaction) / f*, evaluations to 90 % of each CMA-ES
 run's improvement, the search's wall time, and the dimension. Run `python benchmarks/bench_parameterization.py
 [--budget 300] [--cases nao:front,nao:back,h1:front,h1:back] [--variants ...] [--retable]`; the rows of each
-budget are kept in docs/parameterization.json, so a run of some variants adds to (or replaces) theirs.
+budget are kept in docs/parameterization.json, so a run of some variants adds to (or replaces) theirs; the page
+shows every budget's table and, for the falls run at more than one budget, what the larger budget bought.
 """
 
 from __future__ import annotations
@@ -100,6 +101,26 @@ def table(rows: list[dict], budget: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+def budget_table(saved: dict[str, list[dict]]) -> str:
+    """What a larger budget buys: per fall and variant run at more than one budget, the cost and the nominal ratio
+    at each budget (`saved`: budget -> rows)."""
+    budgets = sorted(int(b) for b in saved if saved[b])
+    by = {(r["robot"], r["direction"], r["variant"], b): r for b in budgets for r in saved[str(b)]}
+    keys = sorted({k[:3] for k in by}, key=lambda k: (k[0], CASE_ORDER.index(k[1]), list(VARIANTS).index(k[2])))
+    lines = ["", "## What a larger budget buys", "",
+             "Cost (ratio f*(no reaction) / f*, nominal) of the same search at each budget, for the falls and "
+             "variants run at more than one.", "",
+             "| robot | fall | parameterisation | " + " | ".join(f"budget {b}" for b in budgets) + " |",
+             "|---|---|---|" + "---|" * len(budgets)]
+    for robot, direction, variant in keys:
+        cells = [by.get((robot, direction, variant, b)) for b in budgets]
+        if sum(c is not None for c in cells) < 2:
+            continue
+        lines.append(f"| {robot} | {direction} | {variant} | " + " | ".join(
+            "—" if c is None else f"{c['cost']:.3f} ({c['ratio']:.2f})" for c in cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--budget", type=int, default=300)
@@ -117,10 +138,13 @@ def main() -> None:
         rows = [r for r in rows if (r["robot"], r["direction"], r["variant"]) not in fresh] + new
         rows.sort(key=lambda r: (r["robot"], CASE_ORDER.index(r["direction"]), list(VARIANTS).index(r["variant"])))
         write_json_atomic(ROWS, {**saved, str(args.budget): rows})  # partial results are kept
+    saved[str(args.budget)] = rows
     prov = provenance(None, budget=args.budget, cases=args.cases, variants=list(variants))
+    budgets = sorted(int(b) for b in saved if saved[b])
     text = (f"# Design parameterisations at the same budget\n\nWritten by `benchmarks/bench_parameterization.py` "
             f"(retarget {prov['versions'].get('retarget', '?')}, mujoco {prov['versions'].get('mujoco', '?')}).\n\n"
-            + table(rows, args.budget))
+            + "\n".join(f"## Budget {b}\n\n" + table(saved[str(b)], b) for b in budgets)
+            + (budget_table(saved) if len(budgets) > 1 else ""))
     write_text_atomic(DOC, text)
     print(f"wrote {DOC}")
 

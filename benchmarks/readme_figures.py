@@ -60,7 +60,15 @@ def baselines_block() -> str:
 
 
 def table_of(doc: Path) -> str:
-    return "\n".join(ln for ln in doc.read_text().splitlines() if ln.startswith("|"))
+    """The Markdown tables of a page (every run of lines starting with "|"), separated by a blank line."""
+    tables, run = [], []
+    for ln in [*doc.read_text().splitlines(), ""]:
+        if ln.startswith("|"):
+            run.append(ln)
+        elif run:
+            tables.append("\n".join(run))
+            run = []
+    return "\n\n".join(tables)
 
 
 def main() -> None:
