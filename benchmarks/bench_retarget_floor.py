@@ -135,8 +135,10 @@ def after(path: Path, first: int, last: int, robot_name: str, motion, repeats: i
 
 def _ablation_keypoint_error(motion, robot, first: int, last: int, floor: bool) -> float:
     """Mean keypoint error (m) of this checkout's IK without self-collision avoidance (every frame keeps no shape
-    pairs) and, unless `floor`, without the floor either (no floor rows, no contact pull, no re-solving)."""
+    pairs, and none is solved again for shapes in each other) and, unless `floor`, without the floor either (no
+    floor rows, no contact pull, no re-solving)."""
     start_frame, in_floor = constraints.FrameConstraints.start_frame, constraints.FrameConstraints.in_floor
+    in_each_other = constraints.FrameConstraints.in_each_other
 
     def without(frame, *args, **kwargs):
         start_frame(frame, *args, **kwargs)
@@ -145,12 +147,14 @@ def _ablation_keypoint_error(motion, robot, first: int, last: int, floor: bool) 
             frame.floor[:], frame.pull = -np.inf, frame.pull[:0]
 
     constraints.FrameConstraints.start_frame = without
+    constraints.FrameConstraints.in_each_other = lambda frame, data, posture=None: False  # no pairs: nothing to redo
     if not floor:
         constraints.FrameConstraints.in_floor = lambda frame, data, posture=None: False
     try:
         seq = retarget(motion, robot, first, last, check_self_collisions=False)
     finally:
         constraints.FrameConstraints.start_frame, constraints.FrameConstraints.in_floor = start_frame, in_floor
+        constraints.FrameConstraints.in_each_other = in_each_other
     return QualityReport.from_dict(seq.diagnostics).keypoint_error.mean
 
 

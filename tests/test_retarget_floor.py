@@ -287,7 +287,7 @@ def test_pairs_are_measured_again_only_when_they_may_be_near(h1):
     model = pinocchio_model(h1)
     data = model.createData()
     geom = collision_model(h1, model)
-    kept, fresh = FrameConstraints(h1, geom), FrameConstraints(h1, geom)
+    kept, fresh = FrameConstraints(h1, model, geom), FrameConstraints(h1, model, geom)
     capsules, ids = bounding_capsules(h1), floor_pieces(h1).frame_ids
     touching = np.zeros(len(kept.group_pieces), dtype=bool)
     dt = float(seq.times[1] - seq.times[0])
@@ -314,3 +314,27 @@ def test_configurations_convert_one_at_a_time_or_all_at_once(h1):
     p, quat, q = rng.normal(size=(5, 3)), rng.normal(size=(5, 4)), rng.uniform(h1.lower, h1.upper, (5, h1.n))
     quat /= np.linalg.norm(quat, axis=1, keepdims=True)
     assert np.array_equal(to_pin_q(h1, model, p, quat, q), [to_pin_q(h1, model, *x) for x in zip(p, quat, q)])
+
+
+def test_a_frame_ending_with_shapes_in_each_other_is_found(nao, h1):
+    """`in_each_other` (which makes a frame be solved again in smaller steps) is true exactly when some pair of
+    shapes that the simulator collides overlaps by more than half `FLOOR_CONTACT_M`, by coal's signed distance
+    over every pair, in random postures: its bounding-capsule filter drops no deep pair."""
+    seen = set()
+    for robot in (nao, h1):
+        model = pinocchio_model(robot)
+        data = model.createData()
+        geom = collision_model(robot, model)
+        gdata = pin.GeometryData(geom)
+        frame = FrameConstraints(robot, model, geom)
+        touching = np.zeros(len(frame.group_pieces), dtype=bool)
+        for q in _random_configurations(robot, 60, seed=7):
+            pin.framesForwardKinematics(model, data, q)
+            frame.forget()
+            frame.start_frame(data, 0.02, touching)
+            pin.updateGeometryPlacements(model, data, geom, gdata)
+            deepest = min(pin.computeDistance(geom, gdata, k).min_distance for k in range(len(geom.collisionPairs)))
+            expected = deepest < -0.5 * FLOOR_CONTACT_M
+            assert frame.in_each_other(data) == expected, deepest
+            seen.add(expected)
+    assert seen == {True, False}  # both cases were met

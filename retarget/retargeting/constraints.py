@@ -13,9 +13,10 @@ Each IK step is linearised at the current posture; the floor's bounds are set at
 - self-collisions: every pair of shapes that the simulator collides (`retarget.robots.geometry.collision_model`)
   keeps a distance d + n . (v_B - v_A) dq >= margin (the distance's first-order change along the witness normal).
 
-A frame whose steps still end with a shape more than half `FLOOR_CONTACT_M` in the floor (a linearisation broken by a
-large turn within the frame) is solved again in twice as many steps of half the length, so the joint speed limits
-still hold over the frame, up to `MAX_ITERATIONS` steps.
+A frame whose steps still end with a shape more than half `FLOOR_CONTACT_M` in the floor or in another shape (a
+linearisation broken by a large turn within the frame, or by a box's nearest corner changing) is solved again in
+twice as many steps of half the length, so the joint speed limits still hold over the frame, up to `MAX_ITERATIONS`
+steps.
 
 Rows whose bound exceeds `CollisionParams.reach(dt)` are left out of the QP: no point moves that far in a frame.
 Shape pairs whose bounding capsules are farther apart than that at the start of a frame are not even measured
@@ -98,15 +99,17 @@ def collision_params(robot: Robot) -> CollisionParams:
 
 class FrameConstraints:
     """What enters the QP during one frame, set at its start: each floor piece's floor (the height it must stay
-    above, m; -inf where its row is left out), the shape pairs of a collision model to measure (indices into its
-    collision pairs, whose objects are the shapes in `shapes_on_links` order), and the floor pieces the contact
+    above, m; -inf where its row is left out), the shape pairs of a collision model (`geom`, of the Pinocchio
+    `model` the backend solves on) to measure (indices into its collision pairs, whose objects are the shapes in
+    `shapes_on_links` order), and the floor pieces the contact
     task pulls to the floor (the lowest of each `PULLED` contact group the human touches the floor with)."""
 
-    def __init__(self, robot: Robot, geom: pin.GeometryModel) -> None:
+    def __init__(self, robot: Robot, model: pin.Model, geom: pin.GeometryModel) -> None:
         self.params = collision_params(robot)
         self.pieces = floor_pieces(robot)
         self.capsules = bounding_capsules(robot)
         self.pair_shapes = np.array([[p.first, p.second] for p in geom.collisionPairs], dtype=int).reshape(-1, 2)
+        self._model, self._geom, self._geom_data = model, geom, pin.GeometryData(geom)  # for `in_each_other`
         self.floor = np.full(len(self.pieces.pieces), -np.inf)
         self.pairs = np.arange(len(self.pair_shapes))
         self.reach = np.inf
@@ -118,6 +121,7 @@ class FrameConstraints:
         self._measured: bytes | None = None  # the posture measured
         self._due = np.zeros(len(self.pair_shapes), dtype=int)  # frames before a pair's gap must be measured again
         self._dt = math.nan  # the frame time `_due` counts in, s
+        self._gaps: tuple = (None, None, None)  # (what they were measured for, pairs, gaps): `_due_gaps`
 
     def measure(self, data: pin.Data, posture: bytes | None = None) -> None:
         """Measure the floor pieces' lowest points (`low`) and the links' poses for the frame placements in `data`;
@@ -142,19 +146,44 @@ class FrameConstraints:
         # measured again only when that could be within its bound
         if dt != self._dt:
             self._due[:], self._dt = 0, dt
+        check, gap = self._due_gaps(posture)
         within = self.reach + self.params.self_margin
-        check = np.flatnonzero(self._due <= 0)
-        gap = self.capsules.gaps(self._poses, self.pair_shapes[check], within)
         self._due -= 1
         self._due[check] = np.floor((gap - within) / self.reach)
         self.pairs = check[gap < within]
 
+    def _due_gaps(self, posture: bytes | None) -> tuple[np.ndarray, np.ndarray]:
+        """The pairs due to be measured (indices into the collision pairs) and their bounding capsules' gaps (m,
+        a lower bound on the shapes' distance; the bounding spheres' gap where that exceeds the frame's bound) in
+        the posture measured last; kept for that posture, so the check at a frame's end serves the next frame's
+        start."""
+        key = (posture, self.reach, self._due.tobytes())
+        if posture is None or self._gaps[0] != key:
+            check = np.flatnonzero(self._due <= 0)
+            gap = self.capsules.gaps(self._poses, self.pair_shapes[check], self.reach + self.params.self_margin)
+            self._gaps = (key, check, gap)
+        return self._gaps[1], self._gaps[2]
+
     def forget(self) -> None:
         """Forget what was measured (a new start posture, not the continuation of the last frame)."""
         self._measured, self._dt = None, math.nan
+        self._gaps = (None, None, None)
 
     def in_floor(self, data: pin.Data, posture: bytes | None = None) -> bool:
         """Whether a shape is more than half `FLOOR_CONTACT_M` below z = 0 for the frame placements in `data` (of
         the configuration `posture`, see `measure`)."""
         self.measure(data, posture)
         return bool(self.low[:, 2].min() < -0.5 * FLOOR_CONTACT_M)
+
+    def in_each_other(self, data: pin.Data, posture: bytes | None = None) -> bool:
+        """Whether the shapes of a pair due to be measured (every pair that may be near) overlap by more than half
+        `FLOOR_CONTACT_M` for the joint placements in `data` (of the configuration `posture`, see `measure`): the
+        pairs whose bounding capsules overlap that much are measured exactly (coal's signed distance)."""
+        self.measure(data, posture)
+        deep = -0.5 * FLOOR_CONTACT_M
+        check, gap = self._due_gaps(posture)
+        deep_pairs = check[gap < deep]
+        if not len(deep_pairs):
+            return False
+        pin.updateGeometryPlacements(self._model, data, self._geom, self._geom_data)
+        return any(pin.computeDistance(self._geom, self._geom_data, int(k)).min_distance < deep for k in deep_pairs)

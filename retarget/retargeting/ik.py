@@ -51,6 +51,10 @@ class IKWeights:
     floor_contact: float = 5.0  # pulls a group's lowest point to the floor where the human's touches it (m)
 
 
+POSITION_FRAMES = ("pelvis", "head", "left_hand", "right_hand", "left_foot", "right_foot")
+"""The task frames with a position target (`FrameTargets.position`)."""
+
+
 @dataclass(frozen=True)
 class FrameTargets:
     """World targets of the task frames: positions p_world_frame (m) and rotations R_world_frame, either for one
@@ -75,8 +79,7 @@ class FrameTargets:
         return FrameTargets(**{f.name: getattr(self, f.name)[t] for f in fields(self)})
 
     def position(self, frame: str) -> np.ndarray:
-        """Position target (3,) or (T, 3) m of a task frame with a position target ("pelvis", "head",
-        "left_hand", "right_hand", "left_foot", "right_foot")."""
+        """Position target (3,) or (T, 3) m of a task frame with a position target (`POSITION_FRAMES`)."""
         return getattr(self, f"{frame}_pos")
 
 

@@ -73,7 +73,7 @@ class CollisionLimit(Limit):
     def __init__(self, robot: Robot, model: pin.Model) -> None:
         self.geom = collision_model(robot, model)
         self.geom_data = pin.GeometryData(self.geom)
-        self.frame = FrameConstraints(robot, self.geom)
+        self.frame = FrameConstraints(robot, model, self.geom)
         self.joints = np.array([[self.geom.geometryObjects[p.first].parentJoint,
                                  self.geom.geometryObjects[p.second].parentJoint] for p in self.geom.collisionPairs],
                                dtype=int).reshape(-1, 2)
@@ -190,7 +190,8 @@ class PinkIK:
             h = dt / iterations
             for _ in range(iterations):
                 self.conf.integrate_inplace(self._step(h), h)
-            if iterations >= MAX_ITERATIONS or not frame.in_floor(self.conf.data):
+            if iterations >= MAX_ITERATIONS or not (frame.in_floor(self.conf.data)
+                                                    or frame.in_each_other(self.conf.data)):
                 break
             self.conf.update(q_start)  # solve the frame again in smaller steps (see constraints)
             iterations *= 2

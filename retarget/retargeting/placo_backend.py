@@ -105,7 +105,7 @@ class PlacoIK:
         geom.removeAllCollisionPairs()
         model = self.bot.model
         ours = collision_model(self.robot, model)
-        self.frame = FrameConstraints(self.robot, ours)
+        self.frame = FrameConstraints(self.robot, model, ours)
         for g in ours.geometryObjects:
             geom.addGeometryObject(g)
         self.shape_pairs = list(ours.collisionPairs)
@@ -211,7 +211,8 @@ class PlacoIK:
             for _ in range(iterations):
                 self._step()
             posture = self._kinematics()
-            if iterations >= MAX_ITERATIONS or not self.frame.in_floor(self.data, posture):
+            if iterations >= MAX_ITERATIONS or not (self.frame.in_floor(self.data, posture)
+                                                    or self.frame.in_each_other(self.data, posture)):
                 break
             self.bot.state.q = q_start  # solve the frame again in smaller steps (see constraints)
             self.bot.update_kinematics()

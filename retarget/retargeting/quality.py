@@ -20,12 +20,12 @@ from retarget.errors import RetargetError
 from retarget.mocap.falls import CONTACT_HEIGHT_BY_KEYPOINT, CONTACT_HEIGHT_M, NON_FOOT
 from retarget.mocap.motion import Motion
 from retarget.retargeting.constraints import FLOOR_CONTACT_M
-from retarget.retargeting.ik import FrameTargets
+from retarget.retargeting.ik import POSITION_FRAMES, FrameTargets
 from retarget.robots.geometry import SelfCollision, SelfCollisionCheck, shapes_on_links
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import pinocchio_model
 
-TASK_FRAMES = ("pelvis", "head", "left_hand", "right_hand", "left_foot", "right_foot")
+TASK_FRAMES = POSITION_FRAMES  # the frames whose keypoint error is reported
 
 
 @dataclass(frozen=True)
