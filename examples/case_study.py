@@ -101,7 +101,9 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
         "ratio_paper_f": h.objective / d.objective if d.objective else None,
         "free_f_star": free.objective_unit_free, "free_valuable": [c.part for c in free.valuable_contacts],
         "goal_price": d.objective_unit_free / free.objective_unit_free if free.objective_unit_free else None,
-        "spread": {"min": s.min, "median": s.median, "max": s.max, "n": len(v.spreads["designed"].labels)},
+        "spread": {"min": s.min, "median": s.median, "max": s.max, "n": len(v.spreads["designed"].labels),
+                   "worst": worst_variant(v.spreads["designed"]),
+                   "variants": {x["label"]: x["ratio_unit_free"] for x in v.spreads["designed"].as_dict()["variants"]}},
         "head_first_contact": h.first_contact, "low_first_contact": d.first_contact,
         "head_impact_speed": h.impact_speed, "low_impact_speed": d.impact_speed,
         "head_valuable": [c.part for c in h.valuable_contacts], "low_valuable": [c.part for c in d.valuable_contacts],
@@ -118,13 +120,20 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
     return row
 
 
+def worst_variant(spread) -> str | None:
+    """The label of the variant of the uncertainty set where the fall's ratio to no reaction is lowest."""
+    ratios = [(x["ratio_unit_free"], x["label"]) for x in spread.as_dict()["variants"] if x["ratio_unit_free"]]
+    return min(ratios)[1] if ratios else None
+
+
 def _pct(x: float | None) -> str:
     return "n/a" if x is None else f"{x:+.0f} %"
 
 
 def markdown(rows: list[dict]) -> str:
-    lines = ["| robot | fall | f* no reaction → design | ratio (nominal) | ratio over the set min / median / max | "
-             "goal met | head or torso computer on the floor (design) | first contact, speed: no reaction → design | "
+    lines = ["| robot | fall | f* no reaction → design | ratio (nominal) | "
+             "ratio over the set min (where) / median / max | goal met | "
+             "head or torso computer on the floor (design) | first contact, speed: no reaction → design | "
              "peak contact force | peak joint torque | valuable-part hits | winning start | search | "
              "without the goal: f* (valuable parts on the floor) | the goal's price in f* |",
              "|" + "---|" * 15]
@@ -133,7 +142,8 @@ def markdown(rows: list[dict]) -> str:
         s = r["spread"]
         lines.append(
             f"| {r['robot']} | {r['fall']} | {r['head_f_star']:.4f} → {r['low_f_star']:.4f} | **{r['ratio']:.2f}** | "
-            f"{s['min']:.2f} / **{s['median']:.2f}** / {s['max']:.2f} | {'yes' if r['goal_met'] else '**no**'} | "
+            f"{s['min']:.2f}{f' ({w})' if (w := s.get('worst')) else ''} / **{s['median']:.2f}** / {s['max']:.2f} | "
+            f"{'yes' if r['goal_met'] else '**no**'} | "
             f"{', '.join(r['low_valuable']) or 'none'} | {r['head_first_contact']} {r['head_impact_speed']:.2f} → "
             f"{r['low_first_contact']} {r['low_impact_speed']:.2f} m/s | "
             f"{_pct(m['peak_floor_force']['reduction_percent'])} | {_pct(m['peak_joint_torque']['reduction_percent'])} "
@@ -142,7 +152,8 @@ def markdown(rows: list[dict]) -> str:
             f"{_pct(100.0 * (r['goal_price'] - 1.0))} |")
     lines += ["", "Ratios are f*(no reaction) / f* (above 1: less damage than not reacting), f* the unit-free "
               "objective; the goal is a median of at least 2 and a minimum of at least 1.5 over the uncertainty set "
-              "with no valuable part on the floor in the nominal fall. Reductions are against no reaction; SafeFall "
+              "with no valuable part on the floor in the nominal fall; beside the minimum, the variant of the set "
+              "where it falls (every variant's ratio is in summary.json). Reductions are against no reaction; SafeFall "
               "(real G1) reports −68 % peak contact force, −78 % peak joint torque, −99 % valuable-part hits. "
               "The goal's price: f* of the design made with the valuable-part goal against f* of the same "
               "search made without it (nominal fall; positive: keeping the valuable parts off the floor costs "
