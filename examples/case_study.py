@@ -12,7 +12,8 @@ f* at 0.25 ms (its time-step convergence), and the valuable-part goal's price: t
 design made with the goal. Writes docs/case_study/ (summary.md, summary.json, a report per fall)
 and the README's case-study section.
 
-    python examples/case_study.py [--budget 300] [--robots nao,h1] [--directions front,back,left,right] [--rejudge]
+    python examples/case_study.py [--budget 300] [--sample fast] [--robots nao,h1] [--directions front,back,left,right]
+        [--rejudge]
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from retarget.retargeting.pipeline import retarget_file
 from retarget.retargeting.sequence import load_sequence
 from retarget.robots.model import load_robot
 from retarget.sim.scenarios import scenario
+from retarget.sim.uncertainty import DEFAULT_SAMPLE, SAMPLES
 
 ROOT = Path(__file__).resolve().parents[1]
 LAFAN_BACK = ROOT.parent / "shared" / "data" / "bvh" / "lafan1_pushAndFall1_subject1.bvh"
@@ -58,7 +60,8 @@ def reduction(a: float | None, b: float | None) -> float | None:
     return 100.0 * (b - a) / a if a and b is not None else None
 
 
-def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict | None = None) -> dict:
+def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict | None = None,
+          sample_name: str = DEFAULT_SAMPLE) -> dict:
     """One robot and direction: search (or, with `earlier`, the row of a search already made, whose best.json is
     judged again), then judge the design as saved: the file is the result, so scoring it again gives these
     figures exactly."""
@@ -70,7 +73,8 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
     folder = out / robot.name / direction
     t0 = time.perf_counter()
     if earlier is None:
-        res = design_fall(robot, scen, folder / "search", seeds=seeds, budget=budget, resume=False)
+        res = design_fall(robot, scen, folder / "search", seeds=seeds, budget=budget, resume=False,
+                          sample_name=sample_name)
         e90 = [evaluations_to_fraction(r.history, 0.9) for r in res.runs.values()]
         runs = {n: r.evaluations for n, r in res.runs.items()}
     else:
@@ -81,7 +85,7 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
     wall = time.perf_counter() - t0 if earlier is None else earlier["search_s"]
     if earlier is None:  # the goal's price: the same search without it
         design_fall(robot, scen, folder / "search_free", seeds=seeds, budget=budget, resume=False,
-                    penalties=NO_VALUABLE_GOAL)
+                    sample_name=sample_name, penalties=NO_VALUABLE_GOAL)
     free = evaluate_named(robot, scen, load_sequence(folder / "search_free" / "best.json")).damage
     res = replace(res, best=load_sequence(folder / "search" / "best.json"))
     v = judge(robot, scen, res, starts)
@@ -92,7 +96,8 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
     d, h = low.damage, head.damage
     s = v.spreads["designed"].ratio_unit_free
     row = {
-        "robot": robot.name, "fall": direction, "human_seed": clip, "budget": budget, "search_s": wall,
+        "robot": robot.name, "fall": direction, "human_seed": clip, "budget": budget,
+        "sample": earlier.get("sample", DEFAULT_SAMPLE) if earlier else sample_name, "search_s": wall,
         "winner": res.winner, "refined": res.refined, "cost_parts": res.cost_parts, "start_costs": res.start_costs,
         "evaluations": runs, "evaluations_to_90_percent": e90,
         "head_f": h.objective, "head_f_star": h.objective_unit_free, "low_f": d.objective,
@@ -178,6 +183,8 @@ def markdown(rows: list[dict]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--budget", type=int, default=300)
+    ap.add_argument("--sample", choices=list(SAMPLES), default=DEFAULT_SAMPLE,
+                    help="the variants each search scores its candidates on (retarget.sim.uncertainty.SAMPLES)")
     ap.add_argument("--robots", default="nao,h1")
     ap.add_argument("--directions", default="front,back,left,right")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "case_study")
@@ -190,7 +197,7 @@ def main() -> None:
     rows = []
     for name in args.robots.split(","):
         for direction in args.directions.split(","):
-            rows.append(study(name, direction, args.budget, args.out, earlier.get((name, direction))))
+            rows.append(study(name, direction, args.budget, args.out, earlier.get((name, direction)), args.sample))
             write_json_atomic(args.out / "summary.json", {"rows": rows})  # partial results are kept
     for p in args.out.glob("*/*/search*/start_*/history.jsonl"):  # keep the results, drop the bulky histories
         p.unlink()

@@ -173,6 +173,44 @@ def test_a_search_never_returns_worse_than_its_best_start(tmp_path, nao):
     assert saved["runs"]["human"]["parameterization"] == "joints"  # the portfolio's first run
 
 
+def test_the_search_samples_of_the_uncertainty_set():
+    """The fast sample is the audit's four variants; the broad one adds the turned pushes, the other floor (whichever
+    that is) and the damping, all variants of the set; an intentional fall has no push to vary; the CLI offers the
+    same names, and an unknown one is refused."""
+    from retarget.cli.optimize import optimize as optimize_cli
+    from retarget.errors import RetargetError
+    from retarget.sim.uncertainty import SAMPLES, sample, uncertainty_set
+
+    fast = [k for k, _ in sample(scenario("push-front"))]
+    assert fast == ["nominal", "push x0.7", "push x1.3", "friction 0.5"]
+    for floor, other in (("hard", "floor carpet"), ("carpet", "floor hard")):
+        scen = scenario("push-left", floor=floor)
+        broad = dict(sample(scen, "broad"))
+        assert set(fast) < set(broad) and other in broad and len(broad) == 9
+        assert {"push -20 deg", "push +20 deg", "damping x0.5", "damping x1.5"} <= set(broad)
+        full = dict(uncertainty_set(scen))
+        assert all(broad[k] == full[k] for k in broad)
+    assert [k for k, _ in sample(scenario("intentional"), "broad")] == [
+        "nominal", "friction 0.5", "floor carpet", "damping x0.5", "damping x1.5"]
+    choice = next(p for p in optimize_cli.params if p.name == "sample_name").type
+    assert list(choice.choices) == list(SAMPLES)
+    with pytest.raises(RetargetError, match="unknown sample"):
+        sample(scenario("push-front"), "everything")
+
+
+def test_a_broad_search_scores_its_candidates_on_the_broad_sample(tmp_path, nao):
+    from retarget.design.search import design_fall, search_scenarios
+
+    scen = scenario("push-front")
+    res = design_fall(nao, scen, tmp_path / "s", seeds={"human": _seed()}, strategies=False, budget=3, n_starts=1,
+                      sample_name="broad")
+    saved = json.loads((tmp_path / "s" / "search.json").read_text())
+    assert saved["sample"] == "broad" and res.best.provenance["search"]["sample"] == "broad"
+    assert saved["search_scenarios"] == [s.as_dict() for s in search_scenarios(scen, "broad")]
+    assert len(saved["search_scenarios"]) == 9
+    assert len(res.best.diagnostics["scenarios"]) == 9  # the best candidate's cost parts, one per variant
+
+
 def test_the_portfolio_alternates_parameterizations():
     from retarget.design.search import run_parameterizations
     from retarget.errors import RetargetError

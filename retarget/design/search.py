@@ -3,8 +3,9 @@ ones refined by CMA-ES (`retarget.design.optimizer.optimize`), every start and e
 By default the runs form a portfolio of parameterisations (`run_parameterizations`): every joint's angle from the
 best start, the strategy basis from the next.
 
-Candidates are scored over a sample of the uncertainty set (`retarget.sim.uncertainty.sample`: nominal, weaker
-and stronger push, lower friction), at a search time step of 1 ms and 2 s after the reaction's start (the fall is
+Candidates are scored over a sample of the uncertainty set (`retarget.sim.uncertainty.SAMPLES`: by default nominal,
+weaker and stronger push, lower friction; "broad" adds the turned pushes, the other floor and the damping), at a
+search time step of 1 ms and 2 s after the reaction's start (the fall is
 over by then): cheap enough for a few hundred candidates a minute on two cores. The figures a user reads come from
 re-scoring the result at the default time step over the whole set (`retarget.damage.spread`).
 """
@@ -24,7 +25,7 @@ from retarget.io import provenance, write_json_atomic
 from retarget.retargeting.sequence import FallSequence, save_sequence
 from retarget.robots.model import Robot
 from retarget.sim.scenarios import Scenario
-from retarget.sim.uncertainty import sample
+from retarget.sim.uncertainty import DEFAULT_SAMPLE, sample
 
 SEARCH_TIMESTEP = 0.001  # s
 DEFAULT_PENALTIES = Penalties()
@@ -49,9 +50,11 @@ class SearchResult:
     out: Path
 
 
-def search_scenarios(scen: Scenario) -> list[Scenario]:
-    """The scenarios a candidate is scored on: the sample of `scen`'s uncertainty set at the search's time step."""
-    return [replace(v, timestep=max(v.timestep, SEARCH_TIMESTEP), after=SEARCH_AFTER) for _, v in sample(scen)]
+def search_scenarios(scen: Scenario, sample_name: str = DEFAULT_SAMPLE) -> list[Scenario]:
+    """The scenarios a candidate is scored on: the sample `sample_name` (`retarget.sim.uncertainty.SAMPLES`) of
+    `scen`'s uncertainty set at the search's time step."""
+    return [replace(v, timestep=max(v.timestep, SEARCH_TIMESTEP), after=SEARCH_AFTER)
+            for _, v in sample(scen, sample_name)]
 
 
 def mean_parts(scenario_parts: list[dict]) -> dict[str, float]:
@@ -81,7 +84,8 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
                 strategies: bool = True, budget: int = 600, n_starts: int = 2, seed: int = 1,
                 penalties: Penalties = DEFAULT_PENALTIES, nthread: int | None = None, resume: bool = True,
                 progress: Callable[[int, float], None] | None = None,
-                parameterization: str = DEFAULT_SEARCH_PARAMETERIZATION, n_keyframes: int = 4) -> SearchResult:
+                parameterization: str = DEFAULT_SEARCH_PARAMETERIZATION, n_keyframes: int = 4,
+                sample_name: str = DEFAULT_SAMPLE) -> SearchResult:
     """Design a fall for `robot` in `scen` (module doc): `budget` candidate evaluations in all, starts included.
     Writes out/best.json, out/search.json and one folder per CMA-ES run (out/start_<name>/)."""
     out = Path(out)
@@ -95,7 +99,7 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
     if budget < len(starts) + n_starts:
         raise RetargetError(f"budget {budget} is too small for {len(starts)} starts and {n_starts} refinements",
                             fix=f"give --budget {len(starts) + 8 * n_starts} or more")
-    scenarios = search_scenarios(scen)
+    scenarios = search_scenarios(scen, sample_name)
     evaluate = Evaluator(robot, scenarios, penalties, "mean", nthread)
     scored = evaluate(list(starts.values()))
     start_costs = {name: float(c) for name, (c, _) in zip(starts, scored)}
@@ -119,11 +123,11 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
     best = replace(best, provenance={**best.provenance, "search": provenance(
         None, robot=robot.name, scenario=scen.as_dict(), budget=budget, n_starts=n_starts, seed=seed,
         starts=list(starts), winner=winner, refined=refined, penalties=penalties.__dict__,
-        parameterization=parameterization, n_keyframes=n_keyframes)["parameters"]})
+        parameterization=parameterization, n_keyframes=n_keyframes, sample=sample_name)["parameters"]})
     save_sequence(best, out / "best.json")
     write_json_atomic(out / "search.json", {
         "robot": robot.name, "scenario": scen.as_dict(), "budget": budget, "parameterization": parameterization,
-        "winner": winner, "refined": refined,
+        "sample": sample_name, "winner": winner, "refined": refined,
         "best_cost": best_cost, "cost_parts": parts, "start_costs": start_costs,
         "runs": {n: {"seed_cost": r.seed_cost, "best_cost": r.best_cost, "evaluations": r.evaluations,
                      "best_is_seed": r.best_is_seed, "parameterization": kind}

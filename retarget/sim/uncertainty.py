@@ -4,13 +4,14 @@ a point (one rollout of a chaotic fall is not a measurement).
 The set around a nominal scenario varies, one at a time: the push's strength (±30 %) and direction (±20°), the
 floor's friction (0.5 and 1.0), the floor type (the other one), the robot's passive joint damping (±50 %), the time
 step (halved), and the standing posture (two seeded random offsets of 0.01 rad per joint). `sample` is a smaller,
-fixed subset for the optimizer, which scores every candidate on it.
+fixed subset for the optimizer, which scores every candidate on it (`SAMPLES`).
 """
 
 from __future__ import annotations
 
 from dataclasses import replace
 
+from retarget.errors import RetargetError
 from retarget.robots.mujoco_model import FLOORS
 from retarget.sim.scenarios import Scenario
 
@@ -40,9 +41,22 @@ def uncertainty_set(scen: Scenario) -> list[tuple[str, Scenario]]:
     return out
 
 
-def sample(scen: Scenario) -> list[tuple[str, Scenario]]:
-    """A fixed subset of the set for scoring design candidates: the nominal scenario, the weaker and the stronger
-    push, and the lower friction (the variants that moved the damage most in the audit)."""
+SAMPLES = {
+    "fast": ("nominal", "push x0.7", "push x1.3", "friction 0.5"),
+    "broad": ("nominal", "push x0.7", "push x1.3", "push -20 deg", "push +20 deg", "friction 0.5", "other floor",
+              "damping x0.5", "damping x1.5"),
+}
+"""Subsets of the set for scoring design candidates, by name: "fast", the variants that moved the damage most in the
+audit (the default: a design in under two minutes); "broad", every kind of variant but the time step, the friction
+of 1 and the start perturbations, at 2.25 times the cost per candidate."""
+DEFAULT_SAMPLE = "fast"
+
+
+def sample(scen: Scenario, name: str = DEFAULT_SAMPLE) -> list[tuple[str, Scenario]]:
+    """The sample `name` of `SAMPLES` from the set around `scen` (the push variants only where there is a push)."""
+    if name not in SAMPLES:
+        raise RetargetError(f"unknown sample {name!r}", fix=f"use one of {', '.join(SAMPLES)}")
     full = dict(uncertainty_set(scen))
-    keys = ["nominal", *(f"push x{s:g}" for s in PUSH_SCALES if scen.push is not None), "friction 0.5"]
+    other = [k for k in full if k.startswith("floor ")]  # "other floor": the set's one floor variant
+    keys = [k for key in SAMPLES[name] for k in (other if key == "other floor" else [key])]
     return [(k, full[k]) for k in keys if k in full]

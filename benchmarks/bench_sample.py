@@ -1,0 +1,87 @@
+"""Benchmark: which sample of the uncertainty set the design search should score its candidates on. The fast sample
+(nominal, weaker and stronger push, lower friction: the default) against the broad one (also the turned pushes, the
+other floor and the damping: `retarget.sim.uncertainty.SAMPLES`), at the same budget, starts and seed.
+
+For each robot and direction: `design_fall` from the strategy seeds with each sample, then the design scored over
+the whole uncertainty set at the default time step (`retarget.damage.spread`): the ratio f*(no reaction) / f* at
+its minimum (and the variant where it falls), median and maximum, and the search's wall time on 2 cores. Printed and
+written to docs/sample.md; the rows are kept in docs/sample.json, so a run of some cases adds to (or replaces)
+theirs. Run `python benchmarks/bench_sample.py [--budget 300] [--cases nao:right,h1:right]`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+from retarget.damage.spread import spreads
+from retarget.design.search import design_fall
+from retarget.io import provenance, write_json_atomic, write_text_atomic
+from retarget.robots.model import load_robot
+from retarget.sim.scenarios import scenario
+from retarget.sim.uncertainty import SAMPLES
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC, ROWS = ROOT / "docs" / "sample.md", ROOT / "docs" / "sample.json"
+CASE_ORDER = ("front", "back", "left", "right")
+
+
+def run_case(robot_name: str, direction: str, budget: int) -> list[dict]:
+    robot = load_robot(robot_name)
+    scen = scenario(f"push-{direction}")
+    rows = []
+    for name in SAMPLES:
+        with tempfile.TemporaryDirectory() as out:
+            t0 = time.perf_counter()
+            res = design_fall(robot, scen, out, budget=budget, resume=False, sample_name=name)
+            wall = time.perf_counter() - t0
+        spread = spreads(robot, scen, {"designed": res.best})["designed"]
+        ratios = {v["label"]: v["ratio_unit_free"] for v in spread.as_dict()["variants"]}
+        r = spread.ratio_unit_free
+        row = {"robot": robot_name, "direction": direction, "sample": name, "budget": budget,
+               "variants_scored": len(SAMPLES[name]), "min": r.min, "median": r.median, "max": r.max,
+               "worst": min(ratios, key=lambda k: ratios[k] if ratios[k] is not None else float("inf")),
+               "ratios": ratios, "winner": res.winner, "wall_s": wall}
+        print(f"{robot_name} {direction:5s} {name:5s}: ratio over the set min {r.min:.2f} ({row['worst']}), median "
+              f"{r.median:.2f}, max {r.max:.2f}; {res.winner}; {wall:.0f} s", flush=True)
+        rows.append(row)
+    return rows
+
+
+def table(rows: list[dict]) -> str:
+    lines = ["| robot | fall | sample (variants scored) | ratio over the set: min (where) / median / max | "
+             "winning start | search (2 cores) |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['robot']} | {r['direction']} | {r['sample']} ({r['variants_scored']}) | {r['min']:.2f} "
+                     f"({r['worst']}) / **{r['median']:.2f}** / {r['max']:.2f} | {r['winner']} | {r['wall_s']:.0f} s |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--budget", type=int, default=300)
+    ap.add_argument("--cases", default="nao:right,h1:right")
+    args = ap.parse_args()
+    rows = json.loads(ROWS.read_text()) if ROWS.is_file() else []
+    for case in args.cases.split(","):
+        robot, direction = case.split(":")
+        new = run_case(robot, direction, args.budget)
+        fresh = {(r["robot"], r["direction"], r["sample"], r["budget"]) for r in new}
+        rows = [r for r in rows if (r["robot"], r["direction"], r["sample"], r["budget"]) not in fresh] + new
+        rows.sort(key=lambda r: (r["budget"], r["robot"], CASE_ORDER.index(r["direction"]),
+                                 list(SAMPLES).index(r["sample"])))
+        write_json_atomic(ROWS, rows)  # partial results are kept
+    prov = provenance(None, cases=args.cases, budget=args.budget)
+    text = ("# Which sample of the uncertainty set the search scores on\n\nWritten by `benchmarks/bench_sample.py` "
+            f"(retarget {prov['versions'].get('retarget', '?')}, mujoco {prov['versions'].get('mujoco', '?')}). "
+            "Each design searched with the same budget, starts and seed, then scored over the whole uncertainty set "
+            "(13 variants, 0.5 ms); ratio f*(no reaction) / f*.\n\n" + table(rows))
+    write_text_atomic(DOC, text)
+    print(f"wrote {DOC}")
+
+
+if __name__ == "__main__":
+    main()
