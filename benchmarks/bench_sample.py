@@ -43,7 +43,7 @@ def run_case(robot_name: str, direction: str, budget: int) -> list[dict]:
         r = spread.ratio_unit_free
         row = {"robot": robot_name, "direction": direction, "sample": name, "budget": budget,
                "variants_scored": len(SAMPLES[name]), "min": r.min, "median": r.median, "max": r.max,
-               "worst": min(ratios, key=lambda k: ratios[k] if ratios[k] is not None else float("inf")),
+               "worst": spread.worst_variant(),
                "ratios": ratios, "winner": res.winner, "wall_s": wall}
         print(f"{robot_name} {direction:5s} {name:5s}: ratio over the set min {r.min:.2f} ({row['worst']}), median "
               f"{r.median:.2f}, max {r.max:.2f}; {res.winner}; {wall:.0f} s", flush=True)

@@ -107,7 +107,7 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
         "free_f_star": free.objective_unit_free, "free_valuable": [c.part for c in free.valuable_contacts],
         "goal_price": d.objective_unit_free / free.objective_unit_free if free.objective_unit_free else None,
         "spread": {"min": s.min, "median": s.median, "max": s.max, "n": len(v.spreads["designed"].labels),
-                   "worst": worst_variant(v.spreads["designed"]),
+                   "worst": v.spreads["designed"].worst_variant(),
                    "variants": {x["label"]: x["ratio_unit_free"] for x in v.spreads["designed"].as_dict()["variants"]}},
         "head_first_contact": h.first_contact, "low_first_contact": d.first_contact,
         "head_impact_speed": h.impact_speed, "low_impact_speed": d.impact_speed,
@@ -123,12 +123,6 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
           f"(ratio {row['ratio']:.2f}, spread {s.min:.2f}/{s.median:.2f}/{s.max:.2f}); winner {res.winner}; "
           f"{wall:.0f} s", flush=True)
     return row
-
-
-def worst_variant(spread) -> str | None:
-    """The label of the variant of the uncertainty set where the fall's ratio to no reaction is lowest."""
-    ratios = [(x["ratio_unit_free"], x["label"]) for x in spread.as_dict()["variants"] if x["ratio_unit_free"]]
-    return min(ratios)[1] if ratios else None
 
 
 def _pct(x: float | None) -> str:

@@ -31,6 +31,11 @@ class Range:
         return Range(*(float(f(v)) for f in (np.min, np.median, np.max))) if v else Range(None, None, None)
 
 
+def _ratio(a: float | None, b: float | None) -> float | None:
+    """a / b, or None where either is missing or b is 0."""
+    return a / b if a is not None and b else None
+
+
 @dataclass(frozen=True)
 class Spread:
     """A fall's damage over the uncertainty set: per variant its label and both falls' reports, and the ranges of
@@ -44,16 +49,19 @@ class Spread:
     ratio: Range
     ratio_unit_free: Range
 
+    def worst_variant(self) -> str | None:
+        """The label of the variant where the f* ratio to no reaction is lowest (None where no variant has one)."""
+        ratios = [(r, lab) for lab, d, h in zip(self.labels, self.falls, self.baselines)
+                  if (r := _ratio(h.objective_unit_free, d.objective_unit_free)) is not None]
+        return min(ratios)[1] if ratios else None
+
     def as_dict(self) -> dict:
         """JSON-ready: the ranges and, per variant, its figures."""
-        def ratio(a, b):
-            return a / b if a is not None and b else None
-
         return {"variants": [{"label": lab, "status": d.status, "objective": d.objective,
                               "objective_unit_free": d.objective_unit_free, "no_reaction_objective": h.objective,
                               "no_reaction_objective_unit_free": h.objective_unit_free,
-                              "ratio": ratio(h.objective, d.objective),
-                              "ratio_unit_free": ratio(h.objective_unit_free, d.objective_unit_free),
+                              "ratio": _ratio(h.objective, d.objective),
+                              "ratio_unit_free": _ratio(h.objective_unit_free, d.objective_unit_free),
                               "first_contact": d.first_contact, "impact_speed": d.impact_speed,
                               "valuable_parts_touched": [c.part for c in d.valuable_contacts]}
                              for lab, d, h in zip(self.labels, self.falls, self.baselines)],
@@ -89,8 +97,7 @@ def spread(robot: Robot, scen: Scenario, fall: FallSequence | str, *, baseline: 
 def _spread(variants: list[tuple[str, Scenario]], falls: list[DamageReport], bases: list[DamageReport]) -> Spread:
     """The ranges of a fall's reports against the baseline's, variant by variant."""
     def ratio(key: str) -> list[float | None]:
-        return [getattr(h, key) / getattr(d, key) if getattr(d, key) and getattr(h, key) is not None else None
-                for d, h in zip(falls, bases)]
+        return [_ratio(getattr(h, key), getattr(d, key)) for d, h in zip(falls, bases)]
 
     return Spread(tuple(lab for lab, _ in variants), tuple(falls), tuple(bases),
                   Range.of([d.objective for d in falls]), Range.of([d.objective_unit_free for d in falls]),

@@ -5,9 +5,9 @@ best start, the strategy basis from the next.
 
 Candidates are scored over a sample of the uncertainty set (`retarget.sim.uncertainty.SAMPLES`: by default nominal,
 weaker and stronger push, lower friction; "broad" adds the turned pushes, the other floor and the damping), at a
-search time step of 1 ms and 2 s after the reaction's start (the fall is
-over by then): cheap enough for a few hundred candidates a minute on two cores. The figures a user reads come from
-re-scoring the result at the default time step over the whole set (`retarget.damage.spread`).
+search time step of 1 ms and 2 s after the reaction's start (the fall is over by then): cheap enough for a few
+hundred candidates a minute on two cores. The figures a user reads come from re-scoring the result at the default
+time step over the whole set (`retarget.damage.spread`).
 """
 
 from __future__ import annotations

@@ -121,7 +121,7 @@ class FrameConstraints:
         self._measured: bytes | None = None  # the posture measured
         self._due = np.zeros(len(self.pair_shapes), dtype=int)  # frames before a pair's gap must be measured again
         self._dt = math.nan  # the frame time `_due` counts in, s
-        self._gaps: tuple = (None, None, None)  # (what they were measured for, pairs, gaps): `_due_gaps`
+        self._gaps: tuple = (None, None, None)  # (the posture measured, pairs, gaps): `_due_gaps`
 
     def measure(self, data: pin.Data, posture: bytes | None = None) -> None:
         """Measure the floor pieces' lowest points (`low`) and the links' poses for the frame placements in `data`;
@@ -144,24 +144,24 @@ class FrameConstraints:
                                      if on and len(k)}), dtype=int)
         # a pair whose gap was g frames ago is still at least g less `reach` per frame since (see module doc):
         # measured again only when that could be within its bound
-        if dt != self._dt:
-            self._due[:], self._dt = 0, dt
+        if dt != self._dt:  # (the gaps kept were of pairs due in frames of the old length)
+            self._due[:], self._dt, self._gaps = 0, dt, (None, None, None)
         check, gap = self._due_gaps(posture)
         within = self.reach + self.params.self_margin
         self._due -= 1
         self._due[check] = np.floor((gap - within) / self.reach)
+        self._gaps = (None, None, None)  # they were of the pairs due before this update
         self.pairs = check[gap < within]
 
     def _due_gaps(self, posture: bytes | None) -> tuple[np.ndarray, np.ndarray]:
         """The pairs due to be measured (indices into the collision pairs) and their bounding capsules' gaps (m,
         a lower bound on the shapes' distance; the bounding spheres' gap where that exceeds the frame's bound) in
-        the posture measured last; kept for that posture, so the check at a frame's end serves the next frame's
-        start."""
-        key = (posture, self.reach, self._due.tobytes())
-        if posture is None or self._gaps[0] != key:
+        the posture measured last; kept for that posture until the pairs due change, so the check at a frame's end
+        serves the next frame's start."""
+        if posture is None or self._gaps[0] != posture:
             check = np.flatnonzero(self._due <= 0)
             gap = self.capsules.gaps(self._poses, self.pair_shapes[check], self.reach + self.params.self_margin)
-            self._gaps = (key, check, gap)
+            self._gaps = (posture, check, gap)
         return self._gaps[1], self._gaps[2]
 
     def forget(self) -> None:

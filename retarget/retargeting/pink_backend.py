@@ -184,14 +184,15 @@ class PinkIK:
         self.hands[1].set_target(pin.SE3(R_identity, targets.right_hand_pos))
         self.head.set_target(pin.SE3(R_identity, targets.head_pos))
         frame = self.collisions.frame
-        frame.start_frame(self.conf.data, dt, targets.touching)
+        frame.start_frame(self.conf.data, dt, targets.touching, self.conf.q.tobytes())
         q_start = self.conf.q.copy()
         while True:
             h = dt / iterations
             for _ in range(iterations):
                 self.conf.integrate_inplace(self._step(h), h)
-            if iterations >= MAX_ITERATIONS or not (frame.in_floor(self.conf.data)
-                                                    or frame.in_each_other(self.conf.data)):
+            posture = self.conf.q.tobytes()  # names the configuration: measured once, at the end and next start
+            if iterations >= MAX_ITERATIONS or not (frame.in_floor(self.conf.data, posture)
+                                                    or frame.in_each_other(self.conf.data, posture)):
                 break
             self.conf.update(q_start)  # solve the frame again in smaller steps (see constraints)
             iterations *= 2
