@@ -338,3 +338,36 @@ def test_a_frame_ending_with_shapes_in_each_other_is_found(nao, h1):
             assert frame.in_each_other(data) == expected, deepest
             seen.add(expected)
     assert seen == {True, False}  # both cases were met
+
+
+def test_a_level_disc_s_lowest_point_is_at_its_height_from_a_rounded_rotation(h1):
+    """A cylinder end lying level on the floor has its lowest point at its own height, also for a rotation that is
+    off by a rounded quaternion's norm (a sequence file keeps 6 decimals): the lowest-point direction within the
+    disc comes from a unit axis (from the axis as rotated, a level disc's lowest point was a whole radius, 60 mm on
+    the H1's hip-yaw cylinders, below it)."""
+    pieces = floor_pieces(h1)
+    R = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])  # link x (the hip-yaw cylinders' axis) up
+    poses = np.tile(np.eye(4), (len(pieces.frame_ids), 1, 1))
+    poses[:, :3, :3] = R
+    hip = [k for k, s in enumerate(shapes_on_links(h1)) if s.link == "left_hip_yaw_link"]
+    discs = np.flatnonzero(np.isin(pieces.shape, hip) & pieces.disc)
+    assert len(discs) == 2
+    level = pieces.lowest(None, poses)[discs, 2]
+    centres = np.einsum("ij,pj->pi", R, pieces.centre[discs])[:, 2]
+    np.testing.assert_allclose(level, centres, atol=1e-12)
+    for scale in (1 - 1e-6, 1 + 1e-6):  # a rotation from a quaternion of norm 1 -+ 5e-7
+        poses[:, :3, :3] = scale * R
+        np.testing.assert_allclose(pieces.lowest(None, poses)[discs, 2], centres * scale, atol=1e-9)
+
+
+@pytest.mark.parametrize("backend", ["placo", "pink"])
+@pytest.mark.parametrize("frames", [(270, 320), (1195, 1225)])
+def test_a_cylinder_end_lying_level_does_not_rock_into_the_floor(backend, frames, h1):
+    """The H1 kneeling and sitting in lafan1_fallAndGetUp2_subject2 has a hip-yaw cylinder lying on an end: with
+    the lowest point alone as its floor row, each step rocked the disc so that its opposite rim went down, 6-10 mm
+    into the floor (PlaCo: 2-4 frames of each range, solved again at 16 steps; pink: 1 frame of the first, 9.7 mm
+    deep); its rim points' rows (`RIM_POINTS`) keep it out."""
+    motion = load_motion(shared_or_skip(BVH_DIR / "lafan1_fallAndGetUp2_subject2.bvh"))
+    report = QualityReport.from_dict(retarget(motion, h1, *frames, backend=backend,
+                                              check_self_collisions=False).diagnostics)
+    assert report.floor_penetration_frames == 0 and report.floor_penetration_max_m < FLOOR_CONTACT_M

@@ -154,10 +154,12 @@ class PlacoIK:
         for k in np.flatnonzero(height != self.height).tolist():
             self.floors[k].placement.translation = place[k]
         self.height = height
-        self.active[:] = False
-        self.active[tuple(self.shape_pair_ends[f.pairs].T)] = True
-        self.active[tuple(self.floor_pair_ends[near].T)] = True
-        self.bot.collision_model.setCollisionPairs(self.active)
+        active = np.zeros_like(self.active)
+        active[tuple(self.shape_pair_ends[f.pairs].T)] = True
+        active[tuple(self.floor_pair_ends[near].T)] = True
+        if not np.array_equal(active, self.active):  # (consecutive frames mostly keep the same pairs)
+            self.bot.collision_model.setCollisionPairs(active)
+            self.active = active
         self.collisions.self_collisions_trigger = f.reach + f.params.self_margin
 
     def _kinematics(self) -> bytes:

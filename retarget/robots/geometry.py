@@ -30,6 +30,7 @@ from retarget.robots.mujoco_model import build_spec, standing_overlaps
 from retarget.robots.pinocchio_model import pinocchio_model
 
 DISC_THICKNESS_M = 1e-6  # a cylinder's end face as a collision object (coal has no disc)
+LEVEL = 1e-9  # a disc tilted less than this (rad) is level: its lowest point is its centre (less than 1e-9 r off)
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,24 @@ def _ends(length: float, radius: float, disc: bool) -> tuple[FloorPiece, ...]:
     return tuple(FloorPiece((0.0, 0.0, k * length / 2), radius, disc) for k in (-1, 1))
 
 
+RIM_POINTS = 4
+"""Points on each cylinder end's rim, 90 deg apart, that are floor pieces too. A disc's lowest point jumps across
+the disc as its tilt passes level, so a floor row linearised at that point alone lets a level disc rock into the
+floor: each step tilts it so that the rim opposite the point goes down (seen on the H1's hip-yaw cylinders, 60 mm in
+radius, lying on an end: 6-10 mm into the floor in frames solved again in 16 steps each). A rim point's row is
+smooth; with 4 a step's tilt lowers the disc by at most 1 / cos 45 deg = 1.4 times what the lowest of them sees,
+and the end-of-frame check (exact) solves a frame again where that is not enough (8 points measured no better)."""
+
+
+def _cylinder_pieces(size: tuple[float, ...]) -> tuple[FloorPiece, ...]:
+    """A cylinder of radius and length (m) along z: its end discs, and `RIM_POINTS` points on each disc's rim."""
+    radius, length = size
+    angles = 2.0 * np.pi * np.arange(RIM_POINTS) / RIM_POINTS
+    rim = tuple(FloorPiece((radius * float(np.cos(a)), radius * float(np.sin(a)), k * length / 2), 0.0)
+                for k in (-1, 1) for a in angles)
+    return _ends(length, radius, True) + rim
+
+
 def _points(flat: tuple[float, ...]) -> coal.StdVec_Vec3s:
     """Points (x0, y0, z0, x1, ...) m as coal's point list."""
     out = coal.StdVec_Vec3s()
@@ -91,7 +110,7 @@ SHAPE_KINDS: Mapping[str, ShapeKind] = MappingProxyType({
     "sphere": ShapeKind(lambda s: (FloorPiece((0.0, 0.0, 0.0), s[0]),), lambda s: coal.Sphere(s[0]),
                         lambda s: _along_z(0.0, s[0])),
     # cylinder along z: radius, length
-    "cylinder": ShapeKind(lambda s: _ends(s[1], s[0], True), lambda s: coal.Cylinder(s[0], s[1]),
+    "cylinder": ShapeKind(_cylinder_pieces, lambda s: coal.Cylinder(s[0], s[1]),
                           lambda s: _along_z(s[1] / 2, s[0])),
     # capsule along z: radius, length of the cylinder between the centres of its hemispherical ends
     "capsule": ShapeKind(lambda s: _ends(s[1], s[0], False), lambda s: coal.Capsule(s[0], s[1]),
@@ -188,11 +207,14 @@ class FloorPieces:
         R, p = T[self.link, :3, :3], T[self.link, :3, 3]  # (P, 3, 3), (P, 3)
         c = p + np.einsum("pij,pj->pi", R, self.centre)
         # lowest direction within a disc's plane: -z less its part along the disc's world axis a; a sphere's: -z
-        a = np.einsum("pij,pj->pi", R, self.axis) * self.disc[:, None]  # disc axes, world; 0 for spheres
+        # (a unit axis: a rotation from a rounded quaternion is off by its norm, and a level disc's u would then
+        # point straight down, a whole radius below the disc)
+        a = np.einsum("pij,pj->pi", R, self.axis)
+        a *= (self.disc / np.linalg.norm(a, axis=1))[:, None]  # disc axes, world, unit; 0 for spheres
         u = a * a[:, 2:3]
         u[:, 2] -= 1.0
         n = np.sqrt(np.einsum("pi,pi->p", u, u))
-        return c + u * (self.radius * (n > 1e-12) / np.maximum(n, 1e-12))[:, None]  # a horizontal disc: its centre
+        return c + u * (self.radius * (n > LEVEL) / np.maximum(n, LEVEL))[:, None]  # a level disc: its centre
 
 
 def _floor_pieces(robot: Robot) -> FloorPieces:
