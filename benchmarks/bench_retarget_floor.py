@@ -12,9 +12,14 @@ it reported) and as it shipped, lifted (keypoint error against the same targets)
 counted by this checkout's checker.
 
 Where the keypoint error goes: this checkout's IK with the floor but without self-collision avoidance (an ablation:
-no shape pairs kept) and with neither (no floor rows either), and how far the targets themselves lie below the
-floor (the lowest target of each task frame; the frames with a target more than 5 mm below it), which no posture
-that stays above the floor can reach.
+no shape pairs kept), with neither (no floor rows either), and with the task weights it had before
+(`EARLIER_WEIGHTS`); how far the targets themselves lie below the floor (the lowest target of each task frame; the
+frames with a target more than 5 mm below it), which no posture that stays above the floor can reach; and the mean
+orientation error of the frames with an orientation target (pelvis, torso, feet), before and after.
+
+Beyond the issue's frames, the other LAFAN1 clips of shared/data/bvh (`MORE_CLIPS`) get the same figures from one
+run each and without the ablations: a check that what holds on the issue's frames holds on clips nothing was tuned
+on.
 
 Frames/s are the best of `--repeats` runs (the machine's speed drifts between runs). Writes docs/retarget_floor.md
 (the README quotes it through benchmarks/readme_figures.py). Run `python benchmarks/bench_retarget_floor.py
@@ -30,13 +35,16 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 import retarget.retargeting.constraints as constraints
 from retarget.io import write_text_atomic
 from retarget.mocap.motion import load_motion
+from retarget.retargeting.ik import IKWeights
 from retarget.retargeting.pipeline import retarget
 from retarget.retargeting.quality import TASK_FRAMES, QualityReport, keypoint_errors
 from retarget.retargeting.targets import human_targets
@@ -47,6 +55,11 @@ from retarget.robots.pinocchio_model import pinocchio_model, to_pin_q
 ROOT = Path(__file__).resolve().parents[1]
 BVH = ROOT.parent / "shared" / "data" / "bvh"
 CLIPS = (("lafan1_pushAndFall1_subject1.bvh", 1500, 2500), ("lafan1_fallAndGetUp1_subject4.bvh", 0, 2000))
+MORE_CLIPS = (("lafan1_fallAndGetUp2_subject2.bvh", 0, 2000), ("lafan1_fallAndGetUp3_subject1.bvh", 0, 2000),
+              ("lafan1_pushAndFall1_subject4.bvh", 1000, 2000))
+EARLIER_WEIGHTS = replace(IKWeights(), foot_orientation=1.0, hand_position=3.0, head_position=1.0, posture=0.05)
+"""The task weights up to this revision's change of them (see `IKWeights`)."""
+ORIENTED = ("pelvis", "torso", "left_foot", "right_foot")  # the frames with an orientation target
 BEFORE = "6e6f82e"  # the last revision that lifted the robot after the IK
 GMR = {  # shared/anchors.md: GMR at 4f9e8b7 (mink IK), Unitree G1, BVH input, one core; it constrains the feet only
     "lafan1_pushAndFall1_subject1.bvh": {"deepest_mm": 133.5, "frames_5mm": "265 / 1000", "fps": "204-234"},
@@ -93,6 +106,21 @@ def _keypoint_error(robot, motion, first: int, last: int, position, quaternion, 
     return keypoint_errors(robot, targets, to_pin_q(robot, model, position, quaternion, q)).mean
 
 
+def _orientation_error(robot, motion, first: int, last: int, position, quaternion, q) -> float:
+    """Mean angle (deg) between the `ORIENTED` frames and their target rotations along a trajectory (T frames),
+    against this checkout's targets."""
+    targets, _ = human_targets(motion, robot, first, last)
+    model = pinocchio_model(robot)
+    data = model.createData()
+    ids = [model.getFrameId(robot.frames[k], pin.FrameType.BODY) for k in ORIENTED]
+    goal = np.stack([getattr(targets, f"{k}_rot") for k in ORIENTED], axis=1)  # (T, frames, 3, 3)
+    angles = []
+    for t, qp in enumerate(to_pin_q(robot, model, position, quaternion, q)):
+        pin.framesForwardKinematics(model, data, qp)
+        angles += [np.linalg.norm(pin.log3(goal[t, k].T @ data.oMf[fid].rotation)) for k, fid in enumerate(ids)]
+    return float(np.degrees(np.mean(angles)))
+
+
 def before(tree: Path, path: Path, first: int, last: int, robot_name: str, motion, repeats: int) -> dict:
     """The figures of the exported revision in `tree` (see module doc)."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -105,12 +133,14 @@ def before(tree: Path, path: Path, first: int, last: int, robot_name: str, motio
         robot = load_robot(robot_name)
         fig["shipped_keypoint_error_m"] = _keypoint_error(robot, motion, first, last, z["position"],
                                                           z["quaternion"], z["q"])
+        fig["orientation_error_deg"] = _orientation_error(robot, motion, first, last, z["position"], z["quaternion"],
+                                                          z["q"])
         fig["self_collision_frames"] = self_collisions(robot, z["position"], z["quaternion"], z["q"]).frames
     return fig
 
 
-def after(path: Path, first: int, last: int, robot_name: str, motion, repeats: int) -> dict:
-    """This checkout's figures."""
+def after(path: Path, first: int, last: int, robot_name: str, motion, repeats: int, ablations: bool = True) -> dict:
+    """This checkout's figures (without the ablations' keypoint errors unless `ablations`)."""
     robot = load_robot(robot_name)
     seconds = []
     for _ in range(repeats):
@@ -120,17 +150,22 @@ def after(path: Path, first: int, last: int, robot_name: str, motion, repeats: i
     report = QualityReport.from_dict(seq.diagnostics)
     targets, _ = human_targets(motion, robot, first, last)
     below = np.stack([targets.position(k)[:, 2] for k in TASK_FRAMES], axis=1)  # (T, frames) m
-    return {"deepest_m": report.floor_penetration_max_m, "frames_5mm": report.floor_penetration_frames,
-            "keypoint_error_m": report.keypoint_error.mean, "seconds": min(seconds),
-            "self_collision_frames": self_collisions(robot, seq.base.position, seq.base.quaternion_wxyz,
-                                                     seq.targets).frames,
-            "floor_only_keypoint_error_m": _ablation_keypoint_error(motion, robot, first, last, floor=True),
-            "unconstrained_keypoint_error_m": _ablation_keypoint_error(motion, robot, first, last, floor=False),
-            "targets_lowest": {k: float(below[:, i].min()) for i, k in enumerate(TASK_FRAMES)},
-            "targets_below_frames": int((below < -0.005).any(axis=1).sum()),
-            "contact": {k: (c.robot_frames, c.human_frames, c.both_frames, c.approach_speed_max)
-                        for k, c in report.floor_contact.items()},
-            "approach_limit": report.max_floor_approach_speed}
+    fig = {"deepest_m": report.floor_penetration_max_m, "frames_5mm": report.floor_penetration_frames,
+           "keypoint_error_m": report.keypoint_error.mean, "seconds": min(seconds),
+           "self_collision_frames": self_collisions(robot, seq.base.position, seq.base.quaternion_wxyz,
+                                                    seq.targets).frames,
+           "orientation_error_deg": _orientation_error(robot, motion, first, last, seq.base.position,
+                                                       seq.base.quaternion_wxyz, seq.targets)}
+    if ablations:
+        earlier = retarget(motion, robot, first, last, check_self_collisions=False, weights=EARLIER_WEIGHTS)
+        fig |= {"floor_only_keypoint_error_m": _ablation_keypoint_error(motion, robot, first, last, floor=True),
+                "unconstrained_keypoint_error_m": _ablation_keypoint_error(motion, robot, first, last, floor=False),
+                "earlier_weights_keypoint_error_m": QualityReport.from_dict(earlier.diagnostics).keypoint_error.mean}
+    return fig | {"targets_lowest": {k: float(below[:, i].min()) for i, k in enumerate(TASK_FRAMES)},
+                  "targets_below_frames": int((below < -0.005).any(axis=1).sum()),
+                  "contact": {k: (c.robot_frames, c.human_frames, c.both_frames, c.approach_speed_max)
+                              for k, c in report.floor_contact.items()},
+                  "approach_limit": report.max_floor_approach_speed}
 
 
 def _ablation_keypoint_error(motion, robot, first: int, last: int, floor: bool) -> float:
@@ -158,52 +193,68 @@ def _ablation_keypoint_error(motion, robot, first: int, last: int, floor: bool) 
     return QualityReport.from_dict(seq.diagnostics).keypoint_error.mean
 
 
+def _row(clip: str, n: int, robot_name: str, b: dict, a: dict) -> str:
+    """The table row of one run: before `b`, after `a` (with its ablations where measured)."""
+    m = 1000.0
+    ablations = (f" (floor only {a['floor_only_keypoint_error_m'] * m:.1f}, neither "
+                 f"{a['unconstrained_keypoint_error_m'] * m:.1f}, earlier weights "
+                 f"{a['earlier_weights_keypoint_error_m'] * m:.1f})" if "floor_only_keypoint_error_m" in a else "")
+    return (f"| {clip} | {robot_name} | before {b['deepest_m'] * m:.1f}, after {a['deepest_m'] * m:.1f} | before "
+            f"{b['frames_5mm']}, after {a['frames_5mm']} / {n} | before {b['self_collision_frames']}, after "
+            f"{a['self_collision_frames']} | before {b['keypoint_error_m'] * m:.1f} (IK before its lift; "
+            f"{b['shipped_keypoint_error_m'] * m:.1f} as shipped, lifted), after {a['keypoint_error_m'] * m:.1f}"
+            f"{ablations} | before {b['orientation_error_deg']:.1f}, after {a['orientation_error_deg']:.1f} | "
+            f"before {n / b['seconds']:,.0f}, after {n / a['seconds']:,.0f} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", default=BEFORE, help="git revision to compare with (default %(default)s)")
     parser.add_argument("--repeats", type=int, default=5, help="runs per figure of frames/s (default %(default)s)")
     args = parser.parse_args()
-    rows = ["| clip, frames | robot | deepest below the floor (mm) | frames > 5 mm | self-collision frames | "
-            "keypoint error (mm) | whole retarget frames/s |", "|---|---|---|---|---|---|---|"]
-    notes = []
+    header = ["| clip, frames | robot | deepest below the floor (mm) | frames > 5 mm | self-collision frames | "
+              "keypoint error (mm) | orientation error (deg) | whole retarget frames/s |", "|---" * 8 + "|"]
+    rows, more, notes = list(header), list(header), []
     with tempfile.TemporaryDirectory() as tmp:
         tree = _export(args.before, Path(tmp))
-        for name, first, last in CLIPS:
-            path = BVH / name
-            if not path.is_file():
-                print(f"{name}: not found in {BVH}, skipped")
-                continue
-            motion = load_motion(path)
-            n = last - first
-            for robot_name in ("nao", "h1"):
-                b = before(tree, path, first, last, robot_name, motion, args.repeats)
-                a = after(path, first, last, robot_name, motion, args.repeats)
-                shipped = b["shipped_keypoint_error_m"] * 1000
+        for clips, table, repeats in ((CLIPS, rows, args.repeats), (MORE_CLIPS, more, 1)):
+            for name, first, last in clips:
+                path = BVH / name
+                if not path.is_file():
+                    print(f"{name}: not found in {BVH}, skipped")
+                    continue
+                motion = load_motion(path)
+                n = last - first
                 clip = f"{name[:-4]} {first}-{last}"
-                rows.append(f"| {clip} | {robot_name} | before {b['deepest_m'] * 1000:.1f}, after "
-                            f"{a['deepest_m'] * 1000:.1f} | before {b['frames_5mm']}, after {a['frames_5mm']} / {n} | "
-                            f"before {b['self_collision_frames']}, after {a['self_collision_frames']} | before "
-                            f"{b['keypoint_error_m'] * 1000:.1f} (IK before its lift; {shipped:.1f} as shipped, "
-                            f"lifted), after {a['keypoint_error_m'] * 1000:.1f} (floor only "
-                            f"{a['floor_only_keypoint_error_m'] * 1000:.1f}, neither "
-                            f"{a['unconstrained_keypoint_error_m'] * 1000:.1f}) | before {n / b['seconds']:,.0f}, "
-                            f"after {n / a['seconds']:,.0f} |")
-                notes.append(f"- {clip}, {robot_name}: on the floor, robot/human (both) frames and fastest speed "
-                             "into it (m/s): " + ", ".join(f"{k} {r}/{h} ({both}) {v:.2f}" for k, (r, h, both, v)
-                                                          in a["contact"].items())
-                             + f"; limit {a['approach_limit']:.2f} m/s. Lowest target (mm): " + ", ".join(
-                                 f"{k} {z * 1000:.0f}" for k, z in a["targets_lowest"].items())
-                             + f"; frames with a target more than 5 mm below the floor: {a['targets_below_frames']}")
-            g = GMR[name]
-            rows.append(f"| {name[:-4]} {first}-{last} | GMR on the G1 | {g['deepest_mm']} | {g['frames_5mm']} | — | "
-                        f"— | {g['fps']} |")
+                for robot_name in ("nao", "h1"):
+                    b = before(tree, path, first, last, robot_name, motion, repeats)
+                    a = after(path, first, last, robot_name, motion, repeats, ablations=clips is CLIPS)
+                    table.append(_row(clip, n, robot_name, b, a))
+                    print(table[-1], flush=True)
+                    if clips is not CLIPS:
+                        continue
+                    notes.append(f"- {clip}, {robot_name}: on the floor, robot/human (both) frames and fastest speed "
+                                 "into it (m/s): " + ", ".join(f"{k} {r}/{h} ({both}) {v:.2f}" for k, (r, h, both, v)
+                                                              in a["contact"].items())
+                                 + f"; limit {a['approach_limit']:.2f} m/s. Lowest target (mm): " + ", ".join(
+                                     f"{k} {z * 1000:.0f}" for k, z in a["targets_lowest"].items())
+                                 + f"; frames with a target more than 5 mm below the floor: "
+                                   f"{a['targets_below_frames']}")
+                if clips is CLIPS:
+                    g = GMR[name]
+                    rows.append(f"| {clip} | GMR on the G1 | {g['deepest_mm']} | {g['frames_5mm']} | — | — | — | "
+                                f"{g['fps']} |")
     text = "\n".join([
         "# Retargeting with the floor and the robot's own body in the IK, measured", "",
         f"Written by `benchmarks/bench_retarget_floor.py` (before: revision {args.before}, which lifted the robot "
         "after the IK; GMR's figures from shared/anchors.md). Keypoint error: mean distance of the pelvis, head, "
         "hand and foot frames to their targets; \"floor only\": this checkout's IK without self-collision "
-        "avoidance; \"neither\": without the floor either. Frames/s: the whole retarget on one core, best of "
-        f"{args.repeats} runs.", "", *rows, "", *notes, ""])
+        "avoidance; \"neither\": without the floor either; \"earlier weights\": this checkout's IK with the task "
+        "weights it had before (hands 3, head 1, foot orientation 1, posture 0.05). Orientation error: mean angle of "
+        "the pelvis, torso and feet to their target rotations. Frames/s: the whole retarget on one core, best of "
+        f"{args.repeats} runs.", "", *rows, "", *notes, "",
+        "## Beyond the issue's frames", "",
+        "The other LAFAN1 clips, one run each (frames/s of a single run; no ablations):", "", *more, ""])
     print(text)
     write_text_atomic(DOC, text)
     print(f"wrote {DOC}")

@@ -79,8 +79,8 @@ def test_every_fall_retargets_within_limits_above_the_floor_and_clear_of_itself(
 @pytest.mark.parametrize("name", FILES)
 def test_placo_and_pink_agree(name, robot_name):
     """Bound reached: mean distance between the two solutions' task frames (pelvis, head, hands, feet)
-    below 3 % of the robot's height on every clip (measured: at most 2.7 %, the CMU dive on H1; NAO at most
-    1.7 %). Both respect the same hard limits."""
+    below 3 % of the robot's height on every clip (measured: at most 2.0 %, the NAO on lafan1_pushAndFall1_subject1;
+    H1 at most 0.6 %). Both respect the same hard limits."""
     robot = load_robot(robot_name)
     a, b = _seq(name, robot_name, "placo"), _seq(name, robot_name, "pink")
     pink_report = QualityReport.from_dict(b.diagnostics)
