@@ -9,8 +9,8 @@ IK places its pelvis, feet and hands), as starting points for the design search 
 - brace: the crouch with the arms reaching towards the fall (hands ahead of the shoulders, low);
 - roll: the crouch with the trunk turned and the arms drawn in, so the robot lands on its side.
 
-Postures are solved once per robot with the PlaCo IK (feet kept on the floor, joint limits hard); a posture the IK
-cannot reach falls back to the standing posture with a warning.
+Postures are solved once per robot with the PlaCo IK (feet kept on the floor, joint limits hard) and its own task
+weights (`STRATEGY_WEIGHTS`); a posture the IK cannot reach falls back to the standing posture with a warning.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import warnings
 import numpy as np
 
 from retarget.retargeting.contacts import GROUPS as CONTACT_GROUPS
-from retarget.retargeting.ik import FrameTargets, make_backend
+from retarget.retargeting.ik import FrameTargets, IKWeights, make_backend
 from retarget.retargeting.sequence import FallSequence, Stiffness
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import frame_placements, pinocchio_model, standing_base_height, to_pin_q
@@ -31,6 +31,10 @@ CROUCH_DROP = 1 / 3  # of the pelvis height
 TRUNK_BEND_RAD = 0.35
 ROLL_TURN_RAD = 0.6
 TUCK_RAD = 0.5  # rad the head bends forward in a backward fall
+STRATEGY_WEIGHTS = IKWeights(foot_orientation=1.0, hand_position=3.0, head_position=1.0, posture=0.05)
+"""The IK's task weights for the strategy postures: the ones the strategies and the designs made from them were
+measured with (the retargeting defaults, `IKWeights`, were since chosen for tracking human falls; these targets are
+the strategies' own, not a human's)."""
 HOLD_S = 2.5  # s: how long a strategy's last posture is held
 LIMP_AFTER_S = 0.05  # s after the crouch is reached, crouch-then-limp's stiffness is 0 (and the servos' rate)
 
@@ -58,7 +62,7 @@ def _solve(robot: Robot, tg: FrameTargets, what: str) -> np.ndarray:
     """Joint angles (n,) rad of a posture from its targets, starting from standing."""
     T = standing_frames(robot)["pelvis"]
     try:
-        ik = make_backend("placo", robot)
+        ik = make_backend("placo", robot, STRATEGY_WEIGHTS)
         ik.reset(T[:3, 3], T[:3, :3], robot.standing)
         for _ in range(60):
             _, _, q = ik.solve(tg, 10.0, iterations=1)  # a long step: the servos' speed limits do not bind here
