@@ -43,10 +43,12 @@ class IKWeights:
     The hands and the head (where a fall's contacts and its valuable part are) weigh about as much as the pelvis and
     the feet; the feet's orientation weighs little (a human foot lying on the floor points where a robot's ankle
     often cannot follow: 30-80 deg mean error in the falls measured, whatever its weight); the posture task keeps
-    the redundant joints near standing, so that both backends find the same posture. Measured over five LAFAN1
-    clips on NAO and H1 (benchmarks/bench_retarget_floor.py), against hands 3, head 1, feet 1, posture 0.05: mean
-    keypoint error lower on all ten runs (by 7-56 %), and PlaCo and pink within 2.0 % of the robot's height of each
-    other on the first fall of every test clip (2.9 % before)."""
+    the redundant joints near standing, so that both backends find the same posture. Chosen on five LAFAN1 clips on
+    NAO and H1 (benchmarks/bench_retarget_floor.py): against hands 3, head 1, feet 1, posture 0.05, the mean
+    keypoint error is lower on all ten runs (by 7-56 %), and PlaCo and pink are within 2.0 % of the robot's height
+    of each other on the first fall of every test clip (2.9 % before). Stronger hands and head with the weaker
+    posture task made the problem ill-posed on the NAO: the backends then parted by 4.2 % (legs bent one way in one,
+    straight in the other)."""
 
     pelvis_position: float = 10.0
     pelvis_orientation: float = 3.0
