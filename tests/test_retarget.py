@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import warnings
 from dataclasses import replace
 from functools import cache
 
@@ -14,14 +15,21 @@ import pytest
 from conftest import BVH_DIR, shared_or_skip
 
 from retarget.conventions import quat_wxyz_from_matrix
-from retarget.errors import RetargetError
+from retarget.errors import RetargetError, RetargetWarning
 from retarget.mocap.falls import find_falls
 from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
 from retarget.retargeting.contacts import GROUPS
-from retarget.retargeting.ik import BACKENDS, FrameTargets
+from retarget.retargeting.ik import BACKENDS, FrameTargets, IKWeights
 from retarget.retargeting.pipeline import retarget, retarget_fall, retarget_file, sequence_frame_positions
-from retarget.retargeting.quality import FloorContact, KeypointErrors, QualityReport
+from retarget.retargeting.quality import (
+    HELD_FRACTION,
+    HELD_S,
+    FloorContact,
+    KeypointErrors,
+    QualityReport,
+    held_at_limits,
+)
 from retarget.retargeting.sequence import (
     FallSequence,
     export_sequence,
@@ -282,3 +290,49 @@ def test_seed_command(tmp_path):
     assert res.returncode == 0 and "[0]" in res.stdout and not (tmp_path / "listed.json").exists()
     res = subprocess.run([*cli, "--backend", "nope"], capture_output=True, text=True)
     assert res.returncode == 2 and "'placo'" in res.stderr and "'pink'" in res.stderr
+
+
+def test_a_task_frame_held_far_at_joint_limits_is_found_only_when_it_is(h1):
+    """A span is held when a task frame stays more than HELD_FRACTION of the robot's height from its target for at
+    least HELD_S s with a joint at its limit through it: a shorter or nearer span, or one with every joint free,
+    is not."""
+    dt, T, k = 0.02, 300, 4  # k: left_foot in TASK_FRAMES
+    far = HELD_FRACTION * robot_height(h1) * 1.2
+    err = np.full((T, 6), 0.01)
+    q = np.tile(h1.standing, (T, 1))
+    n = int(HELD_S / dt) + 5
+    err[50:50 + n, k] = far
+    knee = h1.index("left_knee_joint")
+    q[40:60 + n, knee] = h1.upper[knee]
+    spans = held_at_limits(h1, err, q, dt)
+    assert [(s.frame, s.first, s.last, s.joints) for s in spans] == [("left_foot", 50, 50 + n, ("left_knee_joint",))]
+    assert spans[0].error_m == pytest.approx(far)
+    short = err.copy()
+    short[50 + n - 10:50 + n, k] = 0.01
+    assert held_at_limits(h1, short, q, dt) == ()
+    assert held_at_limits(h1, np.minimum(err, 0.9 * far / 1.2), q, dt) == ()
+    assert held_at_limits(h1, err, np.tile(h1.standing, (T, 1)), dt) == ()
+
+
+def test_a_limb_held_against_its_limits_is_reported_and_warned(h1):
+    """With a heavier head task (10 instead of 8) the H1's left leg folds against its hip, knee and ankle limits
+    when the LAFAN1 subject gets up (frames 1030-1250 of lafan1_fallAndGetUp3_subject1) and stays 0.6 m from its
+    target: the retarget warns, naming the clip and the frames, and the quality report keeps the spans (through its
+    file's round trip); the default weights follow the human there and warn nothing."""
+    motion = load_motion(shared_or_skip(BVH_DIR / "lafan1_fallAndGetUp3_subject1.bvh"))
+    with pytest.warns(RetargetWarning, match=r"lafan1_fallAndGetUp3_subject1.bvh: frames \d+-\d+: the robot stops "
+                                             r"following the human, held at joint limits"):
+        seq = retarget(motion, h1, 1030, 1250, check_self_collisions=False,
+                       weights=replace(IKWeights(), head_position=10.0))
+    report = QualityReport.from_dict(seq.diagnostics)
+    assert "left_foot" in {s.frame for s in report.held_at_limits}
+    assert all({"left_knee_joint", "left_ankle_joint"} <= set(s.joints) for s in report.held_at_limits
+               if s.frame == "left_foot")
+    assert QualityReport.from_dict(json.loads(json.dumps(report.as_dict()))) == report
+    assert any(line.startswith("held at joint limits:") for line in report.summary_lines())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RetargetWarning)
+        default = QualityReport.from_dict(retarget(motion, h1, 1030, 1250, check_self_collisions=False).diagnostics)
+    assert default.held_at_limits == ()
+    older = {k: v for k, v in default.as_dict().items() if k != "held_at_limits"}
+    assert QualityReport.from_dict(older).held_at_limits is None

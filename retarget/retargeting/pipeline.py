@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from retarget.errors import RetargetError
+from retarget.errors import RetargetError, warn
 from retarget.io import provenance
 from retarget.mocap.falls import HumanFall, choose_fall, find_falls
 from retarget.mocap.motion import Motion, load_motion
@@ -38,10 +38,13 @@ from retarget.retargeting.ik import IKWeights, make_backend
 from retarget.retargeting.quality import (
     TASK_FRAMES,
     QualityReport,
+    describe_held,
     floor_contact,
+    held_at_limits,
     human_floor_frames,
     keypoint_errors,
     quality_report,
+    task_frame_errors,
 )
 from retarget.retargeting.sequence import BASE_DECIMALS, BaseTrajectory, FallSequence, extract_keyframes
 from retarget.retargeting.targets import human_targets
@@ -102,12 +105,20 @@ def retarget(motion: Motion, robot: Robot, first: int = 0, last: int | None = No
     q = np.clip(q, robot.lower, robot.upper)  # remove solver round-off (< 1e-9 rad) at the limits
     model = pinocchio_model(robot)
     qpins = to_pin_q(robot, model, p_world_base, quat_world_base, q)
-    errors = keypoint_errors(robot, targets, qpins)
+    err = task_frame_errors(robot, targets, qpins)
+    errors = keypoint_errors(robot, targets, err=err)
+    held = held_at_limits(robot, err, q, dt)
+    if held:
+        warn(f"the robot stops following the human, held at joint limits: {describe_held(held, dt)} (frames "
+             f"counted from {first}; the quality report lists every span)", file=motion.source.get("file"),
+             where=f"frames {first + min(h.first for h in held)}-{first + max(h.last for h in held) - 1}",
+             fix="the IK's local steps cannot unfold a limb held against its joint limits; retarget a range that "
+                 "ends before it (--start/--end) or try the other --backend")
     shape_low = shape_lowest_points(robot, qpins)
     contact = floor_contact(robot, shape_low, human_floor_frames(motion, first, last), dt)
     collisions = self_collisions(robot, p_world_base, quat_world_base, q) if check_self_collisions else None
     report = quality_report(robot, errors, q, dt, shape_low, ik_seconds, collisions, contact,
-                            collision_params(robot).max_floor_approach_speed)
+                            collision_params(robot).max_floor_approach_speed, held)
     prov = provenance({"motion": motion.source.get("file", "")} if motion.source.get("file") else None,
                       backend=backend, time_scale=ts, frames=[int(first), int(last)], iterations=iterations,
                       weights=weights.__dict__, **scaling)

@@ -23,7 +23,7 @@ from retarget.retargeting.constraints import FLOOR_CONTACT_M
 from retarget.retargeting.ik import POSITION_FRAMES, FrameTargets
 from retarget.robots.geometry import SelfCollision, SelfCollisionCheck, shapes_on_links
 from retarget.robots.model import Robot
-from retarget.robots.pinocchio_model import pinocchio_model
+from retarget.robots.pinocchio_model import pinocchio_model, robot_height
 
 TASK_FRAMES = POSITION_FRAMES  # the frames whose keypoint error is reported
 
@@ -66,6 +66,65 @@ class FloorContact:
     approach_speed_max: float
 
 
+HELD_FRACTION = 0.25
+"""A task frame farther than this fraction of the robot's height from its target, for at least `HELD_S` s, while
+joints sit at their limits, is held there (`held_at_limits`)."""
+HELD_S = 1.0
+AT_LIMIT_RAD = 1e-3  # a joint this close to a limit is at it
+HELD_LIMIT_SHARE = 0.9  # ... through this share of the span's frames
+
+
+@dataclass(frozen=True)
+class HeldSpan:
+    """A stretch of frames [first, last) (indices into the sequence) in which task frame `frame` stays far from its
+    target (mean distance `error_m` m) with `joints` at one of their limits: the IK cannot bring the posture back
+    along its local steps (a limb folded against its joint limits), so the robot stops following the human there."""
+
+    frame: str
+    first: int
+    last: int
+    error_m: float
+    joints: tuple[str, ...]
+
+    def describe(self, dt: float) -> str:
+        """One line: the frame, its error (m), where and for how long (s), the joints (the first 4)."""
+        joints = ", ".join(self.joints[:4]) + (f" and {len(self.joints) - 4} more" if len(self.joints) > 4 else "")
+        return (f"{self.frame} {self.error_m:.2f} m from its target for {(self.last - self.first) * dt:.1f} s from "
+                f"t = {self.first * dt:.2f} s (frames {self.first}-{self.last - 1}) with {joints} at their limits")
+
+
+def describe_held(spans: tuple[HeldSpan, ...], dt: float) -> str:
+    """The spans held at joint limits in one line: how many, how long in all (frames held in any, s), the longest."""
+    held = np.zeros(max(h.last for h in spans), dtype=bool)
+    for h in spans:
+        held[h.first:h.last] = True
+    longest = max(spans, key=lambda h: h.last - h.first)
+    return (f"{len(spans)} span{'s' * (len(spans) > 1)}, {held.sum() * dt:.1f} s in all; the longest: "
+            f"{longest.describe(dt)}")
+
+
+def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
+    """The [first, last) index ranges of the runs of True in a bool array (T,)."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], flags.astype(int), [0]])))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
+
+
+def held_at_limits(robot: Robot, err: np.ndarray, q: np.ndarray, dt: float) -> tuple[HeldSpan, ...]:
+    """The spans (`HeldSpan`) of task-frame errors err (T, len(TASK_FRAMES)) m above `HELD_FRACTION` of the robot's
+    height for at least `HELD_S` s with some joint of q (T, n) rad within `AT_LIMIT_RAD` of a limit through
+    `HELD_LIMIT_SHARE` of the span; time step dt s."""
+    far = err > HELD_FRACTION * robot_height(robot)
+    at_limit = np.minimum(q - robot.lower, robot.upper - q) < AT_LIMIT_RAD  # (T, n)
+    spans = []
+    for k, name in enumerate(TASK_FRAMES):
+        for first, last in _runs(far[:, k]):
+            held = at_limit[first:last].mean(axis=0) >= HELD_LIMIT_SHARE
+            if (last - first) * dt >= HELD_S and held.any():
+                spans.append(HeldSpan(name, first, last, float(err[first:last, k].mean()),
+                                      tuple(j for j, h in zip(robot.joint_names, held) if h)))
+    return tuple(spans)
+
+
 @dataclass(frozen=True)
 class QualityReport:
     """How well a retargeted sequence follows the human and respects the robot.
@@ -81,7 +140,8 @@ class QualityReport:
     frames with any (None when not checked); floor_contact: per body part (`PARTS`), see `FloorContact` (None in
     older files); max_floor_approach_speed: the IK's limit on the speed into the floor (m/s; None in older
     files); floor_lifted: the robot was lifted after the IK so that no shape was below the floor (files from
-    before the floor was a constraint of the IK)."""
+    before the floor was a constraint of the IK); held_at_limits: the spans where a task frame was held far from its
+    target at joint limits (`held_at_limits`; None in older files)."""
 
     frames: int
     dt_s: float
@@ -100,6 +160,7 @@ class QualityReport:
     floor_contact: Mapping[str, FloorContact] | None = None
     max_floor_approach_speed: float | None = None
     floor_lifted: bool = False
+    held_at_limits: tuple[HeldSpan, ...] | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """The report as the "diagnostics" object of a sequence file."""
@@ -124,6 +185,8 @@ class QualityReport:
         if self.floor_contact is not None:
             out["floor_contact"] = {k: asdict(c) for k, c in self.floor_contact.items()}
             out["max_floor_approach_speed"] = self.max_floor_approach_speed
+        if self.held_at_limits is not None:
+            out["held_at_limits"] = [{**asdict(h), "joints": list(h.joints)} for h in self.held_at_limits]
         return out
 
     @classmethod
@@ -134,7 +197,7 @@ class QualityReport:
         try:
             e, sc, fps = d["keypoint_error_m"], d.get("self_collisions"), d["ik_frames_per_second"]
             lifted = "floor_lift_max_m" in d
-            contact = d.get("floor_contact")
+            contact, held = d.get("floor_contact"), d.get("held_at_limits")
             frames_deep = None if lifted else d["floor_penetration_frames"]
             return cls(
                 frames=int(d["frames"]), dt_s=float(d["dt_s"]),
@@ -154,7 +217,10 @@ class QualityReport:
                 self_collision_frames=None if sc is None or lifted else int(d["self_collision_frames"]),
                 floor_contact=None if contact is None else {k: FloorContact(**c) for k, c in contact.items()},
                 max_floor_approach_speed=None if contact is None else float(d["max_floor_approach_speed"]),
-                floor_lifted=lifted or bool(d["floor_lifted"]))
+                floor_lifted=lifted or bool(d["floor_lifted"]),
+                held_at_limits=None if held is None else tuple(
+                    HeldSpan(str(h["frame"]), int(h["first"]), int(h["last"]), float(h["error_m"]),
+                             tuple(str(j) for j in h["joints"])) for h in held))
         except KeyError as exc:
             raise RetargetError(f"the quality report lacks field {exc.args[0]!r}", file=file, where="diagnostics",
                                 fix="retarget the fall again (retarget seed) to write a complete report") from None
@@ -193,11 +259,14 @@ class QualityReport:
         pairs = ", ".join(f"{'–'.join(c.bodies)} ({c.frames} frames)" for c in self.self_collisions or ())
         frames = "" if self.self_collision_frames is None else f" in {self.self_collision_frames} frames"
         lines.append("self-collisions: " + (f"{pairs}{frames}" if pairs else "none"))
+        if self.held_at_limits:
+            lines.append(f"held at joint limits: {describe_held(self.held_at_limits, self.dt_s)}")
         return lines
 
 
-def keypoint_errors(robot: Robot, targets: FrameTargets, qpins: np.ndarray) -> KeypointErrors:
-    """Task-frame errors of Pinocchio configurations (T, nq) against a clip's targets (T, ...)."""
+def task_frame_errors(robot: Robot, targets: FrameTargets, qpins: np.ndarray) -> np.ndarray:
+    """(T, len(TASK_FRAMES)) distances (m) of the task frames to their targets, for Pinocchio configurations
+    (T, nq) against a clip's targets (T, ...)."""
     model = pinocchio_model(robot)
     data = model.createData()
     ids = [model.getFrameId(robot.frames[k], pin.FrameType.BODY) for k in TASK_FRAMES]
@@ -205,7 +274,14 @@ def keypoint_errors(robot: Robot, targets: FrameTargets, qpins: np.ndarray) -> K
     for t, qp in enumerate(qpins):
         pin.framesForwardKinematics(model, data, qp)
         at[t] = [data.oMf[fid].translation for fid in ids]
-    err = np.linalg.norm(at - np.stack([targets.position(name) for name in TASK_FRAMES], axis=1), axis=2)
+    return np.linalg.norm(at - np.stack([targets.position(name) for name in TASK_FRAMES], axis=1), axis=2)
+
+
+def keypoint_errors(robot: Robot, targets: FrameTargets, qpins: np.ndarray | None = None,
+                    err: np.ndarray | None = None) -> KeypointErrors:
+    """Task-frame errors of Pinocchio configurations (T, nq) against a clip's targets (T, ...), or of the distances
+    `err` (T, len(TASK_FRAMES)) m already measured (`task_frame_errors`)."""
+    err = task_frame_errors(robot, targets, qpins) if err is None else err
     return KeypointErrors(tuple(err.mean(axis=1).round(5).tolist()), tuple(err.max(axis=1).round(5).tolist()),
                           float(err.max()), float(err.mean()),
                           {n: float(err[:, k].max()) for k, n in enumerate(TASK_FRAMES)})
@@ -259,10 +335,10 @@ def floor_contact(robot: Robot, shape_low: np.ndarray, human: Mapping[str, np.nd
 
 def quality_report(robot: Robot, errors: KeypointErrors, q: np.ndarray, dt: float, shape_low: np.ndarray,
                    ik_seconds: float, collisions: SelfCollisionCheck | None, contact: Mapping[str, FloorContact],
-                   max_floor_approach_speed: float) -> QualityReport:
+                   max_floor_approach_speed: float, held: tuple[HeldSpan, ...] = ()) -> QualityReport:
     """The report of joint trajectories q (T, n) rad at time step dt (s), with the task-frame `errors`, the lowest
     point of each shape (T, S) m, the IK's wall time (s), the self-collision check (None when not done), the floor
-    contact per part and the IK's approach-speed limit (m/s)."""
+    contact per part, the IK's approach-speed limit (m/s) and the spans held at joint limits."""
     margin = np.minimum(q - robot.lower, robot.upper - q)  # (T, n) rad
     speed = np.abs(np.diff(q, axis=0)) / dt if len(q) > 1 else np.zeros((1, robot.n))  # (T - 1, n) rad/s
     ratio = speed.max(axis=0) / robot.speed_limit
@@ -279,4 +355,4 @@ def quality_report(robot: Robot, errors: KeypointErrors, q: np.ndarray, dt: floa
         ik_seconds=ik_seconds, ik_frames_per_second=T / ik_seconds if ik_seconds > 0 else None,
         self_collisions=None if collisions is None else collisions.pairs,
         self_collision_frames=None if collisions is None else collisions.frames,
-        floor_contact=dict(contact), max_floor_approach_speed=max_floor_approach_speed)
+        floor_contact=dict(contact), max_floor_approach_speed=max_floor_approach_speed, held_at_limits=tuple(held))
