@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from types import MappingProxyType
 from typing import Any
 
@@ -200,21 +201,32 @@ class FloorPieces:
     shape: np.ndarray
     pieces: tuple[FloorPiece, ...]
 
-    def lowest(self, data: pin.Data, link_poses: np.ndarray | None = None) -> np.ndarray:
+    @cached_property
+    def discs(self) -> np.ndarray:
+        """Indices (D,) of the disc pieces."""
+        return np.flatnonzero(self.disc)
+
+    def lowest(self, data: pin.Data | None, link_poses: np.ndarray | None = None) -> np.ndarray:
         """(P, 3) world positions (m) of each piece's lowest point, for frame placements in `data` (after
-        `pin.framesForwardKinematics` or `updateFramePlacements`), or the poses (F, 4, 4) of `frame_ids` given."""
+        `pin.framesForwardKinematics` or `updateFramePlacements`), or (..., P, 3) for the poses (..., F, 4, 4) of
+        `frame_ids` given (any leading dimensions: several postures at once)."""
         T = link_poses if link_poses is not None else frame_poses(data, self.frame_ids)
-        R, p = T[self.link, :3, :3], T[self.link, :3, 3]  # (P, 3, 3), (P, 3)
-        c = p + np.einsum("pij,pj->pi", R, self.centre)
-        # lowest direction within a disc's plane: -z less its part along the disc's world axis a; a sphere's: -z
-        # (a unit axis: a rotation from a rounded quaternion is off by its norm, and a level disc's u would then
-        # point straight down, a whole radius below the disc)
-        a = np.einsum("pij,pj->pi", R, self.axis)
-        a *= (self.disc / np.linalg.norm(a, axis=1))[:, None]  # disc axes, world, unit; 0 for spheres
-        u = a * a[:, 2:3]
-        u[:, 2] -= 1.0
-        n = np.sqrt(np.einsum("pi,pi->p", u, u))
-        return c + u * (self.radius * (n > LEVEL) / np.maximum(n, LEVEL))[:, None]  # a level disc: its centre
+        R = np.take(T[..., :3, :3], self.link, axis=-3)  # (..., P, 3, 3)
+        p = np.take(T[..., :3, 3], self.link, axis=-2)  # (..., P, 3)
+        low = p + np.einsum("...pij,pj->...pi", R, self.centre)
+        low[..., 2] -= self.radius * ~self.disc  # a sphere's (a point's): straight down
+        k = self.discs
+        if len(k):
+            # lowest direction within a disc's plane: -z less its part along the disc's world axis a (a unit axis:
+            # a rotation from a rounded quaternion is off by its norm, and a level disc's u would then point
+            # straight down, a whole radius below the disc)
+            a = np.einsum("...pij,pj->...pi", R[..., k, :, :], self.axis[k])
+            a /= np.linalg.norm(a, axis=-1, keepdims=True)
+            u = a * a[..., 2:3]
+            u[..., 2] -= 1.0
+            n = np.sqrt(np.einsum("...i,...i->...", u, u))
+            low[..., k, :] += u * (self.radius[k] * (n > LEVEL) / np.maximum(n, LEVEL))[..., None]  # level: centre
+        return low
 
 
 def _floor_pieces(robot: Robot) -> FloorPieces:
@@ -251,11 +263,12 @@ def shape_lowest_points(robot: Robot, qpins: np.ndarray) -> np.ndarray:
     model = pinocchio_model(robot)
     data = model.createData()
     pieces = floor_pieces(robot)
-    n_shapes = len(shapes_on_links(robot))
-    out = np.full((len(qpins), n_shapes), np.inf)
+    poses = np.empty((len(qpins), len(pieces.frame_ids), 4, 4))
     for t, q in enumerate(qpins):
         pin.framesForwardKinematics(model, data, q)
-        np.minimum.at(out[t], pieces.shape, pieces.lowest(data)[:, 2])
+        poses[t] = frame_poses(data, pieces.frame_ids)
+    out = np.full((len(qpins), len(shapes_on_links(robot))), np.inf)
+    np.minimum.at(out, (slice(None), pieces.shape), pieces.lowest(None, poses)[..., 2])
     return out
 
 
@@ -290,9 +303,9 @@ class BoundingCapsules:
 
 def segment_distances(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray) -> np.ndarray:
     """(K,) distances (m) between segments p1-q1 and p2-q2 (K, 3) each (closest points by clamped parameters)."""
-    D = np.stack([q1 - p1, q2 - p2, p1 - p2])  # d1, d2, r: (3, K, 3)
-    G = np.einsum("aki,bki->abk", D, D)  # their dot products (3, 3, K)
-    a, b, c, e, f = G[0, 0], G[0, 1], G[0, 2], G[1, 1], G[1, 2]
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a, b, c = (np.einsum("ki,ki->k", d1, v) for v in (d1, d2, r))
+    e, f = np.einsum("ki,ki->k", d2, d2), np.einsum("ki,ki->k", d2, r)
     eps = 1e-12
     a_, e_ = np.maximum(a, eps), np.maximum(e, eps)
     denom = a * e - b * b
@@ -306,7 +319,7 @@ def segment_distances(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.nda
         t = np.where(point2, 0.0, t)
         s = np.where(point1, 0.0, s)
         t = np.where(point1 & ~point2, np.clip(f / e_, 0.0, 1.0), t)
-    gap = D[2] + D[0] * s[:, None] - D[1] * t[:, None]
+    gap = r + d1 * s[:, None] - d2 * t[:, None]
     return np.sqrt(np.einsum("ki,ki->k", gap, gap))
 
 
