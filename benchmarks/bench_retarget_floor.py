@@ -21,7 +21,8 @@ Beyond the issue's frames, the other LAFAN1 clips of shared/data/bvh (`MORE_CLIP
 run each and without the ablations: a check that what holds on the issue's frames holds on clips nothing was tuned
 on.
 
-Frames/s are the best of `--repeats` runs (the machine's speed drifts between runs). Writes docs/retarget_floor.md
+Frames/s are the best of `--repeats` runs, the two revisions taking turns (the machine's speed drifts between
+runs and within them, by up to a factor of 1.6 measured). Writes docs/retarget_floor.md
 (the README quotes it through benchmarks/readme_figures.py). Run `python benchmarks/bench_retarget_floor.py
 [--before REV]` from the checkout; the BVH files come from shared/data/bvh.
 """
@@ -227,8 +228,14 @@ def main() -> None:
                 n = last - first
                 clip = f"{name[:-4]} {first}-{last}"
                 for robot_name in ("nao", "h1"):
-                    b = before(tree, path, first, last, robot_name, motion, repeats)
-                    a = after(path, first, last, robot_name, motion, repeats, ablations=clips is CLIPS)
+                    # the two revisions take turns, so that both meet the machine's faster and slower spells
+                    rounds = [(before(tree, path, first, last, robot_name, motion, 1),
+                               after(path, first, last, robot_name, motion, 1, ablations=False)["seconds"])
+                              for _ in range(repeats - 1)]
+                    b = before(tree, path, first, last, robot_name, motion, 1)
+                    a = after(path, first, last, robot_name, motion, 1, ablations=clips is CLIPS)
+                    b["seconds"] = min([b["seconds"]] + [r[0]["seconds"] for r in rounds])
+                    a["seconds"] = min([a["seconds"]] + [r[1] for r in rounds])
                     table.append(_row(clip, n, robot_name, b, a))
                     print(table[-1], flush=True)
                     if clips is not CLIPS:
@@ -252,7 +259,7 @@ def main() -> None:
         "avoidance; \"neither\": without the floor either; \"earlier weights\": this checkout's IK with the task "
         "weights it had before (hands 3, head 1, foot orientation 1, posture 0.05). Orientation error: mean angle of "
         "the pelvis, torso and feet to their target rotations. Frames/s: the whole retarget on one core, best of "
-        f"{args.repeats} runs.", "", *rows, "", *notes, "",
+        f"{args.repeats} runs, before and after taking turns.", "", *rows, "", *notes, "",
         "## Beyond the issue's frames", "",
         "The other LAFAN1 clips, one run each (frames/s of a single run; no ablations):", "", *more, ""])
     print(text)
