@@ -36,18 +36,17 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 import retarget.retargeting.constraints as constraints
+from retarget.design.strategies import STRATEGY_WEIGHTS
 from retarget.io import write_text_atomic
 from retarget.mocap.motion import load_motion
-from retarget.retargeting.ik import IKWeights
 from retarget.retargeting.pipeline import retarget
-from retarget.retargeting.quality import TASK_FRAMES, QualityReport, keypoint_errors
+from retarget.retargeting.quality import TASK_FRAMES, QualityReport, keypoint_errors, task_frame_errors
 from retarget.retargeting.targets import human_targets
 from retarget.robots.geometry import self_collisions
 from retarget.robots.model import load_robot
@@ -58,8 +57,8 @@ BVH = ROOT.parent / "shared" / "data" / "bvh"
 CLIPS = (("lafan1_pushAndFall1_subject1.bvh", 1500, 2500), ("lafan1_fallAndGetUp1_subject4.bvh", 0, 2000))
 MORE_CLIPS = (("lafan1_fallAndGetUp2_subject2.bvh", 0, 2000), ("lafan1_fallAndGetUp3_subject1.bvh", 0, 2000),
               ("lafan1_pushAndFall1_subject4.bvh", 1000, 2000))
-EARLIER_WEIGHTS = replace(IKWeights(), foot_orientation=1.0, hand_position=3.0, head_position=1.0, posture=0.05)
-"""The task weights up to this revision's change of them (see `IKWeights`)."""
+EARLIER_WEIGHTS = STRATEGY_WEIGHTS
+"""The task weights up to this revision's change of them (see `IKWeights`; the strategy postures keep them)."""
 ORIENTED = ("pelvis", "torso", "left_foot", "right_foot")  # the frames with an orientation target
 BEFORE = "6e6f82e"  # the last revision that lifted the robot after the IK
 GMR = {  # shared/anchors.md: GMR at 4f9e8b7 (mink IK), Unitree G1, BVH input, one core; it constrains the feet only
@@ -78,17 +77,15 @@ from retarget.robots.model import load_robot
 lowest = []
 spied = pl.lowest_points
 pl.lowest_points = lambda robot, qpins: lowest.append(spied(robot, qpins)) or lowest[-1]
-path, first, last, robot_name, out = sys.argv[1:6]  # then the number of runs
+path, first, last, robot_name, out = sys.argv[1:6]
 motion, robot = load_motion(path), load_robot(robot_name)
-seconds = []
-for _ in range(int(sys.argv[6])):
-    t = time.perf_counter()
-    seq = pl.retarget(motion, robot, int(first), int(last), check_self_collisions=False)
-    seconds.append(time.perf_counter() - t)
+t = time.perf_counter()
+seq = pl.retarget(motion, robot, int(first), int(last), check_self_collisions=False)
+seconds = time.perf_counter() - t
 low = lowest[-1]
 np.savez(out, position=seq.base.position, quaternion=seq.base.quaternion_wxyz, q=seq.targets, low=low)
 print(json.dumps({"deepest_m": float(max(0.0, -low.min())), "frames_5mm": int((low < -0.005).sum()),
-                  "keypoint_error_m": seq.diagnostics["keypoint_error_m"]["mean"], "seconds": min(seconds)}))
+                  "keypoint_error_m": seq.diagnostics["keypoint_error_m"]["mean"], "seconds": seconds}))
 """
 
 
@@ -100,63 +97,60 @@ def _export(rev: str, folder: Path) -> Path:
     return folder
 
 
-def _keypoint_error(robot, motion, first: int, last: int, position, quaternion, q) -> float:
-    """Mean keypoint error (m) of a trajectory against this checkout's targets."""
-    targets, _ = human_targets(motion, robot, first, last)
-    model = pinocchio_model(robot)
-    return keypoint_errors(robot, targets, to_pin_q(robot, model, position, quaternion, q)).mean
-
-
-def _orientation_error(robot, motion, first: int, last: int, position, quaternion, q) -> float:
-    """Mean angle (deg) between the `ORIENTED` frames and their target rotations along a trajectory (T frames),
-    against this checkout's targets."""
-    targets, _ = human_targets(motion, robot, first, last)
+def _errors(robot, targets, position, quaternion, q) -> tuple[float, float]:
+    """A trajectory's mean keypoint error (m) and the mean angle (deg) between the `ORIENTED` frames and their
+    target rotations, against this checkout's targets (T frames)."""
     model = pinocchio_model(robot)
     data = model.createData()
+    qpins = to_pin_q(robot, model, position, quaternion, q)
     ids = [model.getFrameId(robot.frames[k], pin.FrameType.BODY) for k in ORIENTED]
     goal = np.stack([getattr(targets, f"{k}_rot") for k in ORIENTED], axis=1)  # (T, frames, 3, 3)
     angles = []
-    for t, qp in enumerate(to_pin_q(robot, model, position, quaternion, q)):
+    for t, qp in enumerate(qpins):
         pin.framesForwardKinematics(model, data, qp)
         angles += [np.linalg.norm(pin.log3(goal[t, k].T @ data.oMf[fid].rotation)) for k, fid in enumerate(ids)]
-    return float(np.degrees(np.mean(angles)))
+    return keypoint_errors(task_frame_errors(robot, targets, qpins)).mean, float(np.degrees(np.mean(angles)))
 
 
-def before(tree: Path, path: Path, first: int, last: int, robot_name: str, motion, repeats: int) -> dict:
-    """The figures of the exported revision in `tree` (see module doc)."""
+def _before_run(tree: Path, path: Path, first: int, last: int, robot_name: str) -> tuple[dict, dict]:
+    """One timed run of the exported revision in `tree`: its own figures and its trajectory (position, quaternion,
+    q) and lowest points."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "before.npz"
         env = {**os.environ, "PYTHONPATH": str(tree)}
         res = subprocess.run([sys.executable, "-c", BEFORE_SCRIPT, str(path), str(first), str(last), robot_name,
-                              str(out), str(repeats)], check=True, capture_output=True, text=True, env=env, cwd=tmp)
-        fig = json.loads(res.stdout.strip().splitlines()[-1])
-        z = np.load(out)
-        robot = load_robot(robot_name)
-        fig["shipped_keypoint_error_m"] = _keypoint_error(robot, motion, first, last, z["position"],
-                                                          z["quaternion"], z["q"])
-        fig["orientation_error_deg"] = _orientation_error(robot, motion, first, last, z["position"], z["quaternion"],
-                                                          z["q"])
-        fig["self_collision_frames"] = self_collisions(robot, z["position"], z["quaternion"], z["q"]).frames
+                              str(out)], check=True, capture_output=True, text=True, env=env, cwd=tmp)
+        with np.load(out) as z:
+            return json.loads(res.stdout.strip().splitlines()[-1]), {k: z[k] for k in z.files}
+
+
+def before(tree: Path, path: Path, first: int, last: int, robot, targets) -> dict:
+    """The figures of the exported revision in `tree` (see module doc), against this checkout's `targets`."""
+    fig, z = _before_run(tree, path, first, last, robot.name)
+    fig["shipped_keypoint_error_m"], fig["orientation_error_deg"] = _errors(robot, targets, z["position"],
+                                                                           z["quaternion"], z["q"])
+    fig["self_collision_frames"] = self_collisions(robot, z["position"], z["quaternion"], z["q"]).frames
     return fig
 
 
-def after(path: Path, first: int, last: int, robot_name: str, motion, repeats: int, ablations: bool = True) -> dict:
+def _timed_retarget(motion, robot, first: int, last: int):
+    """This checkout's retarget of frames first..last-1: its wall time (s) and the sequence."""
+    t = time.perf_counter()
+    seq = retarget(motion, robot, first, last, check_self_collisions=False)
+    return time.perf_counter() - t, seq
+
+
+def after(motion, robot, first: int, last: int, targets, ablations: bool = True) -> dict:
     """This checkout's figures (without the ablations' keypoint errors unless `ablations`)."""
-    robot = load_robot(robot_name)
-    seconds = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        seq = retarget(motion, robot, first, last, check_self_collisions=False)
-        seconds.append(time.perf_counter() - t)
+    seconds, seq = _timed_retarget(motion, robot, first, last)
     report = QualityReport.from_dict(seq.diagnostics)
-    targets, _ = human_targets(motion, robot, first, last)
     below = np.stack([targets.position(k)[:, 2] for k in TASK_FRAMES], axis=1)  # (T, frames) m
     fig = {"deepest_m": report.floor_penetration_max_m, "frames_5mm": report.floor_penetration_frames,
-           "keypoint_error_m": report.keypoint_error.mean, "seconds": min(seconds),
+           "keypoint_error_m": report.keypoint_error.mean, "seconds": seconds,
            "self_collision_frames": self_collisions(robot, seq.base.position, seq.base.quaternion_wxyz,
                                                     seq.targets).frames,
-           "orientation_error_deg": _orientation_error(robot, motion, first, last, seq.base.position,
-                                                       seq.base.quaternion_wxyz, seq.targets)}
+           "orientation_error_deg": _errors(robot, targets, seq.base.position, seq.base.quaternion_wxyz,
+                                            seq.targets)[1]}
     if ablations:
         earlier = retarget(motion, robot, first, last, check_self_collisions=False, weights=EARLIER_WEIGHTS)
         fig |= {"floor_only_keypoint_error_m": _ablation_keypoint_error(motion, robot, first, last, floor=True),
@@ -228,13 +222,14 @@ def main() -> None:
                 n = last - first
                 clip = f"{name[:-4]} {first}-{last}"
                 for robot_name in ("nao", "h1"):
+                    robot = load_robot(robot_name)
+                    targets, _ = human_targets(motion, robot, first, last)
                     # the two revisions take turns, so that both meet the machine's faster and slower spells
-                    rounds = [(before(tree, path, first, last, robot_name, motion, 1),
-                               after(path, first, last, robot_name, motion, 1, ablations=False)["seconds"])
-                              for _ in range(repeats - 1)]
-                    b = before(tree, path, first, last, robot_name, motion, 1)
-                    a = after(path, first, last, robot_name, motion, 1, ablations=clips is CLIPS)
-                    b["seconds"] = min([b["seconds"]] + [r[0]["seconds"] for r in rounds])
+                    rounds = [(_before_run(tree, path, first, last, robot_name)[0]["seconds"],
+                               _timed_retarget(motion, robot, first, last)[0]) for _ in range(repeats - 1)]
+                    b = before(tree, path, first, last, robot, targets)
+                    a = after(motion, robot, first, last, targets, ablations=clips is CLIPS)
+                    b["seconds"] = min([b["seconds"]] + [r[0] for r in rounds])
                     a["seconds"] = min([a["seconds"]] + [r[1] for r in rounds])
                     table.append(_row(clip, n, robot_name, b, a))
                     print(table[-1], flush=True)

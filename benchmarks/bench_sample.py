@@ -39,7 +39,7 @@ def run_case(robot_name: str, direction: str, budget: int) -> list[dict]:
             res = design_fall(robot, scen, out, budget=budget, resume=False, sample_name=name)
             wall = time.perf_counter() - t0
         spread = spreads(robot, scen, {"designed": res.best})["designed"]
-        ratios = {v["label"]: v["ratio_unit_free"] for v in spread.as_dict()["variants"]}
+        ratios = spread.variant_ratios()
         r = spread.ratio_unit_free
         row = {"robot": robot_name, "direction": direction, "sample": name, "budget": budget,
                "variants_scored": len(SAMPLES[name]), "min": r.min, "median": r.median, "max": r.max,

@@ -108,7 +108,7 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
         "goal_price": d.objective_unit_free / free.objective_unit_free if free.objective_unit_free else None,
         "spread": {"min": s.min, "median": s.median, "max": s.max, "n": len(v.spreads["designed"].labels),
                    "worst": v.spreads["designed"].worst_variant(),
-                   "variants": {x["label"]: x["ratio_unit_free"] for x in v.spreads["designed"].as_dict()["variants"]}},
+                   "variants": v.spreads["designed"].variant_ratios()},
         "head_first_contact": h.first_contact, "low_first_contact": d.first_contact,
         "head_impact_speed": h.impact_speed, "low_impact_speed": d.impact_speed,
         "head_valuable": [c.part for c in h.valuable_contacts], "low_valuable": [c.part for c in d.valuable_contacts],

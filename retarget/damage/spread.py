@@ -49,10 +49,14 @@ class Spread:
     ratio: Range
     ratio_unit_free: Range
 
+    def variant_ratios(self) -> dict[str, float | None]:
+        """Each variant's f* ratio to no reaction, by label (None where either f* is missing)."""
+        return {lab: _ratio(h.objective_unit_free, d.objective_unit_free)
+                for lab, d, h in zip(self.labels, self.falls, self.baselines)}
+
     def worst_variant(self) -> str | None:
         """The label of the variant where the f* ratio to no reaction is lowest (None where no variant has one)."""
-        ratios = [(r, lab) for lab, d, h in zip(self.labels, self.falls, self.baselines)
-                  if (r := _ratio(h.objective_unit_free, d.objective_unit_free)) is not None]
+        ratios = [(r, lab) for lab, r in self.variant_ratios().items() if r is not None]
         return min(ratios)[1] if ratios else None
 
     def as_dict(self) -> dict:

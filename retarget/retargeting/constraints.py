@@ -109,7 +109,7 @@ class FrameConstraints:
         self.pieces = floor_pieces(robot)
         self.capsules = bounding_capsules(robot)
         self.pair_shapes = np.array([[p.first, p.second] for p in geom.collisionPairs], dtype=int).reshape(-1, 2)
-        self._model, self._geom, self._geom_data = model, geom, pin.GeometryData(geom)  # for `in_each_other`
+        self.model, self.geom, self.geom_data = model, geom, pin.GeometryData(geom)  # for `in_each_other`
         self.floor = np.full(len(self.pieces.pieces), -np.inf)
         self.pairs = np.arange(len(self.pair_shapes))
         self.reach = np.inf
@@ -185,5 +185,5 @@ class FrameConstraints:
         deep_pairs = check[gap < deep]
         if not len(deep_pairs):
             return False
-        pin.updateGeometryPlacements(self._model, data, self._geom, self._geom_data)
-        return any(pin.computeDistance(self._geom, self._geom_data, int(k)).min_distance < deep for k in deep_pairs)
+        pin.updateGeometryPlacements(self.model, data, self.geom, self.geom_data)
+        return any(pin.computeDistance(self.geom, self.geom_data, int(k)).min_distance < deep for k in deep_pairs)

@@ -71,9 +71,8 @@ class CollisionLimit(Limit):
     """Floor and self-collision rows (see `retarget.retargeting.constraints`) as pink's G dq <= h."""
 
     def __init__(self, robot: Robot, model: pin.Model) -> None:
-        self.geom = collision_model(robot, model)
-        self.geom_data = pin.GeometryData(self.geom)
-        self.frame = FrameConstraints(robot, model, self.geom)
+        self.frame = FrameConstraints(robot, model, collision_model(robot, model))
+        self.geom, self.geom_data = self.frame.geom, self.frame.geom_data  # (placed again before each use)
         self.joints = np.array([[self.geom.geometryObjects[p.first].parentJoint,
                                  self.geom.geometryObjects[p.second].parentJoint] for p in self.geom.collisionPairs],
                                dtype=int).reshape(-1, 2)

@@ -106,7 +106,7 @@ def retarget(motion: Motion, robot: Robot, first: int = 0, last: int | None = No
     model = pinocchio_model(robot)
     qpins = to_pin_q(robot, model, p_world_base, quat_world_base, q)
     err = task_frame_errors(robot, targets, qpins)
-    errors = keypoint_errors(robot, targets, err=err)
+    errors = keypoint_errors(err)
     held = held_at_limits(robot, err, q, dt)
     if held:
         warn(f"the robot stops following the human, held at joint limits: {describe_held(held, dt)} (frames "

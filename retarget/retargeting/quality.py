@@ -277,11 +277,8 @@ def task_frame_errors(robot: Robot, targets: FrameTargets, qpins: np.ndarray) ->
     return np.linalg.norm(at - np.stack([targets.position(name) for name in TASK_FRAMES], axis=1), axis=2)
 
 
-def keypoint_errors(robot: Robot, targets: FrameTargets, qpins: np.ndarray | None = None,
-                    err: np.ndarray | None = None) -> KeypointErrors:
-    """Task-frame errors of Pinocchio configurations (T, nq) against a clip's targets (T, ...), or of the distances
-    `err` (T, len(TASK_FRAMES)) m already measured (`task_frame_errors`)."""
-    err = task_frame_errors(robot, targets, qpins) if err is None else err
+def keypoint_errors(err: np.ndarray) -> KeypointErrors:
+    """The keypoint errors of task-frame distances err (T, len(TASK_FRAMES)) m (`task_frame_errors`)."""
     return KeypointErrors(tuple(err.mean(axis=1).round(5).tolist()), tuple(err.max(axis=1).round(5).tolist()),
                           float(err.max()), float(err.mean()),
                           {n: float(err[:, k].max()) for k, n in enumerate(TASK_FRAMES)})
