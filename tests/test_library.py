@@ -136,18 +136,6 @@ def test_the_runtime_detects_picks_and_plays_the_sequence_open_loop(nao_library)
                                    atol=1e-12)
 
 
-def test_the_runtime_step_is_cheap(nao_library):
-    """Well under the 0.1 ms per control step the NAO's 100 Hz loop needs (the benchmark measures it)."""
-    import time
-
-    rt = FallRuntime(nao_library)
-    rt.step(0.0, _lean(0.0, 30.0), [0, 0, 0])
-    t0 = time.perf_counter()
-    for k in range(2000):
-        rt.step(0.03 + 0.001 * k, _lean(0.0, 30.0), [0, 0, 0])
-    assert (time.perf_counter() - t0) / 2000 < 1e-3
-
-
 def test_the_closed_loop_at_the_simulation_rate_is_the_open_loop_playback(nao, nao_library):
     """Fed at every simulation step with the scenario's own detector, the runtime in the loop gives the same fall
     as playing its picked sequence open-loop (`simulate`, Python engine); at 100 Hz it picks the same fall."""

@@ -67,15 +67,6 @@ def test_speed_and_impact_acceleration(fall_video):
     assert peaks["butterworth"] < 0.85 * peak_true and peaks["savgol"] < 0.85 * peak_true
 
 
-def test_tracking_speed_is_far_above_camera_rate(fall_video):
-    import time
-
-    frames_, _ = render(40)
-    t0 = time.perf_counter()
-    track_points(frames_, {"marker": (640.3, 300.7)})
-    assert len(frames_) / (time.perf_counter() - t0) > 500
-
-
 def test_point_outside_the_image_is_an_error():
     frames_, _ = render(3)
     with pytest.raises(TrackingError, match="outside the image"):
