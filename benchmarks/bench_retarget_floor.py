@@ -17,6 +17,10 @@ no shape pairs kept), with neither (no floor rows either), and with the task wei
 frames with a target more than 5 mm below it), which no posture that stays above the floor can reach; and the mean
 orientation error of the frames with an orientation target (pelvis, torso, feet), before and after.
 
+The QP rows' screening (`retarget.retargeting.constraints`): the rows within reach per frame and those screened
+into its QP, the frames solved again for a row the screening left out, and frames/s with every row within reach in
+every QP beside the default, taking turns with the other runs.
+
 Beyond the issue's frames, the other LAFAN1 clips of shared/data/bvh (`MORE_CLIPS`) get the same figures from one
 run each and without the ablations: a check that what holds on the issue's frames holds on clips nothing was tuned
 on.
@@ -133,11 +137,43 @@ def before(tree: Path, path: Path, first: int, last: int, robot, targets) -> dic
     return fig
 
 
-def _timed_retarget(motion, robot, first: int, last: int):
-    """This checkout's retarget of frames first..last-1: its wall time (s) and the sequence."""
-    t = time.perf_counter()
-    seq = retarget(motion, robot, first, last, check_self_collisions=False)
-    return time.perf_counter() - t, seq
+def _timed_retarget(motion, robot, first: int, last: int, screened: bool = True):
+    """This checkout's retarget of frames first..last-1 (unless `screened`, with every row within reach in every
+    QP): its wall time (s) and the sequence."""
+    factor = constraints.SCREEN_FACTOR
+    constraints.SCREEN_FACTOR = factor if screened else constraints.REACH_FACTOR
+    try:
+        t = time.perf_counter()
+        seq = retarget(motion, robot, first, last, check_self_collisions=False)
+        return time.perf_counter() - t, seq
+    finally:
+        constraints.SCREEN_FACTOR = factor
+
+
+def _rows(motion, robot, first: int, last: int) -> dict:
+    """QP rows per frame start (floor pieces and shape pairs) within reach and screened in, and the frames solved
+    again for a row the screening left out, in this checkout's retarget of frames first..last-1."""
+    start_frame, missed = constraints.FrameConstraints.start_frame, constraints.FrameConstraints.missed
+    count = {"frames": 0, "near": 0, "screened": 0, "missed": 0}
+
+    def counted_start(frame, *args, **kwargs):
+        start_frame(frame, *args, **kwargs)
+        count["frames"] += 1
+        count["near"] += int(np.isfinite(frame.bound).sum()) + len(frame.near_pairs)
+        count["screened"] += int(np.isfinite(frame.floor).sum()) + len(frame.pairs)
+
+    def counted_missed(frame, *args, **kwargs):
+        out = missed(frame, *args, **kwargs)
+        count["missed"] += int(out)
+        return out
+
+    constraints.FrameConstraints.start_frame, constraints.FrameConstraints.missed = counted_start, counted_missed
+    try:
+        retarget(motion, robot, first, last, check_self_collisions=False)
+    finally:
+        constraints.FrameConstraints.start_frame, constraints.FrameConstraints.missed = start_frame, missed
+    return {"near": count["near"] / count["frames"], "screened": count["screened"] / count["frames"],
+            "missed": count["missed"]}
 
 
 def after(motion, robot, first: int, last: int, targets, ablations: bool = True) -> dict:
@@ -172,9 +208,9 @@ def _ablation_keypoint_error(motion, robot, first: int, last: int, floor: bool) 
 
     def without(frame, *args, **kwargs):
         start_frame(frame, *args, **kwargs)
-        frame.pairs = frame.pairs[:0]
+        frame.pairs, frame.near_pairs = frame.pairs[:0], frame.near_pairs[:0]  # (none for `missed` to put in)
         if not floor:
-            frame.floor[:], frame.pull = -np.inf, frame.pull[:0]
+            frame.floor[:], frame.bound[:], frame.pull = -np.inf, -np.inf, frame.pull[:0]
 
     constraints.FrameConstraints.start_frame = without
     constraints.FrameConstraints.in_each_other = lambda frame, data, posture=None: False  # no pairs: nothing to redo
@@ -205,11 +241,13 @@ def _row(clip: str, n: int, robot_name: str, b: dict, a: dict) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", default=BEFORE, help="git revision to compare with (default %(default)s)")
-    parser.add_argument("--repeats", type=int, default=5, help="runs per figure of frames/s (default %(default)s)")
+    parser.add_argument("--repeats", type=int, default=7, help="runs per figure of frames/s (default %(default)s)")
     args = parser.parse_args()
     header = ["| clip, frames | robot | deepest below the floor (mm) | frames > 5 mm | self-collision frames | "
               "keypoint error (mm) | orientation error (deg) | whole retarget frames/s |", "|---" * 8 + "|"]
     rows, more, notes = list(header), list(header), []
+    screening = ["| clip, frames | robot | QP rows a frame: within reach / screened in | frames solved again for a "
+                 "row left out | whole retarget frames/s: every row / screened |", "|---" * 5 + "|"]
     with tempfile.TemporaryDirectory() as tmp:
         tree = _export(args.before, Path(tmp))
         for clips, table, repeats in ((CLIPS, rows, args.repeats), (MORE_CLIPS, more, 1)):
@@ -224,17 +262,27 @@ def main() -> None:
                 for robot_name in ("nao", "h1"):
                     robot = load_robot(robot_name)
                     targets, _ = human_targets(motion, robot, first, last)
-                    # the two revisions take turns, so that both meet the machine's faster and slower spells
+                    # the revisions (and this one without screening) take turns, so that all meet the machine's
+                    # faster and slower spells
+                    issue = clips is CLIPS
                     rounds = [(_before_run(tree, path, first, last, robot_name)[0]["seconds"],
-                               _timed_retarget(motion, robot, first, last)[0]) for _ in range(repeats - 1)]
+                               _timed_retarget(motion, robot, first, last)[0],
+                               _timed_retarget(motion, robot, first, last, screened=False)[0] if issue else np.inf)
+                              for _ in range(repeats - 1)]
                     b = before(tree, path, first, last, robot, targets)
-                    a = after(motion, robot, first, last, targets, ablations=clips is CLIPS)
+                    a = after(motion, robot, first, last, targets, ablations=issue)
                     b["seconds"] = min([b["seconds"]] + [r[0] for r in rounds])
                     a["seconds"] = min([a["seconds"]] + [r[1] for r in rounds])
                     table.append(_row(clip, n, robot_name, b, a))
                     print(table[-1], flush=True)
-                    if clips is not CLIPS:
+                    if not issue:
                         continue
+                    r = _rows(motion, robot, first, last)
+                    every = min([_timed_retarget(motion, robot, first, last, screened=False)[0]]
+                                + [x[2] for x in rounds])
+                    screening.append(f"| {clip} | {robot_name} | {r['near']:.1f} / {r['screened']:.1f} | "
+                                     f"{r['missed']} / {n} | {n / every:,.0f} / {n / a['seconds']:,.0f} |")
+                    print(screening[-1], flush=True)
                     notes.append(f"- {clip}, {robot_name}: on the floor, robot/human (both) frames and fastest speed "
                                  "into it (m/s): " + ", ".join(f"{k} {r}/{h} ({both}) {v:.2f}" for k, (r, h, both, v)
                                                               in a["contact"].items())
@@ -255,6 +303,12 @@ def main() -> None:
         "weights it had before (hands 3, head 1, foot orientation 1, posture 0.05). Orientation error: mean angle of "
         "the pelvis, torso and feet to their target rotations. Frames/s: the whole retarget on one core, best of "
         f"{args.repeats} runs, before and after taking turns.", "", *rows, "", *notes, "",
+        "## Screening the QP's rows", "",
+        "Rows (floor pieces and shape pairs) within reach of their bound at a frame's start, and those that start in "
+        "its QP (within the approach speed times the frame time, or twice the last frame's closing); a row left out "
+        "whose bound the frame's end misses by more than 1 mm is put in and the frame solved again. Frames/s: the "
+        "same checkout with every row within reach in every QP, and screened (the default), best of "
+        f"{args.repeats} runs taking turns with the others.", "", *screening, "",
         "## Beyond the issue's frames", "",
         "The other LAFAN1 clips, one run each (frames/s of a single run; no ablations):", "", *more, ""])
     print(text)

@@ -19,10 +19,12 @@ from conftest import BVH_DIR, shared_or_skip, tiny_meta, write_robot
 from retarget.errors import RobotFileError
 from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
+from retarget.retargeting import constraints
 from retarget.retargeting.constraints import (
     FLOOR_CONTACT_M,
     HUMAN_FLOOR_APPROACH_SPEED,
     HUMAN_PELVIS_HEIGHT_M,
+    MISSED_TOLERANCE_M,
     CollisionParams,
     FrameConstraints,
     collision_params,
@@ -280,9 +282,9 @@ def test_the_fall_starts_from_the_first_frame_s_own_posture(robot_name):
 
 
 def test_pairs_are_measured_again_only_when_they_may_be_near(h1):
-    """Along a retargeted fall, the pairs a frame keeps when far pairs are measured again only once they may be
-    within reach equal the pairs found by measuring every pair in every frame; the bounding spheres' gaps stand in
-    for the capsules' only beyond the bound, as lower bounds."""
+    """Along a retargeted fall, the pairs within reach of a frame when far pairs are measured again only once they
+    may be within reach equal the pairs found by measuring every pair in every frame; the bounding spheres' gaps stand
+    in for the capsules' only beyond the bound, as lower bounds."""
     seq = retarget(load_motion(shipped_clip()), h1)
     model = pinocchio_model(h1)
     data = model.createData()
@@ -297,7 +299,7 @@ def test_pairs_are_measured_again_only_when_they_may_be_near(h1):
         kept.start_frame(data, dt, touching)
         fresh.forget()
         fresh.start_frame(data, dt, touching)
-        assert np.array_equal(kept.pairs, fresh.pairs)
+        assert np.array_equal(kept.near_pairs, fresh.near_pairs)
         skipped += int((kept._due > 0).sum())
         poses = frame_poses(data, ids)
         exact = capsules.gaps(poses, kept.pair_shapes)
@@ -338,6 +340,70 @@ def test_a_frame_ending_with_shapes_in_each_other_is_found(nao, h1):
             assert frame.in_each_other(data) == expected, deepest
             seen.add(expected)
     assert seen == {True, False}  # both cases were met
+
+
+def test_the_rows_a_frame_missed_are_those_whose_bound_its_end_misses(nao, h1):
+    """`missed` puts into the QP exactly the rows left out at a frame's start (screening) whose bound the frame's
+    end misses by more than `MISSED_TOLERANCE_M`: floor pieces below their bound, and pairs within reach closer than
+    the margin by coal's distance over every pair; in random moves from random postures near the floor."""
+    seen = set()
+    for robot in (nao, h1):
+        model = pinocchio_model(robot)
+        data = model.createData()
+        geom = collision_model(robot, model)
+        gdata = pin.GeometryData(geom)
+        frame = FrameConstraints(robot, model, geom)
+        touching = np.zeros(len(frame.group_pieces), dtype=bool)
+        dt = 0.02
+        reach, margin = frame.params.reach(dt), frame.params.self_margin
+        rng = np.random.default_rng(3)
+        for q0 in _random_configurations(robot, 40, seed=11):
+            pin.framesForwardKinematics(model, data, q0)
+            q0[2] += rng.uniform(0.0, 2.0 * reach) - frame.pieces.lowest(data)[:, 2].min()  # lowest within 2 reaches
+            q1 = q0.copy()
+            q1[2] -= rng.uniform(0.0, reach)
+            q1[7:] = np.clip(q1[7:] + rng.normal(0.0, 0.05, model.nq - 7), model.lowerPositionLimit[7:],
+                             model.upperPositionLimit[7:])
+            pin.framesForwardKinematics(model, data, q0)
+            frame.forget()
+            frame.start_frame(data, dt, touching)
+            floor, bound, pairs, near = frame.floor.copy(), frame.bound, frame.pairs, frame.near_pairs
+            assert np.isfinite(floor).sum() < np.isfinite(bound).sum() or len(pairs) < len(near)  # rows left out
+            pin.framesForwardKinematics(model, data, q1)
+            added = frame.missed(data)
+            z = frame.pieces.lowest(data)[:, 2]
+            floor_missed = ~np.isfinite(floor) & (z < bound - MISSED_TOLERANCE_M)
+            assert np.array_equal(np.isfinite(frame.floor), np.isfinite(floor) | floor_missed)
+            assert np.array_equal(frame.floor[floor_missed], bound[floor_missed])
+            pin.updateGeometryPlacements(model, data, geom, gdata)
+            d = np.array([pin.computeDistance(geom, gdata, k).min_distance for k in range(len(geom.collisionPairs))])
+            left = np.setdiff1d(near, pairs)
+            assert np.array_equal(frame.pairs, np.union1d(pairs, left[d[left] < margin - MISSED_TOLERANCE_M]))
+            assert added == bool(floor_missed.any() or len(frame.pairs) > len(pairs))
+            assert not frame.missed(data)  # nothing more to put in
+            seen.add(added)
+    assert seen == {True, False}  # both cases were met
+
+
+def test_screened_rows_give_the_posture_of_every_row_until_one_is_missed(nao, h1):
+    """Rows that do not bind leave the QP's solution as it is: the shipped fall retargeted with the rows screened
+    (the default) is the one retargeted with every row within reach in every step, on both robots; with every row
+    left out at each frame's start (no screening distance, no prediction), the rows `missed` puts in alone keep
+    the shapes out of the floor and out of each other."""
+    motion = load_motion(shipped_clip())
+    for robot in (nao, h1):
+        screened = retarget(motion, robot)
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(constraints, "SCREEN_FACTOR", constraints.REACH_FACTOR)
+            every = retarget(motion, robot)
+            mp.setattr(constraints, "SCREEN_FACTOR", 0.0)
+            mp.setattr(constraints, "PREDICT_FACTOR", 0.0)
+            lazy = retarget(motion, robot)
+        np.testing.assert_allclose(screened.targets, every.targets, atol=1e-6)
+        report = QualityReport.from_dict(lazy.diagnostics)
+        assert report.floor_penetration_frames == 0 and report.floor_penetration_max_m < 0.005
+        assert report.self_collisions == ()
+        assert np.abs(lazy.targets - every.targets).max() > 1e-3  # frames were solved again with rows put in
 
 
 def test_a_level_disc_s_lowest_point_is_at_its_height_from_a_rounded_rotation(h1):

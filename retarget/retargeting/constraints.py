@@ -23,6 +23,14 @@ Shape pairs whose bounding capsules are farther apart than that at the start of 
 (`FrameConstraints`), nor measured again in the frames after while their gap less `reach` per frame since stays
 beyond it.
 
+Of the rows within reach, a frame's QP starts with those that may bind (screening): rows whose bound is within
+`CollisionParams.screen(dt)`, or within `PREDICT_FACTOR` times what the piece descended (the pair closed) over the
+frame before. The others are checked at the frame's end (`FrameConstraints.missed`): a floor piece below its bound, or
+a pair closer than the margin, by more than `MISSED_TOLERANCE_M`, puts its row into the QP and the frame is solved
+again. A row that does not bind leaves a QP's solution as it is, so the frame's posture is the one the QP with every
+row gives, to within that tolerance, at the cost of fewer rows in each step (a lying H1 has 120 rows within reach,
+40-50 that may bind).
+
 The approach-speed limit comes from the robot folder's robot.json ("retargeting": {"max_floor_approach_speed": m/s});
 without one it is `HUMAN_FLOOR_APPROACH_SPEED` Froude-scaled to the robot: a speed scales with the square root of
 the length, so v_max = 2.0 m/s sqrt(robot pelvis height / 0.95 m): 1.0 m/s for the NAO, 2.1 m/s for the H1.
@@ -55,6 +63,13 @@ SELF_COLLISION_MARGIN_M = 0.01  # distance kept between shapes that may collide 
 REACH_FACTOR = 3.0
 """Constraint rows are kept within REACH_FACTOR * v_max * dt of their bound: shapes closing at up to 3 times the
 approach speed (6 m/s at human scale), faster than limbs move in a fall."""
+SCREEN_FACTOR = 1.0
+"""A frame's QP starts with the rows within SCREEN_FACTOR * v_max * dt of their bound (see module doc)."""
+PREDICT_FACTOR = 2.0
+"""... and with those within PREDICT_FACTOR times the piece's descent (the pair's closing) over the frame before."""
+MISSED_TOLERANCE_M = 0.001
+"""A row left out of a frame's QP whose bound the frame's end misses by more than this (m) is put in (see module
+doc)."""
 
 
 @dataclass(frozen=True)
@@ -78,6 +93,10 @@ class CollisionParams:
         """Distance (m) beyond which a constraint is left out of a frame of dt s."""
         return REACH_FACTOR * self.max_floor_approach_speed * dt
 
+    def screen(self, dt: float) -> float:
+        """Distance (m) within which a constraint starts in the QP of a frame of dt s (see module doc)."""
+        return SCREEN_FACTOR * self.max_floor_approach_speed * dt
+
 
 def collision_params(robot: Robot) -> CollisionParams:
     """The robot's constraint parameters: robot.json's optional "retargeting" object ("max_floor_approach_speed",
@@ -98,11 +117,12 @@ def collision_params(robot: Robot) -> CollisionParams:
 
 
 class FrameConstraints:
-    """What enters the QP during one frame, set at its start: each floor piece's floor (the height it must stay
-    above, m; -inf where its row is left out), the shape pairs of a collision model (`geom`, of the Pinocchio
-    `model` the backend solves on) to measure (indices into its collision pairs, whose objects are the shapes in
-    `shapes_on_links` order), and the floor pieces the contact
-    task pulls to the floor (the lowest of each `PULLED` contact group the human touches the floor with)."""
+    """What enters the QP during one frame, set at its start and grown by `missed`: each floor piece's floor in the
+    QP (the height it must stay above, m; -inf where its row is left out) and its bound (-inf only beyond reach), the
+    shape pairs of a collision model (`geom`, of the Pinocchio `model` the backend solves on) in the QP and those
+    within reach (indices into its collision pairs, whose objects are the shapes in `shapes_on_links` order), and the
+    floor pieces the contact task pulls to the floor (the lowest of each `PULLED` contact group the human touches the
+    floor with)."""
 
     def __init__(self, robot: Robot, model: pin.Model, geom: pin.GeometryModel) -> None:
         self.params = collision_params(robot)
@@ -111,7 +131,10 @@ class FrameConstraints:
         self.pair_shapes = np.array([[p.first, p.second] for p in geom.collisionPairs], dtype=int).reshape(-1, 2)
         self.model, self.geom, self.geom_data = model, geom, pin.GeometryData(geom)  # for `in_each_other`
         self.floor = np.full(len(self.pieces.pieces), -np.inf)
+        self.bound = self.floor.copy()
         self.pairs = np.arange(len(self.pair_shapes))
+        self.near_pairs = self.pairs
+        self._left = self.pairs[:0]  # the pairs within reach left out of the QP
         self.reach = np.inf
         self.group_pieces = tuple(np.flatnonzero(np.isin(self.pieces.shape, shapes) & (g in PULLED))
                                   for g, shapes in zip(GROUPS, contact_groups(robot)))
@@ -122,6 +145,8 @@ class FrameConstraints:
         self._due = np.zeros(len(self.pair_shapes), dtype=int)  # frames before a pair's gap must be measured again
         self._dt = math.nan  # the frame time `_due` counts in, s
         self._gaps: tuple = (None, None, None)  # (the posture measured, pairs, gaps): `_due_gaps`
+        self._start_z = np.full(len(self.pieces.pieces), -np.inf)  # the pieces' heights at the last start, m
+        self._start_gap = np.full(len(self.pair_shapes), -np.inf)  # the pairs' gaps then (-inf: not measured), m
 
     def measure(self, data: pin.Data, posture: bytes | None = None) -> None:
         """Measure the floor pieces' lowest points (`low`) and the links' poses for the frame placements in `data`;
@@ -136,22 +161,52 @@ class FrameConstraints:
         (of the configuration `posture`, see `measure`) and the contact groups the human touches the floor with
         (G,)."""
         self.measure(data, posture)
+        if dt != self._dt:  # (the gaps kept were of pairs due in frames of the old length, the last start's too)
+            self._due[:], self._dt, self._gaps = 0, dt, (None, None, None)
+            self._start_z[:], self._start_gap[:] = -np.inf, -np.inf
         z = self.low[:, 2]
         allowed = self.params.allowed_descent(z, dt)
-        self.reach = self.params.reach(dt)
-        self.floor = np.where(allowed < self.reach, z - allowed, -np.inf)
+        self.reach, screen = self.params.reach(dt), self.params.screen(dt)
+        self.bound = np.where(allowed < self.reach, z - allowed, -np.inf)
+        descent = np.maximum(self._start_z - z, 0.0)
+        self.floor = np.where(allowed < np.maximum(screen, PREDICT_FACTOR * descent), self.bound, -np.inf)
+        self._start_z = z.copy()
         self.pull = np.array(sorted({int(k[np.argmin(z[k])]) for k, on in zip(self.group_pieces, touching)
                                      if on and len(k)}), dtype=int)
         # a pair whose gap was g frames ago is still at least g less `reach` per frame since (see module doc):
         # measured again only when that could be within its bound
-        if dt != self._dt:  # (the gaps kept were of pairs due in frames of the old length)
-            self._due[:], self._dt, self._gaps = 0, dt, (None, None, None)
         check, gap = self._due_gaps(posture)
-        within = self.reach + self.params.self_margin
+        margin = self.params.self_margin
         self._due -= 1
-        self._due[check] = np.floor((gap - within) / self.reach)
+        self._due[check] = np.floor((gap - self.reach - margin) / self.reach)
         self._gaps = (None, None, None)  # they were of the pairs due before this update
-        self.pairs = check[gap < within]
+        closing = np.maximum(self._start_gap[check] - gap, 0.0)
+        self._start_gap[:] = -np.inf
+        self._start_gap[check] = gap
+        near = gap < self.reach + margin
+        screened = gap < margin + np.maximum(screen, PREDICT_FACTOR * closing)
+        self.near_pairs, self.pairs, self._left = check[near], check[near & screened], check[near & ~screened]
+
+    def missed(self, data: pin.Data, posture: bytes | None = None) -> bool:
+        """Whether the frame's end (frame and joint placements in `data`, of the configuration `posture`, see
+        `measure`) misses a bound whose row was left out of the QP by more than `MISSED_TOLERANCE_M`: a floor piece
+        below its bound, a pair within reach closer than the margin (coal's distance). Their rows are put into the
+        QP (`floor`, `pairs`), for the frame to be solved again."""
+        self.measure(data, posture)
+        out = ~np.isfinite(self.floor) & (self.low[:, 2] < self.bound - MISSED_TOLERANCE_M)
+        self.floor[out] = self.bound[out]
+        close = self.params.self_margin - MISSED_TOLERANCE_M
+        left = self._left
+        if len(left):
+            check, gap = self._due_gaps(posture)  # (the pairs within reach are among those due)
+            left = left[gap[np.searchsorted(check, left)] < close]
+        if len(left):
+            pin.updateGeometryPlacements(self.model, data, self.geom, self.geom_data)
+            left = np.array([k for k in left.tolist()
+                             if pin.computeDistance(self.geom, self.geom_data, k).min_distance < close], dtype=int)
+            self.pairs = np.union1d(self.pairs, left)
+            self._left = np.setdiff1d(self._left, left, assume_unique=True)
+        return bool(out.any() or len(left))
 
     def _due_gaps(self, posture: bytes | None) -> tuple[np.ndarray, np.ndarray]:
         """The pairs due to be measured (indices into the collision pairs) and their bounding capsules' gaps (m,
@@ -168,6 +223,7 @@ class FrameConstraints:
         """Forget what was measured (a new start posture, not the continuation of the last frame)."""
         self._measured, self._dt = None, math.nan
         self._gaps = (None, None, None)
+        self._start_z[:], self._start_gap[:] = -np.inf, -np.inf
 
     def in_floor(self, data: pin.Data, posture: bytes | None = None) -> bool:
         """Whether a shape is more than half `FLOOR_CONTACT_M` below z = 0 for the frame placements in `data` (of

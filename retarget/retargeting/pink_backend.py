@@ -190,10 +190,13 @@ class PinkIK:
             for _ in range(iterations):
                 self.conf.integrate_inplace(self._step(h), h)
             posture = self.conf.q.tobytes()  # names the configuration: measured once, at the end and next start
-            if iterations >= MAX_ITERATIONS or not (frame.in_floor(self.conf.data, posture)
-                                                    or frame.in_each_other(self.conf.data, posture)):
+            if frame.missed(self.conf.data, posture):  # solve the frame again with the rows it missed
+                pass
+            elif iterations >= MAX_ITERATIONS or not (frame.in_floor(self.conf.data, posture)
+                                                      or frame.in_each_other(self.conf.data, posture)):
                 break
-            self.conf.update(q_start)  # solve the frame again in smaller steps (see constraints)
-            iterations *= 2
+            else:
+                iterations *= 2  # solve the frame again in smaller steps (see constraints)
+            self.conf.update(q_start)
         q_pin = self.conf.q  # free flyer: position (3,), quaternion x-y-z-w (4,), then the joints
         return q_pin[:3].copy(), quat_xyzw_to_wxyz(q_pin[3:7].copy()), q_pin[self.qi].copy()

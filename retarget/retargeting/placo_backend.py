@@ -127,7 +127,7 @@ class PlacoIK:
         self.floors = [geom.geometryObjects[p.second] for p in self.floor_pairs]
         self.shape_pair_ends = np.array([(p.first, p.second) for p in self.shape_pairs], dtype=int).reshape(-1, 2)
         self.floor_pair_ends = np.array([(p.first, p.second) for p in self.floor_pairs], dtype=int).reshape(-1, 2)
-        self.active = np.zeros((geom.ngeoms, geom.ngeoms), dtype=bool)  # the frame's pairs, for setCollisionPairs
+        self._active = b""  # the pairs and floor pieces in the model's pair list (`_place_rows`), as bytes
 
     def _start_frame(self, dt: float, touching: np.ndarray) -> None:
         """Set the frame's bounds (`FrameConstraints`): place each kept floor piece's half-space (park the others),
@@ -147,6 +147,11 @@ class PlacoIK:
             self.contacts[link].target_world = np.array([0.0, 0.0, height])
             self.contacts[link].configure("floor contact", "soft", self.contact_weight)
         self.pulled = set(pulled)
+        self._place_rows()
+
+    def _place_rows(self) -> None:
+        """Place the half-spaces of the floor pieces in the QP (park the others) and set the pairs in it."""
+        f = self.frame
         near = np.isfinite(f.floor)
         height = np.where(near, f.floor - f.params.self_margin, PARKED_M)
         place = np.zeros((len(near), 3))
@@ -154,12 +159,13 @@ class PlacoIK:
         for k in np.flatnonzero(height != self.height).tolist():
             self.floors[k].placement.translation = place[k]
         self.height = height
-        active = np.zeros_like(self.active)
-        active[tuple(self.shape_pair_ends[f.pairs].T)] = True
-        active[tuple(self.floor_pair_ends[near].T)] = True
-        if not np.array_equal(active, self.active):  # (consecutive frames mostly keep the same pairs)
+        key = f.pairs.tobytes() + near.tobytes()
+        if key != self._active:  # (consecutive frames mostly keep the same pairs)
+            active = np.zeros((self.bot.collision_model.ngeoms,) * 2, dtype=bool)
+            active[tuple(self.shape_pair_ends[f.pairs].T)] = True
+            active[tuple(self.floor_pair_ends[near].T)] = True
             self.bot.collision_model.setCollisionPairs(active)
-            self.active = active
+            self._active = key
         self.collisions.self_collisions_trigger = f.reach + f.params.self_margin
 
     def _kinematics(self) -> bytes:
@@ -213,11 +219,14 @@ class PlacoIK:
             for _ in range(iterations):
                 self._step()
             posture = self._kinematics()
-            if iterations >= MAX_ITERATIONS or not (self.frame.in_floor(self.data, posture)
-                                                    or self.frame.in_each_other(self.data, posture)):
+            if self.frame.missed(self.data, posture):  # solve the frame again with the rows it missed
+                self._place_rows()
+            elif iterations >= MAX_ITERATIONS or not (self.frame.in_floor(self.data, posture)
+                                                      or self.frame.in_each_other(self.data, posture)):
                 break
-            self.bot.state.q = q_start  # solve the frame again in smaller steps (see constraints)
+            else:
+                iterations *= 2  # solve the frame again in smaller steps (see constraints)
+            self.bot.state.q = q_start
             self.bot.update_kinematics()
-            iterations *= 2
         q_pin = self.bot.state.q  # free flyer: position (3,), quaternion x-y-z-w (4,), then the joints
         return q_pin[:3].copy(), quat_xyzw_to_wxyz(q_pin[3:7].copy()), q_pin[self.qi].copy()

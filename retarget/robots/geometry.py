@@ -291,7 +291,7 @@ class BoundingCapsules:
         T = link_poses[self.link]
         ends = np.einsum("sij,skj->ski", T[:, :3, :3], self.ends) + T[:, None, :3, 3]  # (S, 2, 3) world
         i, j = pairs.T
-        mid = ends.mean(axis=1)  # (S, 3) the bounding spheres' centres
+        mid = 0.5 * (ends[:, 0] + ends[:, 1])  # (S, 3) the bounding spheres' centres
         d = mid[i] - mid[j]
         gap = np.sqrt(np.einsum("ki,ki->k", d, d)) - self.sphere_radius[i] - self.sphere_radius[j]
         near = np.flatnonzero(gap <= beyond)
