@@ -305,8 +305,8 @@ def main() -> None:
         f"{args.repeats} runs, before and after taking turns.", "", *rows, "", *notes, "",
         "## Screening the QP's rows", "",
         "Rows (floor pieces and shape pairs) within reach of their bound at a frame's start, and those that start in "
-        "its QP (within the approach speed times the frame time, or twice the last frame's closing); a row left out "
-        "whose bound the frame's end misses by more than 1 mm is put in and the frame solved again. Frames/s: the "
+        "its QP (within half the approach speed times the frame time, or twice the last frame's closing); a row left "
+        "out whose bound the frame's end misses by more than 1 mm is put in and the frame solved again. Frames/s: the "
         "same checkout with every row within reach in every QP, and screened (the default), best of "
         f"{args.repeats} runs taking turns with the others.", "", *screening, "",
         "## Beyond the issue's frames", "",

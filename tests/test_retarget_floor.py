@@ -385,11 +385,12 @@ def test_the_rows_a_frame_missed_are_those_whose_bound_its_end_misses(nao, h1):
     assert seen == {True, False}  # both cases were met
 
 
-def test_screened_rows_give_the_posture_of_every_row_until_one_is_missed(nao, h1):
+def test_screened_rows_give_the_posture_of_every_row(nao, h1):
     """Rows that do not bind leave the QP's solution as it is: the shipped fall retargeted with the rows screened
-    (the default) is the one retargeted with every row within reach in every step, on both robots; with every row
-    left out at each frame's start (no screening distance, no prediction), the rows `missed` puts in alone keep
-    the shapes out of the floor and out of each other."""
+    (the default) is the one retargeted with every row within reach in every step, on both robots, to within what a
+    bound missed by at most `MISSED_TOLERANCE_M` moves (1e-3 rad, a millimetre at a metre) and exactly in most
+    frames; with every row left out at each frame's start (no screening distance, no prediction), the rows `missed`
+    puts in alone keep the shapes out of the floor and out of each other."""
     motion = load_motion(shipped_clip())
     for robot in (nao, h1):
         screened = retarget(motion, robot)
@@ -399,7 +400,8 @@ def test_screened_rows_give_the_posture_of_every_row_until_one_is_missed(nao, h1
             mp.setattr(constraints, "SCREEN_FACTOR", 0.0)
             mp.setattr(constraints, "PREDICT_FACTOR", 0.0)
             lazy = retarget(motion, robot)
-        np.testing.assert_allclose(screened.targets, every.targets, atol=1e-6)
+        np.testing.assert_allclose(screened.targets, every.targets, atol=1e-3)
+        assert (np.abs(screened.targets - every.targets).max(axis=1) < 1e-9).mean() > 0.8
         report = QualityReport.from_dict(lazy.diagnostics)
         assert report.floor_penetration_frames == 0 and report.floor_penetration_max_m < 0.005
         assert report.self_collisions == ()

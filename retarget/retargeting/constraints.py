@@ -28,8 +28,8 @@ Of the rows within reach, a frame's QP starts with those that may bind (screenin
 frame before. The others are checked at the frame's end (`FrameConstraints.missed`): a floor piece below its bound, or
 a pair closer than the margin, by more than `MISSED_TOLERANCE_M`, puts its row into the QP and the frame is solved
 again. A row that does not bind leaves a QP's solution as it is, so the frame's posture is the one the QP with every
-row gives, to within that tolerance, at the cost of fewer rows in each step (a lying H1 has 120 rows within reach,
-40-50 that may bind).
+row gives, to within that tolerance, with a fraction of the rows in each step (bench_retarget_floor counts them
+and the frames solved again).
 
 The approach-speed limit comes from the robot folder's robot.json ("retargeting": {"max_floor_approach_speed": m/s});
 without one it is `HUMAN_FLOOR_APPROACH_SPEED` Froude-scaled to the robot: a speed scales with the square root of
@@ -63,8 +63,9 @@ SELF_COLLISION_MARGIN_M = 0.01  # distance kept between shapes that may collide 
 REACH_FACTOR = 3.0
 """Constraint rows are kept within REACH_FACTOR * v_max * dt of their bound: shapes closing at up to 3 times the
 approach speed (6 m/s at human scale), faster than limbs move in a fall."""
-SCREEN_FACTOR = 1.0
-"""A frame's QP starts with the rows within SCREEN_FACTOR * v_max * dt of their bound (see module doc)."""
+SCREEN_FACTOR = 0.5
+"""A frame's QP starts with the rows within SCREEN_FACTOR * v_max * dt of their bound (see module doc); 0.5 measured
+faster than 1 (more rows) and 0.25 (more frames solved again, and trajectories that part from every row's)."""
 PREDICT_FACTOR = 2.0
 """... and with those within PREDICT_FACTOR times the piece's descent (the pair's closing) over the frame before."""
 MISSED_TOLERANCE_M = 0.001
