@@ -26,7 +26,9 @@ run each and without the ablations: a check that what holds on the issue's frame
 on.
 
 Frames/s are the best of `--repeats` runs, the two revisions taking turns (the machine's speed drifts between
-runs and within them, by up to a factor of 1.6 measured). Writes docs/retarget_floor.md
+runs and within them, by up to a factor of 1.6 measured), every run pinned to one core (`--cpu`, default the last:
+the cores of this machine run the same retarget at different speeds, measured, and before and after should share
+one). Writes docs/retarget_floor.md
 (the README quotes it through benchmarks/readme_figures.py). Run `python benchmarks/bench_retarget_floor.py
 [--before REV]` from the checkout; the BVH files come from shared/data/bvh.
 """
@@ -242,7 +244,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", default=BEFORE, help="git revision to compare with (default %(default)s)")
     parser.add_argument("--repeats", type=int, default=7, help="runs per figure of frames/s (default %(default)s)")
+    parser.add_argument("--cpu", type=int, default=max(os.sched_getaffinity(0)),
+                        help="the core every run is pinned to (default: the last, %(default)s)")
     args = parser.parse_args()
+    os.sched_setaffinity(0, {args.cpu})  # (the revision before runs in a subprocess, which inherits it)
     header = ["| clip, frames | robot | deepest below the floor (mm) | frames > 5 mm | self-collision frames | "
               "keypoint error (mm) | orientation error (deg) | whole retarget frames/s |", "|---" * 8 + "|"]
     rows, more, notes = list(header), list(header), []
@@ -301,8 +306,9 @@ def main() -> None:
         "hand and foot frames to their targets; \"floor only\": this checkout's IK without self-collision "
         "avoidance; \"neither\": without the floor either; \"earlier weights\": this checkout's IK with the task "
         "weights it had before (hands 3, head 1, foot orientation 1, posture 0.05). Orientation error: mean angle of "
-        "the pelvis, torso and feet to their target rotations. Frames/s: the whole retarget on one core, best of "
-        f"{args.repeats} runs, before and after taking turns.", "", *rows, "", *notes, "",
+        "the pelvis, torso and feet to their target rotations. Frames/s: the whole retarget on one core (every run "
+        f"pinned to CPU {args.cpu}: this machine's cores run it at different speeds), best of {args.repeats} runs, "
+        "before and after taking turns.", "", *rows, "", *notes, "",
         "## Screening the QP's rows", "",
         "Rows (floor pieces and shape pairs) within reach of their bound at a frame's start, and those that start in "
         "its QP (within half the approach speed times the frame time, or twice the last frame's closing); a row left "
