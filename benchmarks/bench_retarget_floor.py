@@ -243,7 +243,7 @@ def _row(clip: str, n: int, robot_name: str, b: dict, a: dict) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", default=BEFORE, help="git revision to compare with (default %(default)s)")
-    parser.add_argument("--repeats", type=int, default=7, help="runs per figure of frames/s (default %(default)s)")
+    parser.add_argument("--repeats", type=int, default=11, help="runs per figure of frames/s (default %(default)s)")
     parser.add_argument("--cpu", type=int, default=max(os.sched_getaffinity(0)),
                         help="the core every run is pinned to (default: the last, %(default)s)")
     args = parser.parse_args()
