@@ -318,24 +318,35 @@ def test_configurations_convert_one_at_a_time_or_all_at_once(h1):
     assert np.array_equal(to_pin_q(h1, model, p, quat, q), [to_pin_q(h1, model, *x) for x in zip(p, quat, q)])
 
 
+def _frame_constraints(robot):
+    """A robot's Pinocchio model and data, its `FrameConstraints` on the simulator's collision model, and a contact
+    state with no group on the floor."""
+    model = pinocchio_model(robot)
+    frame = FrameConstraints(robot, model, collision_model(robot, model))
+    return model, model.createData(), frame, np.zeros(len(frame.group_pieces), dtype=bool)
+
+
+def _pair_distances(frame, data):
+    """(K,) coal's signed distances (m) of every collision pair of `frame`'s model, for the joint placements in
+    `data` (on a geometry data of its own)."""
+    gdata = pin.GeometryData(frame.geom)
+    pin.updateGeometryPlacements(frame.model, data, frame.geom, gdata)
+    return np.array([pin.computeDistance(frame.geom, gdata, k).min_distance
+                     for k in range(len(frame.geom.collisionPairs))])
+
+
 def test_a_frame_ending_with_shapes_in_each_other_is_found(nao, h1):
     """`in_each_other` (which makes a frame be solved again in smaller steps) is true exactly when some pair of
     shapes that the simulator collides overlaps by more than half `FLOOR_CONTACT_M`, by coal's signed distance
     over every pair, in random postures: its bounding-capsule filter drops no deep pair."""
     seen = set()
     for robot in (nao, h1):
-        model = pinocchio_model(robot)
-        data = model.createData()
-        geom = collision_model(robot, model)
-        gdata = pin.GeometryData(geom)
-        frame = FrameConstraints(robot, model, geom)
-        touching = np.zeros(len(frame.group_pieces), dtype=bool)
+        model, data, frame, touching = _frame_constraints(robot)
         for q in _random_configurations(robot, 60, seed=7):
             pin.framesForwardKinematics(model, data, q)
             frame.forget()
             frame.start_frame(data, 0.02, touching)
-            pin.updateGeometryPlacements(model, data, geom, gdata)
-            deepest = min(pin.computeDistance(geom, gdata, k).min_distance for k in range(len(geom.collisionPairs)))
+            deepest = _pair_distances(frame, data).min()
             expected = deepest < -0.5 * FLOOR_CONTACT_M
             assert frame.in_each_other(data) == expected, deepest
             seen.add(expected)
@@ -348,12 +359,7 @@ def test_the_rows_a_frame_missed_are_those_whose_bound_its_end_misses(nao, h1):
     the margin by coal's distance over every pair; in random moves from random postures near the floor."""
     seen = set()
     for robot in (nao, h1):
-        model = pinocchio_model(robot)
-        data = model.createData()
-        geom = collision_model(robot, model)
-        gdata = pin.GeometryData(geom)
-        frame = FrameConstraints(robot, model, geom)
-        touching = np.zeros(len(frame.group_pieces), dtype=bool)
+        model, data, frame, touching = _frame_constraints(robot)
         dt = 0.02
         reach, margin = frame.params.reach(dt), frame.params.self_margin
         rng = np.random.default_rng(3)
@@ -375,8 +381,7 @@ def test_the_rows_a_frame_missed_are_those_whose_bound_its_end_misses(nao, h1):
             floor_missed = ~np.isfinite(floor) & (z < bound - MISSED_TOLERANCE_M)
             assert np.array_equal(np.isfinite(frame.floor), np.isfinite(floor) | floor_missed)
             assert np.array_equal(frame.floor[floor_missed], bound[floor_missed])
-            pin.updateGeometryPlacements(model, data, geom, gdata)
-            d = np.array([pin.computeDistance(geom, gdata, k).min_distance for k in range(len(geom.collisionPairs))])
+            d = _pair_distances(frame, data)
             left = np.setdiff1d(near, pairs)
             assert np.array_equal(frame.pairs, np.union1d(pairs, left[d[left] < margin - MISSED_TOLERANCE_M]))
             assert added == bool(floor_missed.any() or len(frame.pairs) > len(pairs))
