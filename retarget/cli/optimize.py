@@ -87,11 +87,13 @@ def _seed_of(fall: str, robot_name: str | None):
 
 
 def design_and_report(robot, scen, output, *, seeds, strategies, budget, n_starts, seed, with_spread, resume,
-                      inputs, report_dir=None, parameterization=None, valuable_goal=True, sample_name=None) -> None:
+                      inputs, report_dir=None, parameterization=None, valuable_goal=True, sample_name=None,
+                      shown_starts: tuple[str, ...] = ()) -> None:
     """Search, judge and report a design (shared by `optimize` and `demo`); the report goes to `report_dir`
     (default output/report); `parameterization` None: the search's default; `valuable_goal` False: the cost
     without the valuable-part terms (`retarget.design.search.NO_VALUABLE_GOAL`); `sample_name` None: the default
-    sample of the uncertainty set (`retarget.sim.uncertainty.SAMPLES`)."""
+    sample of the uncertainty set (`retarget.sim.uncertainty.SAMPLES`); `shown_starts`: starts reported beside the
+    winning one."""
     from tqdm import tqdm
 
     from retarget.design.search import DEFAULT_PENALTIES, DEFAULT_SEARCH_PARAMETERIZATION, NO_VALUABLE_GOAL, design_fall
@@ -120,7 +122,7 @@ def design_and_report(robot, scen, output, *, seeds, strategies, budget, n_start
     click.echo(f"best start {res.winner} (cost {res.start_costs[res.winner]:.3f}); design cost {res.best_cost:.3f} "
                f"({'refined by CMA-ES' if res.refined else 'no candidate beat the start'}); cost parts: "
                + ", ".join(f"{k} {v:.3f}" for k, v in res.cost_parts.items() if k != "cost"))
-    verdict = judge(robot, scen, res, starts, with_spread=with_spread)
+    verdict = judge(robot, scen, res, starts, with_spread=with_spread, shown=shown_starts)
     click.echo(f"in {scen.name}:")
     for f in verdict.falls:
         click.echo(fall_line(f))

@@ -83,8 +83,9 @@ def compare(a, b, robot_name, scenario_name, push_speed, timestep, after, floor,
               help="Candidate evaluations of the design (about a minute at the default on two cores).")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/demo", show_default=True)
 def demo(robot_name, clip, scenario_name, budget, output):
-    """The main job: a shipped human fall retargeted onto the robot (the seed), designed further with CMA-ES, and
-    the seed, the design and no reaction simulated after a push, scored over the uncertainty set, and reported."""
+    """The main job: a shipped human fall retargeted onto the robot (the seed), a design searched from it and the
+    strategy starts with CMA-ES (as `optimize` does), and the seed, the winning start, the design and no reaction
+    simulated after a push, scored over the uncertainty set, and reported."""
 
     from retarget.cli.optimize import design_and_report
     from retarget.mocap.motion import load_motion
@@ -102,6 +103,6 @@ def demo(robot_name, clip, scenario_name, budget, output):
     seq = with_warnings(run.sequence)
     click.echo(quality_summary(seq))
     save_sequence(seq, Path(output) / "fall.json")
-    design_and_report(robot, scen, Path(output) / "design", seeds={"retargeted": seq}, strategies=False,
-                      budget=budget, n_starts=1, seed=1, with_spread=True, resume=False, inputs={"clip": path},
-                      report_dir=output)
+    design_and_report(robot, scen, Path(output) / "design", seeds={"retargeted": seq}, strategies=True,
+                      budget=budget, n_starts=2, seed=1, with_spread=True, resume=False, inputs={"clip": path},
+                      report_dir=output, shown_starts=("retargeted",))

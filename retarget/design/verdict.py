@@ -16,7 +16,8 @@ from retarget.sim.scenarios import Scenario
 
 @dataclass(frozen=True)
 class Verdict:
-    """The falls compared (no reaction, the start the search began from, the design), their spreads over the
+    """The falls compared (no reaction, the start the design came from and any other shown, the design), their
+    spreads over the
     uncertainty set (by label), and warnings: where the design is worse than its start or than not reacting."""
 
     falls: list[ScoredFall]
@@ -31,17 +32,19 @@ class Verdict:
 
 
 def judge(robot: Robot, scen: Scenario, result: SearchResult, starts: dict[str, FallSequence], *,
-          with_spread: bool = True) -> Verdict:
-    """Score the search's best, its winning start and no reaction in `scen` (at the scenario's own, default time
-    step) and, with `with_spread`, over its uncertainty set."""
+          with_spread: bool = True, shown: tuple[str, ...] = ()) -> Verdict:
+    """Score the search's best, its winning start (and the starts named in `shown`, e.g. the human fall it was
+    given) and no reaction in `scen` (at the scenario's own, default time step) and, with `with_spread`, over its
+    uncertainty set."""
     scen = replace(scen, reaction="sequence")
-    start = starts[result.winner]
-    falls = [evaluate_named(robot, scen, "hold"), evaluate_named(robot, scen, start, f"start: {result.winner}"),
+    names = [result.winner, *(n for n in shown if n != result.winner)]
+    falls = [evaluate_named(robot, scen, "hold"),
+             *(evaluate_named(robot, scen, starts[n], f"start: {n}") for n in names),
              evaluate_named(robot, scen, result.best, "designed")]
-    by_fall = spreads(robot, scen, {f.label: w for f, w in zip(falls[1:], (start, result.best))}) if with_spread \
-        else {}
+    by_fall = spreads(robot, scen, {f.label: w for f, w in zip(falls[1:], [*(starts[n] for n in names),
+                                                                            result.best])}) if with_spread else {}
     warnings = []
-    ref, begin, design = (f.damage.objective_unit_free for f in falls)
+    ref, begin, design = (f.damage.objective_unit_free for f in (falls[0], falls[1], falls[-1]))
     if design is not None and begin is not None and design > begin:
         warnings.append(f"the design does MORE damage than its start ({result.winner}): f* {design:.4f} against "
                         f"{begin:.4f} in the nominal scenario")
