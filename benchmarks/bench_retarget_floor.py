@@ -156,7 +156,8 @@ def _rows(motion, robot, first: int, last: int) -> dict:
     """QP rows per frame start (floor pieces and shape pairs) within reach and screened in, and the frames solved
     again for a row the screening left out, in this checkout's retarget of frames first..last-1."""
     start_frame, missed = constraints.FrameConstraints.start_frame, constraints.FrameConstraints.missed
-    count = {"frames": 0, "near": 0, "screened": 0, "missed": 0}
+    count = {"frames": 0, "near": 0, "screened": 0}
+    solved_again = set()  # the frames (counted from the first start) solved again for a missed row
 
     def counted_start(frame, *args, **kwargs):
         start_frame(frame, *args, **kwargs)
@@ -166,7 +167,8 @@ def _rows(motion, robot, first: int, last: int) -> dict:
 
     def counted_missed(frame, *args, **kwargs):
         out = missed(frame, *args, **kwargs)
-        count["missed"] += int(out)
+        if out:
+            solved_again.add(count["frames"])
         return out
 
     constraints.FrameConstraints.start_frame, constraints.FrameConstraints.missed = counted_start, counted_missed
@@ -175,7 +177,7 @@ def _rows(motion, robot, first: int, last: int) -> dict:
     finally:
         constraints.FrameConstraints.start_frame, constraints.FrameConstraints.missed = start_frame, missed
     return {"near": count["near"] / count["frames"], "screened": count["screened"] / count["frames"],
-            "missed": count["missed"]}
+            "missed": len(solved_again)}
 
 
 def after(motion, robot, first: int, last: int, targets, ablations: bool = True) -> dict:
@@ -210,7 +212,8 @@ def _ablation_keypoint_error(motion, robot, first: int, last: int, floor: bool) 
 
     def without(frame, *args, **kwargs):
         start_frame(frame, *args, **kwargs)
-        frame.pairs, frame.near_pairs = frame.pairs[:0], frame.near_pairs[:0]  # (none for `missed` to put in)
+        frame.pairs, frame.near_pairs, frame._left = frame.pairs[:0], frame.near_pairs[:0], frame._left[:0]  # (none
+        # for `missed` to put in)
         if not floor:
             frame.floor[:], frame.bound[:], frame.pull = -np.inf, -np.inf, frame.pull[:0]
 
@@ -312,7 +315,8 @@ def main() -> None:
         "## Screening the QP's rows", "",
         "Rows (floor pieces and shape pairs) within reach of their bound at a frame's start, and those that start in "
         "its QP (within half the approach speed times the frame time, or twice the last frame's closing); a row left "
-        "out whose bound the frame's end misses by more than 1 mm is put in and the frame solved again. Frames/s: the "
+        "out whose bound the frame's end misses (a floor piece by more than 1 % of a frame's approach, a pair by more "
+        "than 1 mm) is put in and the frame solved again. Frames/s: the "
         "same checkout with every row within reach in every QP, and screened (the default), best of "
         f"{args.repeats} runs taking turns with the others.", "", *screening, "",
         "## Beyond the issue's frames", "",

@@ -355,8 +355,9 @@ def test_a_frame_ending_with_shapes_in_each_other_is_found(nao, h1):
 
 def test_the_rows_a_frame_missed_are_those_whose_bound_its_end_misses(nao, h1):
     """`missed` puts into the QP exactly the rows left out at a frame's start (screening) whose bound the frame's
-    end misses by more than `MISSED_TOLERANCE_M`: floor pieces below their bound, and pairs within reach closer than
-    the margin by coal's distance over every pair; in random moves from random postures near the floor."""
+    end misses: floor pieces below their bound by more than the floor tolerance (1 % of a frame's approach), and
+    pairs within reach closer than the margin by more than `MISSED_TOLERANCE_M` by coal's distance over every pair;
+    in random moves from random postures near the floor, where both kinds are met."""
     seen = set()
     for robot in (nao, h1):
         model, data, frame, touching = _frame_constraints(robot)
@@ -378,7 +379,7 @@ def test_the_rows_a_frame_missed_are_those_whose_bound_its_end_misses(nao, h1):
             pin.framesForwardKinematics(model, data, q1)
             added = frame.missed(data)
             z = frame.pieces.lowest(data)[:, 2]
-            floor_missed = ~np.isfinite(floor) & (z < bound - MISSED_TOLERANCE_M)
+            floor_missed = ~np.isfinite(floor) & (z < bound - frame.params.missed_floor_tolerance(dt))
             assert np.array_equal(np.isfinite(frame.floor), np.isfinite(floor) | floor_missed)
             assert np.array_equal(frame.floor[floor_missed], bound[floor_missed])
             d = _pair_distances(frame, data)
@@ -386,8 +387,8 @@ def test_the_rows_a_frame_missed_are_those_whose_bound_its_end_misses(nao, h1):
             assert np.array_equal(frame.pairs, np.union1d(pairs, left[d[left] < margin - MISSED_TOLERANCE_M]))
             assert added == bool(floor_missed.any() or len(frame.pairs) > len(pairs))
             assert not frame.missed(data)  # nothing more to put in
-            seen.add(added)
-    assert seen == {True, False}  # both cases were met
+            seen |= {("floor", bool(floor_missed.any())), ("pairs", len(frame.pairs) > len(pairs))}
+    assert seen == {(k, v) for k in ("floor", "pairs") for v in (True, False)}  # every case was met
 
 
 def test_screened_rows_give_the_posture_of_every_row(nao, h1):
@@ -395,22 +396,25 @@ def test_screened_rows_give_the_posture_of_every_row(nao, h1):
     (the default) is the one retargeted with every row within reach in every step, on both robots, to within what a
     bound missed by at most `MISSED_TOLERANCE_M` moves (1e-3 rad, a millimetre at a metre) and exactly in most
     frames; with every row left out at each frame's start (no screening distance, no prediction), the rows `missed`
-    puts in alone keep the shapes out of the floor and out of each other."""
+    puts in alone (it puts some in) keep the shapes out of the floor and out of each other."""
     motion = load_motion(shipped_clip())
+    missed = FrameConstraints.missed
     for robot in (nao, h1):
         screened = retarget(motion, robot)
+        put_in = []
         with pytest.MonkeyPatch.context() as mp:
             mp.setattr(constraints, "SCREEN_FACTOR", constraints.REACH_FACTOR)
             every = retarget(motion, robot)
             mp.setattr(constraints, "SCREEN_FACTOR", 0.0)
             mp.setattr(constraints, "PREDICT_FACTOR", 0.0)
+            mp.setattr(FrameConstraints, "missed", lambda f, *a, out=put_in: out.append(missed(f, *a)) or out[-1])
             lazy = retarget(motion, robot)
         np.testing.assert_allclose(screened.targets, every.targets, atol=1e-3)
         assert (np.abs(screened.targets - every.targets).max(axis=1) < 1e-9).mean() > 0.8
+        assert sum(put_in) > 0
         report = QualityReport.from_dict(lazy.diagnostics)
         assert report.floor_penetration_frames == 0 and report.floor_penetration_max_m < 0.005
         assert report.self_collisions == ()
-        assert np.abs(lazy.targets - every.targets).max() > 1e-3  # frames were solved again with rows put in
 
 
 def test_a_level_disc_s_lowest_point_is_at_its_height_from_a_rounded_rotation(h1):

@@ -25,11 +25,15 @@ beyond it.
 
 Of the rows within reach, a frame's QP starts with those that may bind (screening): rows whose bound is within
 `CollisionParams.screen(dt)`, or within `PREDICT_FACTOR` times what the piece descended (the pair closed) over the
-frame before. The others are checked at the frame's end (`FrameConstraints.missed`): a floor piece below its bound, or
-a pair closer than the margin, by more than `MISSED_TOLERANCE_M`, puts its row into the QP and the frame is solved
-again. A row that does not bind leaves a QP's solution as it is, so the frame's posture is the one the QP with every
-row gives, to within that tolerance, with a fraction of the rows in each step (bench_retarget_floor counts them
-and the frames solved again).
+frame before. The others are checked at the frame's end (`FrameConstraints.missed`): a floor piece below its bound by
+more than `MISSED_SPEED_FRACTION` of v_max dt (so it reaches the floor at most that fraction above v_max), or a pair
+closer than the margin by more than `MISSED_TOLERANCE_M`, puts its row into the QP and the frame is solved again. A
+row that does not bind leaves a QP's solution as it is, so the frame's posture is the one the QP with every row
+gives, to within those tolerances, with a fraction of the rows in each step (bench_retarget_floor counts them and
+the frames solved again). What the end of a frame cannot show is a pair left out that comes within the margin at the
+frame's first step and is clear again at its end (a limb sweeping past another by more than the screening distance
+plus both shapes' thickness within one frame): the prediction puts in the pairs that closed fast over the frame
+before, and the simulator's self-collision check (the quality report) measures every output frame.
 
 The approach-speed limit comes from the robot folder's robot.json ("retargeting": {"max_floor_approach_speed": m/s});
 without one it is `HUMAN_FLOOR_APPROACH_SPEED` Froude-scaled to the robot: a speed scales with the square root of
@@ -69,8 +73,11 @@ faster than 1 (more rows) and 0.25 (more frames solved again, and trajectories t
 PREDICT_FACTOR = 2.0
 """... and with those within PREDICT_FACTOR times the piece's descent (the pair's closing) over the frame before."""
 MISSED_TOLERANCE_M = 0.001
-"""A row left out of a frame's QP whose bound the frame's end misses by more than this (m) is put in (see module
-doc)."""
+"""A pair left out of a frame's QP whose distance the frame's end brings this much (m) inside the margin is put in
+(see module doc)."""
+MISSED_SPEED_FRACTION = 0.01
+"""A floor piece left out of a frame's QP that ends the frame below its bound by more than this fraction of
+v_max * dt is put in: it would reach the floor more than this fraction above the approach speed."""
 
 
 @dataclass(frozen=True)
@@ -93,6 +100,10 @@ class CollisionParams:
     def reach(self, dt: float) -> float:
         """Distance (m) beyond which a constraint is left out of a frame of dt s."""
         return REACH_FACTOR * self.max_floor_approach_speed * dt
+
+    def missed_floor_tolerance(self, dt: float) -> float:
+        """How far (m) a floor piece left out of the QP of a frame of dt s may end below its bound (module doc)."""
+        return MISSED_SPEED_FRACTION * self.max_floor_approach_speed * dt
 
     def screen(self, dt: float) -> float:
         """Distance (m) within which a constraint starts in the QP of a frame of dt s (see module doc)."""
@@ -190,11 +201,13 @@ class FrameConstraints:
 
     def missed(self, data: pin.Data, posture: bytes | None = None) -> bool:
         """Whether the frame's end (frame and joint placements in `data`, of the configuration `posture`, see
-        `measure`) misses a bound whose row was left out of the QP by more than `MISSED_TOLERANCE_M`: a floor piece
-        below its bound, a pair within reach closer than the margin (coal's distance). Their rows are put into the
-        QP (`floor`, `pairs`), for the frame to be solved again."""
+        `measure`) misses a bound whose row was left out of the QP: a floor piece below its bound by more than
+        `CollisionParams.missed_floor_tolerance`, a pair within reach closer than the margin by more than
+        `MISSED_TOLERANCE_M` (coal's distance). Their rows are put into the QP (`floor`, `pairs`), for the frame to be
+        solved again."""
         self.measure(data, posture)
-        out = ~np.isfinite(self.floor) & (self.low[:, 2] < self.bound - MISSED_TOLERANCE_M)
+        tolerance = self.params.missed_floor_tolerance(self._dt)
+        out = ~np.isfinite(self.floor) & (self.low[:, 2] < self.bound - tolerance)
         self.floor[out] = self.bound[out]
         close = self.params.self_margin - MISSED_TOLERANCE_M
         left = self._left
