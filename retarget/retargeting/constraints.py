@@ -209,18 +209,25 @@ class FrameConstraints:
         tolerance = self.params.missed_floor_tolerance(self._dt)
         out = ~np.isfinite(self.floor) & (self.low[:, 2] < self.bound - tolerance)
         self.floor[out] = self.bound[out]
-        close = self.params.self_margin - MISSED_TOLERANCE_M
-        left = self._left
+        left = self._closer(data, posture, self._left, self.params.self_margin - MISSED_TOLERANCE_M)
         if len(left):
-            check, gap = self._due_gaps(posture)  # (the pairs within reach are among those due)
-            left = left[gap[np.searchsorted(check, left)] < close]
-        if len(left):
-            pin.updateGeometryPlacements(self.model, data, self.geom, self.geom_data)
-            left = np.array([k for k in left.tolist()
-                             if pin.computeDistance(self.geom, self.geom_data, k).min_distance < close], dtype=int)
             self.pairs = np.union1d(self.pairs, left)
             self._left = np.setdiff1d(self._left, left, assume_unique=True)
         return bool(out.any() or len(left))
+
+    def _closer(self, data: pin.Data, posture: bytes | None, pairs: np.ndarray, distance: float) -> np.ndarray:
+        """Those of `pairs` (among the pairs due, as every pair within reach is) whose shapes are closer than
+        `distance` (m) for the joint placements in `data`: by their bounding capsules' gaps first, then by coal's
+        signed distance."""
+        if not len(pairs):
+            return pairs
+        check, gap = self._due_gaps(posture)
+        pairs = pairs[gap[np.searchsorted(check, pairs)] < distance]
+        if not len(pairs):
+            return pairs
+        pin.updateGeometryPlacements(self.model, data, self.geom, self.geom_data)
+        return np.array([k for k in pairs.tolist()
+                         if pin.computeDistance(self.geom, self.geom_data, k).min_distance < distance], dtype=int)
 
     def _due_gaps(self, posture: bytes | None) -> tuple[np.ndarray, np.ndarray]:
         """The pairs due to be measured (indices into the collision pairs) and their bounding capsules' gaps (m,
@@ -250,10 +257,4 @@ class FrameConstraints:
         `FLOOR_CONTACT_M` for the joint placements in `data` (of the configuration `posture`, see `measure`): the
         pairs whose bounding capsules overlap that much are measured exactly (coal's signed distance)."""
         self.measure(data, posture)
-        deep = -0.5 * FLOOR_CONTACT_M
-        check, gap = self._due_gaps(posture)
-        deep_pairs = check[gap < deep]
-        if not len(deep_pairs):
-            return False
-        pin.updateGeometryPlacements(self.model, data, self.geom, self.geom_data)
-        return any(pin.computeDistance(self.geom, self.geom_data, int(k)).min_distance < deep for k in deep_pairs)
+        return len(self._closer(data, posture, self._due_gaps(posture)[0], -0.5 * FLOOR_CONTACT_M)) > 0
