@@ -211,6 +211,25 @@ def test_a_broad_search_scores_its_candidates_on_the_broad_sample(tmp_path, nao)
     assert len(res.best.diagnostics["scenarios"]) == 9  # the best candidate's cost parts, one per variant
 
 
+def test_a_search_given_one_variant_scores_its_candidates_there_alone(tmp_path, nao):
+    """The reachability study tunes a fall to one variant: the candidates are scored in it alone, so the best's
+    saved cost is its cost in that variant, scored again from scratch."""
+    from retarget.design.optimizer import Evaluator
+    from retarget.design.search import DEFAULT_PENALTIES, design_fall, search_scenarios
+    from retarget.sim.uncertainty import uncertainty_set
+
+    target = search_scenarios(dict(uncertainty_set(scenario("push-front")))["push x1.3"], "fast")[:1]
+    res = design_fall(nao, scenario("push-front"), tmp_path / "s", seeds={"human": _seed()}, strategies=False,
+                      budget=3, n_starts=1, scenarios=target)
+    saved = json.loads((tmp_path / "s" / "search.json").read_text())
+    assert saved["sample"] == "given" and saved["search_scenarios"] == [target[0].as_dict()]
+    assert len(res.best.diagnostics["scenarios"]) == 1
+    again = Evaluator(nao, target, DEFAULT_PENALTIES, "mean")([res.best])[0][0]
+    assert again == pytest.approx(res.best_cost, rel=1e-6)  # the history keeps x to 8 decimals
+    nominal = Evaluator(nao, search_scenarios(scenario("push-front"), "fast")[:1], DEFAULT_PENALTIES, "mean")
+    assert nominal([res.best])[0][0] != pytest.approx(res.best_cost, rel=1e-3)  # not the nominal push's cost
+
+
 def test_the_portfolio_alternates_parameterizations():
     from retarget.design.search import run_parameterizations
     from retarget.errors import RetargetError

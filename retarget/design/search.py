@@ -85,9 +85,11 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
                 penalties: Penalties = DEFAULT_PENALTIES, nthread: int | None = None, resume: bool = True,
                 progress: Callable[[int, float], None] | None = None,
                 parameterization: str = DEFAULT_SEARCH_PARAMETERIZATION, n_keyframes: int = 4,
-                sample_name: str = DEFAULT_SAMPLE) -> SearchResult:
+                sample_name: str = DEFAULT_SAMPLE, scenarios: list[Scenario] | None = None) -> SearchResult:
     """Design a fall for `robot` in `scen` (module doc): `budget` candidate evaluations in all, starts included.
-    Writes out/best.json, out/search.json and one folder per CMA-ES run (out/start_<name>/)."""
+    `scenarios`: score the candidates on these instead of the sample `sample_name` of `scen`'s set (e.g. one variant
+    alone, for a design tuned to it). Writes out/best.json, out/search.json and one folder per CMA-ES run
+    (out/start_<name>/)."""
     out = Path(out)
     starts: dict[str, FallSequence] = {}
     if strategies:
@@ -99,7 +101,10 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
     if budget < len(starts) + n_starts:
         raise RetargetError(f"budget {budget} is too small for {len(starts)} starts and {n_starts} refinements",
                             fix=f"give --budget {len(starts) + 8 * n_starts} or more")
-    scenarios = search_scenarios(scen, sample_name)
+    if scenarios is None:
+        scenarios = search_scenarios(scen, sample_name)
+    else:
+        sample_name = "given"
     evaluate = Evaluator(robot, scenarios, penalties, "mean", nthread)
     scored = evaluate(list(starts.values()))
     start_costs = {name: float(c) for name, (c, _) in zip(starts, scored)}
