@@ -12,9 +12,13 @@ A fall that must do well in every variant can do no better in one variant than a
 so the lowest of the tuned ratios bounds what one design can reach as its minimum over the set, as far as this
 search can find falls. The bound is the search's, not a proof: `--budget` lets a reader see what more candidates buy.
 
-Writes docs/reachability.md and docs/reachability.json (kept after every search: an interrupted run resumes).
+The best fall found for a variant is the best of every fall at hand there: the case-study design and each fall
+tuned to any variant of the same set (all are scored over the whole set).
 
-    python benchmarks/bench_reachability.py [--budget 1200] [--worst 2] [--robots nao,h1]
+Writes docs/reachability/: summary.md, summary.json (kept after every search: an interrupted run resumes) and each
+tuned fall (designs/<robot>_<fall>_<variant>.json, a `retarget-fall` file).
+
+    python benchmarks/bench_reachability.py [--budget 1200] [--worst 1] [--robots nao,h1]
         [--directions front,back,left,right] [--out docs/reachability]
 """
 
@@ -22,9 +26,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,8 +40,9 @@ from case_study import GOAL_MEDIAN, GOAL_MIN, human_seed  # noqa: E402
 
 from retarget.damage.spread import spread  # noqa: E402
 from retarget.design.optimizer import Penalties, evaluations_to_fraction  # noqa: E402
-from retarget.design.search import design_fall, search_scenarios  # noqa: E402
+from retarget.design.search import SEARCH_AFTER, SEARCH_TIMESTEP, design_fall, search_scenarios  # noqa: E402
 from retarget.io import provenance, write_json_atomic, write_text_atomic  # noqa: E402
+from retarget.retargeting.sequence import save_sequence  # noqa: E402
 from retarget.robots.model import load_robot  # noqa: E402
 from retarget.sim.scenarios import scenario  # noqa: E402
 from retarget.sim.uncertainty import uncertainty_set  # noqa: E402
@@ -53,8 +60,18 @@ def chosen_variants(row: dict, worst: int) -> list[str]:
     return [*labels, "nominal"]
 
 
-def tuned(robot_name: str, direction: str, label: str, budget: int, seed_cache: dict) -> dict:
-    """Design a fall for the variant `label` of the push-`direction` set alone (module doc) and score it."""
+def design_file(out: Path, robot: str, direction: str, label: str, timestep_ms: float) -> Path:
+    """Where the fall tuned to one variant (searched at `timestep_ms`) is saved."""
+    slug = re.sub(r"[^a-z0-9]+", "_", label.lower().replace("+", "plus").replace("-", "minus")).strip("_")
+    dt = f"{timestep_ms:g}".replace(".", "p")
+    return out / "designs" / f"{robot}_{direction}_{slug}_{dt}ms.json"
+
+
+def tuned(robot_name: str, direction: str, label: str, budget: int, seed_cache: dict, out: Path,
+          own_timestep: bool = False) -> dict:
+    """Design a fall for the variant `label` of the push-`direction` set alone (module doc), save it and score it
+    over the whole set. The search runs at the search's time step (1 ms), or with `own_timestep` at the variant's
+    own (the one it is judged at)."""
     robot = load_robot(robot_name)
     scen = scenario(f"push-{direction}")
     variants = dict(uncertainty_set(scen))
@@ -63,40 +80,60 @@ def tuned(robot_name: str, direction: str, label: str, budget: int, seed_cache: 
     if key not in seed_cache:
         seed_cache[key] = human_seed(robot, direction)[0]
     seq = seed_cache[key]
+    searched = [replace(target, after=SEARCH_AFTER)] if own_timestep else search_scenarios(target, "fast")[:1]
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         res = design_fall(robot, target, tmp, seeds={"human": seq} if seq is not None else {}, budget=budget,
-                          resume=False, penalties=F_ONLY, scenarios=search_scenarios(target, "fast")[:1])
+                          resume=False, penalties=F_ONLY, scenarios=searched)
     wall = time.perf_counter() - t0
+    path = design_file(out, robot_name, direction, label, 1e3 * searched[0].timestep)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_sequence(res.best, path)
     s = spread(robot, scen, res.best)
     ratios = s.variant_ratios()
     own = dict(zip(s.labels, s.falls))[label]
     base = dict(zip(s.labels, s.baselines))[label]
     e90 = [evaluations_to_fraction(r.history, 0.9) for r in res.runs.values()]
-    return {"robot": robot_name, "fall": direction, "variant": label, "budget": budget, "search_s": wall,
+    return {"robot": robot_name, "fall": direction, "variant": label, "budget": budget,
+            "search_timestep_ms": 1e3 * searched[0].timestep, "search_s": wall,
             "winner": res.winner, "refined": res.refined, "search_cost": res.best_cost,
             "start_costs": res.start_costs, "evaluations_to_90_percent": e90,
             "no_reaction_f_star": base.objective_unit_free, "tuned_f_star": own.objective_unit_free,
             "tuned_ratio": ratios[label], "tuned_valuable": [c.part for c in own.valuable_contacts],
+            "design": str(path.relative_to(out)), "variant_ratios": ratios,
             "over_the_set": {"min": s.ratio_unit_free.min, "median": s.ratio_unit_free.median,
                              "max": s.ratio_unit_free.max, "worst": s.worst_variant()}}
 
 
-def markdown(rows: list[dict], case: dict, budget: int) -> str:
-    """The tables of docs/reachability.md."""
+def best_found(rows: list[dict], case: dict) -> dict[tuple[str, str], dict[str, float]]:
+    """Per fall, per variant tried: the best ratio there of the case-study design and of every fall tuned to a
+    variant of the same set (module doc)."""
+    out: dict[tuple[str, str], dict[str, float]] = {}
+    for key in dict.fromkeys((r["robot"], r["fall"]) for r in rows):
+        mine = [r for r in rows if (r["robot"], r["fall"]) == key]
+        out[key] = {r["variant"]: max([case[key]["spread"]["variants"][r["variant"]],
+                                       *(m["variant_ratios"][r["variant"]] or 0.0 for m in mine)])
+                    for r in mine}
+    return out
+
+
+def markdown(rows: list[dict], case: dict) -> str:
+    """The tables of summary.md."""
     lines = [
         "# How far a fall can get in its hardest variants",
         "",
         "Written by `benchmarks/bench_reachability.py` " + rows[0]["versions"] + ".",
         "",
-        f"Each row: a fall designed for that one variant of the uncertainty set alone ({budget} candidates, the "
-        "case study's starts and portfolio, scored on f* only), then scored at the set's time step. "
+        "Each row: a fall designed for that one variant of the uncertainty set alone (the case study's starts and "
+        "portfolio, its candidates scored on f* only, at the search time step given), then scored at the set's "
+        "time step. "
         "'Case study' is the case-study design's ratio in the same variant; 'tuned' the tuned fall's own; "
         "'tuned, over the set' how the tuned fall does in every variant (min / median / max, where its worst is).",
         "",
         "| robot | fall | variant | no reaction f* | case study | tuned f* | **tuned ratio** | tuned, over the set "
-        "| valuable parts on the floor (tuned) | winning start | evaluations to 90 % | search |",
-        "|" + "---|" * 12]
+        "| valuable parts on the floor (tuned) | winning start | candidates, search time step | evaluations to 90 % "
+        "| search |",
+        "|" + "---|" * 13]
     for r in rows:
         o = r["over_the_set"]
         e90 = ", ".join("—" if e is None else str(e) for e in r["evaluations_to_90_percent"])
@@ -105,57 +142,62 @@ def markdown(rows: list[dict], case: dict, budget: int) -> str:
             f"{case[(r['robot'], r['fall'])]['spread']['variants'][r['variant']]:.2f} | {r['tuned_f_star']:.4f} | "
             f"**{r['tuned_ratio']:.2f}** | {o['min']:.2f} ({o['worst']}) / {o['median']:.2f} / {o['max']:.2f} | "
             f"{', '.join(r['tuned_valuable']) or 'none'} | {r['winner']}{'' if r['refined'] else ' (not refined)'} "
-            f"| {e90} | {r['search_s']:.0f} s |")
+            f"| {r['budget']}, {r['search_timestep_ms']:g} ms | {e90} | {r['search_s']:.0f} s |")
     lines += ["", "## The bound on each fall's minimum", "",
-              f"The lowest tuned ratio of a fall's variants bounds the minimum over the set that one design can reach "
-              f"(the goal: {GOAL_MIN:g}); the nominal tuned ratio is what the search finds for the nominal fall "
-              f"alone (the goal's median: {GOAL_MEDIAN:g}).", "",
-              "| robot | fall | case study min / median | bound on the minimum (variant) | "
-              f"minimum ≥ {GOAL_MIN:g} reachable | nominal, tuned |", "|---|---|---|---|---|---|"]
-    for key in dict.fromkeys((r["robot"], r["fall"]) for r in rows):
-        mine = [r for r in rows if (r["robot"], r["fall"]) == key]
-        low = min(mine, key=lambda r: r["tuned_ratio"])
-        nominal = next((r for r in mine if r["variant"] == "nominal"), None)
+              "Per variant tried, the best ratio of any fall at hand there (the case-study design and every fall "
+              "tuned to a variant of the same set); the lowest of them bounds the minimum over the set one design "
+              f"can reach, as far as this search finds falls (the goal: {GOAL_MIN:g}). 'Nominal' is the best found "
+              f"for the nominal fall (the goal's median: {GOAL_MEDIAN:g}).", "",
+              "| robot | fall | case study min / median | best found per variant tried | bound on the minimum | "
+              f"minimum ≥ {GOAL_MIN:g} | nominal, best found |", "|---|---|---|---|---|---|---|"]
+    for key, best in best_found(rows, case).items():
         sp = case[key]["spread"]
-        lines.append(f"| {key[0]} | {key[1]} | {sp['min']:.2f} / {sp['median']:.2f} | {low['tuned_ratio']:.2f} "
-                     f"({low['variant']}) | {'**no**' if low['tuned_ratio'] < GOAL_MIN else 'not excluded'} | "
-                     f"{'n/a' if nominal is None else format(nominal['tuned_ratio'], '.2f')} |")
+        low = min(best, key=best.get)
+        lines.append(f"| {key[0]} | {key[1]} | {sp['min']:.2f} / {sp['median']:.2f} | "
+                     + ", ".join(f"{lab} {r:.2f}" for lab, r in best.items()) + f" | {best[low]:.2f} ({low}) | "
+                     f"{'**not reachable**' if best[low] < GOAL_MIN else 'not excluded'} | "
+                     f"{'n/a' if 'nominal' not in best else format(best['nominal'], '.2f')} |")
     return "\n".join(lines) + "\n"
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--budget", type=int, default=1200, help="candidates per tuned design (default 1200)")
-    ap.add_argument("--worst", type=int, default=2, help="the case-study design's worst variants tried per fall")
+    ap.add_argument("--worst", type=int, default=1, help="the case-study design's worst variants tried per fall")
+    ap.add_argument("--own-timestep", action="store_true",
+                    help="search at each variant's own time step (the one it is judged at) instead of 1 ms")
     ap.add_argument("--robots", default="nao,h1")
     ap.add_argument("--directions", default="front,back,left,right")
-    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "reachability",
-                    help="writes OUT.json and OUT.md")
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "reachability", help="the output folder")
     a = ap.parse_args()
     case = {(r["robot"], r["fall"]): r for r in json.loads(CASE_STUDY.read_text())["rows"]}
-    out_json = a.out.with_suffix(".json")
+    out_json = a.out / "summary.json"
     kept = json.loads(out_json.read_text())["rows"] if out_json.is_file() else []
-    kept = [r for r in kept if r["budget"] == a.budget]
     seed_cache: dict = {}
     versions = provenance(None)["versions"]
     tag = "(" + ", ".join(f"{k} {v}" for k, v in versions.items() if k in ("retarget", "mujoco")) + ")"
     for robot_name in a.robots.split(","):
         for direction in a.directions.split(","):
             for label in chosen_variants(case[(robot_name, direction)], a.worst):
-                if any((r["robot"], r["fall"], r["variant"]) == (robot_name, direction, label) for r in kept):
+                dt_ms = 1e3 * (dict(uncertainty_set(scenario(f"push-{direction}")))[label].timestep
+                               if a.own_timestep else SEARCH_TIMESTEP)
+                if any((r["robot"], r["fall"], r["variant"], r["budget"], r["search_timestep_ms"])
+                       == (robot_name, direction, label, a.budget, dt_ms) for r in kept):
                     continue
-                row = {**tuned(robot_name, direction, label, a.budget, seed_cache), "versions": tag}
+                row = {**tuned(robot_name, direction, label, a.budget, seed_cache, a.out, a.own_timestep),
+                       "versions": tag}
                 kept.append(row)
                 write_json_atomic(out_json, {"rows": kept, "provenance": provenance(
-                    None, budget=a.budget, worst=a.worst, case_study=str(CASE_STUDY.relative_to(ROOT)))})
+                    {"case_study": CASE_STUDY}, last_run={"budget": a.budget, "worst": a.worst,
+                                                          "own_timestep": a.own_timestep})})
                 print(f"{robot_name} {direction} {label}: tuned ratio {row['tuned_ratio']:.2f} "
                       f"(case study {case[(robot_name, direction)]['spread']['variants'][label]:.2f}); "
                       f"{row['search_s']:.0f} s", flush=True)
     order = [(r, d) for r in a.robots.split(",") for d in a.directions.split(",")]
     rows = sorted(kept, key=lambda r: (order.index((r["robot"], r["fall"])) if (r["robot"], r["fall"]) in order
                                        else len(order), r["tuned_ratio"]))
-    write_text_atomic(a.out.with_suffix(".md"), markdown(rows, case, a.budget))
-    print(markdown(rows, case, a.budget))
+    write_text_atomic(a.out / "summary.md", markdown(rows, case))
+    print(markdown(rows, case))
 
 
 if __name__ == "__main__":
