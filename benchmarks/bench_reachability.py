@@ -41,10 +41,12 @@ from case_study import GOAL_MEDIAN, GOAL_MIN, human_seed  # noqa: E402
 from retarget.damage.spread import spread  # noqa: E402
 from retarget.design.optimizer import Penalties, evaluations_to_fraction  # noqa: E402
 from retarget.design.search import SEARCH_AFTER, SEARCH_TIMESTEP, design_fall, search_scenarios  # noqa: E402
+from retarget.errors import RetargetError  # noqa: E402
 from retarget.io import provenance, write_json_atomic, write_text_atomic  # noqa: E402
+from retarget.library.evaluate import library_push  # noqa: E402
 from retarget.retargeting.sequence import save_sequence  # noqa: E402
 from retarget.robots.model import load_robot  # noqa: E402
-from retarget.sim.scenarios import scenario  # noqa: E402
+from retarget.sim.scenarios import Scenario, scenario  # noqa: E402
 from retarget.sim.uncertainty import uncertainty_set  # noqa: E402
 
 # f* alone: the goal is a ratio of f*, so any other term could only make a tuned fall's f* worse
@@ -62,18 +64,31 @@ def chosen_variants(row: dict, worst: int) -> list[str]:
 
 def design_file(out: Path, robot: str, direction: str, label: str, timestep_ms: float) -> Path:
     """Where the fall tuned to one variant (searched at `timestep_ms`) is saved."""
-    slug = re.sub(r"[^a-z0-9]+", "_", label.lower().replace("+", "plus").replace("-", "minus")).strip("_")
-    dt = f"{timestep_ms:g}".replace(".", "p")
-    return out / "designs" / f"{robot}_{direction}_{slug}_{dt}ms.json"
+    def slug(text: str) -> str:
+        return re.sub(r"[^a-z0-9]+", "_", text.lower().replace("+", "plus").replace("-", "minus")).strip("_")
+
+    return out / "designs" / f"{robot}_{slug(direction)}_{slug(label)}_{slug(f'{timestep_ms:g}ms')}.json"
 
 
-def tuned(robot_name: str, direction: str, label: str, budget: int, seed_cache: dict, out: Path,
-          own_timestep: bool = False) -> dict:
-    """Design a fall for the variant `label` of the push-`direction` set alone (module doc), save it and score it
-    over the whole set. The search runs at the search's time step (1 ms), or with `own_timestep` at the variant's
-    own (the one it is judged at)."""
+def library_case(text: str) -> tuple[str, Scenario, str]:
+    """A push of `retarget library evaluate` given as "DEG,STRENGTH,FLOOR": its name, its scenario
+    (`library_push` of push-front) and the fall direction nearest to it (whose human fall is a start)."""
+    try:
+        deg, strength, floor = text.split(",")
+        scen = library_push(scenario("push-front"), float(deg), float(strength), floor)
+    except (ValueError, RetargetError) as e:
+        raise SystemExit(f"--library-push {text!r}: give DEG,STRENGTH,FLOOR, e.g. 180,1,carpet ({e})") from None
+    nearest = ("front", "left", "back", "right")[round(float(deg) % 360 / 90) % 4]
+    return f"library {float(deg):g} deg x{float(strength):g} {floor}", scen, nearest
+
+
+def tuned(robot_name: str, fall: str, scen: Scenario, label: str, budget: int, seed_cache: dict, out: Path,
+          own_timestep: bool = False, direction: str | None = None) -> dict:
+    """Design a fall for the variant `label` of `scen`'s uncertainty set alone (module doc), save it and score it
+    over the whole set; `direction` names the human fall among the starts (default: `fall`). The search runs at the
+    search's time step (1 ms), or with `own_timestep` at the variant's own (the one it is judged at)."""
     robot = load_robot(robot_name)
-    scen = scenario(f"push-{direction}")
+    direction = direction or fall
     variants = dict(uncertainty_set(scen))
     target = variants[label]
     key = (robot_name, direction)
@@ -86,7 +101,7 @@ def tuned(robot_name: str, direction: str, label: str, budget: int, seed_cache: 
         res = design_fall(robot, target, tmp, seeds={"human": seq} if seq is not None else {}, budget=budget,
                           resume=False, penalties=F_ONLY, scenarios=searched)
     wall = time.perf_counter() - t0
-    path = design_file(out, robot_name, direction, label, 1e3 * searched[0].timestep)
+    path = design_file(out, robot_name, fall, label, 1e3 * searched[0].timestep)
     path.parent.mkdir(parents=True, exist_ok=True)
     save_sequence(res.best, path)
     s = spread(robot, scen, res.best)
@@ -94,7 +109,7 @@ def tuned(robot_name: str, direction: str, label: str, budget: int, seed_cache: 
     own = dict(zip(s.labels, s.falls))[label]
     base = dict(zip(s.labels, s.baselines))[label]
     e90 = [evaluations_to_fraction(r.history, 0.9) for r in res.runs.values()]
-    return {"robot": robot_name, "fall": direction, "variant": label, "budget": budget,
+    return {"robot": robot_name, "fall": fall, "variant": label, "budget": budget,
             "search_timestep_ms": 1e3 * searched[0].timestep, "search_s": wall,
             "winner": res.winner, "refined": res.refined, "search_cost": res.best_cost,
             "start_costs": res.start_costs, "evaluations_to_90_percent": e90,
@@ -105,16 +120,27 @@ def tuned(robot_name: str, direction: str, label: str, budget: int, seed_cache: 
                              "max": s.ratio_unit_free.max, "worst": s.worst_variant()}}
 
 
+def case_ratio(case: dict, robot: str, fall: str, variant: str) -> float | None:
+    """The case-study design's ratio in that variant (None for a push the case study has no design for)."""
+    row = case.get((robot, fall))
+    return row["spread"]["variants"].get(variant) if row else None
+
+
 def best_found(rows: list[dict], case: dict) -> dict[tuple[str, str], dict[str, float]]:
     """Per fall, per variant tried: the best ratio there of the case-study design and of every fall tuned to a
     variant of the same set (module doc)."""
     out: dict[tuple[str, str], dict[str, float]] = {}
     for key in dict.fromkeys((r["robot"], r["fall"]) for r in rows):
         mine = [r for r in rows if (r["robot"], r["fall"]) == key]
-        out[key] = {r["variant"]: max([case[key]["spread"]["variants"][r["variant"]],
-                                       *(m["variant_ratios"][r["variant"]] or 0.0 for m in mine)])
+        out[key] = {r["variant"]: max(x for x in [case_ratio(case, *key, r["variant"]),
+                                                  *(m["variant_ratios"][r["variant"]] for m in mine)]
+                                      if x is not None)
                     for r in mine}
     return out
+
+
+def _f(x: float | None, spec: str = ".2f") -> str:
+    return "n/a" if x is None else format(x, spec)
 
 
 def markdown(rows: list[dict], case: dict) -> str:
@@ -126,9 +152,9 @@ def markdown(rows: list[dict], case: dict) -> str:
         "",
         "Each row: a fall designed for that one variant of the uncertainty set alone (the case study's starts and "
         "portfolio, its candidates scored on f* only, at the search time step given), then scored at the set's "
-        "time step. "
-        "'Case study' is the case-study design's ratio in the same variant; 'tuned' the tuned fall's own; "
-        "'tuned, over the set' how the tuned fall does in every variant (min / median / max, where its worst is).",
+        "time step. 'Case study' is the case-study design's ratio in the same variant; 'tuned' the tuned fall's "
+        "own; 'tuned, over the set' how the tuned fall does in every variant (min / median / max, where its worst "
+        "is). A 'library' fall is one push of `retarget library evaluate` (direction, strength, floor).",
         "",
         "| robot | fall | variant | no reaction f* | case study | tuned f* | **tuned ratio** | tuned, over the set "
         "| valuable parts on the floor (tuned) | winning start | candidates, search time step | evaluations to 90 % "
@@ -139,7 +165,7 @@ def markdown(rows: list[dict], case: dict) -> str:
         e90 = ", ".join("—" if e is None else str(e) for e in r["evaluations_to_90_percent"])
         lines.append(
             f"| {r['robot']} | {r['fall']} | {r['variant']} | {r['no_reaction_f_star']:.4f} | "
-            f"{case[(r['robot'], r['fall'])]['spread']['variants'][r['variant']]:.2f} | {r['tuned_f_star']:.4f} | "
+            f"{_f(case_ratio(case, r['robot'], r['fall'], r['variant']))} | {r['tuned_f_star']:.4f} | "
             f"**{r['tuned_ratio']:.2f}** | {o['min']:.2f} ({o['worst']}) / {o['median']:.2f} / {o['max']:.2f} | "
             f"{', '.join(r['tuned_valuable']) or 'none'} | {r['winner']}{'' if r['refined'] else ' (not refined)'} "
             f"| {r['budget']}, {r['search_timestep_ms']:g} ms | {e90} | {r['search_s']:.0f} s |")
@@ -151,12 +177,12 @@ def markdown(rows: list[dict], case: dict) -> str:
               "| robot | fall | case study min / median | best found per variant tried | bound on the minimum | "
               f"minimum ≥ {GOAL_MIN:g} | nominal, best found |", "|---|---|---|---|---|---|---|"]
     for key, best in best_found(rows, case).items():
-        sp = case[key]["spread"]
+        sp = case[key]["spread"] if key in case else {"min": None, "median": None}
         low = min(best, key=best.get)
-        lines.append(f"| {key[0]} | {key[1]} | {sp['min']:.2f} / {sp['median']:.2f} | "
+        lines.append(f"| {key[0]} | {key[1]} | {_f(sp['min'])} / {_f(sp['median'])} | "
                      + ", ".join(f"{lab} {r:.2f}" for lab, r in best.items()) + f" | {best[low]:.2f} ({low}) | "
                      f"{'**not reachable**' if best[low] < GOAL_MIN else 'not excluded'} | "
-                     f"{'n/a' if 'nominal' not in best else format(best['nominal'], '.2f')} |")
+                     f"{_f(best.get('nominal'))} |")
     return "\n".join(lines) + "\n"
 
 
@@ -167,7 +193,9 @@ def main() -> None:
     ap.add_argument("--own-timestep", action="store_true",
                     help="search at each variant's own time step (the one it is judged at) instead of 1 ms")
     ap.add_argument("--robots", default="nao,h1")
-    ap.add_argument("--directions", default="front,back,left,right")
+    ap.add_argument("--directions", default="front,back,left,right", help="case-study falls ('' for none)")
+    ap.add_argument("--library-push", action="append", default=[], metavar="DEG,STRENGTH,FLOOR",
+                    help="also a push of the library evaluation (nominal variant), e.g. 180,1,carpet; repeatable")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "reachability", help="the output folder")
     a = ap.parse_args()
     case = {(r["robot"], r["fall"]): r for r in json.loads(CASE_STUDY.read_text())["rows"]}
@@ -176,26 +204,27 @@ def main() -> None:
     seed_cache: dict = {}
     versions = provenance(None)["versions"]
     tag = "(" + ", ".join(f"{k} {v}" for k, v in versions.items() if k in ("retarget", "mujoco")) + ")"
-    for robot_name in a.robots.split(","):
-        for direction in a.directions.split(","):
-            for label in chosen_variants(case[(robot_name, direction)], a.worst):
-                dt_ms = 1e3 * (dict(uncertainty_set(scenario(f"push-{direction}")))[label].timestep
-                               if a.own_timestep else SEARCH_TIMESTEP)
-                if any((r["robot"], r["fall"], r["variant"], r["budget"], r["search_timestep_ms"])
-                       == (robot_name, direction, label, a.budget, dt_ms) for r in kept):
-                    continue
-                row = {**tuned(robot_name, direction, label, a.budget, seed_cache, a.out, a.own_timestep),
-                       "versions": tag}
-                kept.append(row)
-                write_json_atomic(out_json, {"rows": kept, "provenance": provenance(
-                    {"case_study": CASE_STUDY}, last_run={"budget": a.budget, "worst": a.worst,
-                                                          "own_timestep": a.own_timestep})})
-                print(f"{robot_name} {direction} {label}: tuned ratio {row['tuned_ratio']:.2f} "
-                      f"(case study {case[(robot_name, direction)]['spread']['variants'][label]:.2f}); "
-                      f"{row['search_s']:.0f} s", flush=True)
-    order = [(r, d) for r in a.robots.split(",") for d in a.directions.split(",")]
-    rows = sorted(kept, key=lambda r: (order.index((r["robot"], r["fall"])) if (r["robot"], r["fall"]) in order
-                                       else len(order), r["tuned_ratio"]))
+    robots = a.robots.split(",")
+    jobs = [(rb, d, scenario(f"push-{d}"), label, d) for rb in robots for d in filter(None, a.directions.split(","))
+            for label in chosen_variants(case[(rb, d)], a.worst)]
+    jobs += [(rb, name, scen, "nominal", nearest) for rb in robots
+             for name, scen, nearest in map(library_case, a.library_push)]
+    for robot_name, fall, scen, label, direction in jobs:
+        dt_ms = 1e3 * (dict(uncertainty_set(scen))[label].timestep if a.own_timestep else SEARCH_TIMESTEP)
+        if any((r["robot"], r["fall"], r["variant"], r["budget"], r["search_timestep_ms"])
+               == (robot_name, fall, label, a.budget, dt_ms) for r in kept):
+            continue
+        row = {**tuned(robot_name, fall, scen, label, a.budget, seed_cache, a.out, a.own_timestep, direction),
+               "versions": tag}
+        kept.append(row)
+        write_json_atomic(out_json, {"rows": kept, "provenance": provenance(
+            {"case_study": CASE_STUDY}, last_run={"budget": a.budget, "worst": a.worst,
+                                                  "own_timestep": a.own_timestep,
+                                                  "library_push": a.library_push})})
+        print(f"{robot_name} {fall} {label}: tuned ratio {row['tuned_ratio']:.2f} "
+              f"(case study {_f(case_ratio(case, robot_name, fall, label))}); {row['search_s']:.0f} s", flush=True)
+    order = list(dict.fromkeys((r["robot"], r["fall"]) for r in sorted(kept, key=lambda r: r["robot"] != "nao")))
+    rows = sorted(kept, key=lambda r: (order.index((r["robot"], r["fall"])), r["tuned_ratio"]))
     write_text_atomic(a.out / "summary.md", markdown(rows, case))
     print(markdown(rows, case))
 

@@ -81,6 +81,13 @@ def _f(report) -> float | None:
     return report.objective_unit_free if report.status == "ok" else None
 
 
+def library_push(base: Scenario, direction_deg: float, strength: float, floor: str) -> Scenario:
+    """One push of the evaluation (module doc): `base` turned by `direction_deg` (deg), its push speed times
+    `strength`, on `floor` (with that floor's own friction)."""
+    return replace(base, floor=floor, friction=None,
+                   push=replace(base.push, angle_deg=direction_deg, speed=base.push.speed * strength))
+
+
 def evaluate_library(robot: Robot, library: FallLibrary, *, directions: int = 36,
                      strengths: Sequence[float] = STRENGTHS, floors: Sequence[str] = ("hard", "carpet"),
                      base: Scenario | None = None, workers: int = 1,
@@ -94,8 +101,7 @@ def evaluate_library(robot: Robot, library: FallLibrary, *, directions: int = 36
     whatever the number of workers and interruptions."""
     base = base or scenario("push-front")
     grid = [(360.0 * k / directions, s, fl) for fl in floors for s in strengths for k in range(directions)]
-    scens = [replace(base, floor=fl, friction=None, push=replace(base.push, angle_deg=a, speed=base.push.speed * s))
-             for a, s, fl in grid]
+    scens = [library_push(base, a, s, fl) for a, s, fl in grid]
     cases: list[Case | None] = [None] * len(grid)
     log = _Journal(journal, _fingerprint(library, base), len(grid)) if journal else None
     if log:
