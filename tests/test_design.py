@@ -230,6 +230,20 @@ def test_a_search_given_one_variant_scores_its_candidates_there_alone(tmp_path, 
     assert nominal([res.best])[0][0] != pytest.approx(res.best_cost, rel=1e-3)  # not the nominal push's cost
 
 
+def test_a_worst_case_search_ranks_candidates_by_their_worst_scenario(tmp_path, nao):
+    from retarget.design.optimizer import Evaluator
+    from retarget.design.search import DEFAULT_PENALTIES, design_fall, search_scenarios
+
+    scen = scenario("push-front")
+    res = design_fall(nao, scen, tmp_path / "s", seeds={"human": _seed()}, strategies=False, budget=3, n_starts=1,
+                      aggregate="max")
+    saved = json.loads((tmp_path / "s" / "search.json").read_text())
+    assert saved["aggregate"] == "max" and res.best.provenance["search"]["aggregate"] == "max"
+    cost, parts = Evaluator(nao, search_scenarios(scen), DEFAULT_PENALTIES, "max")([res.best])[0]
+    assert cost == pytest.approx(res.best_cost, rel=1e-6)
+    assert cost == max(p["cost"] for p in parts) > min(p["cost"] for p in parts)
+
+
 def test_the_portfolio_alternates_parameterizations():
     from retarget.design.search import run_parameterizations
     from retarget.errors import RetargetError

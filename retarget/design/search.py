@@ -85,10 +85,12 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
                 penalties: Penalties = DEFAULT_PENALTIES, nthread: int | None = None, resume: bool = True,
                 progress: Callable[[int, float], None] | None = None,
                 parameterization: str = DEFAULT_SEARCH_PARAMETERIZATION, n_keyframes: int = 4,
-                sample_name: str = DEFAULT_SAMPLE, scenarios: list[Scenario] | None = None) -> SearchResult:
+                sample_name: str = DEFAULT_SAMPLE, scenarios: list[Scenario] | None = None,
+                aggregate: str = "mean") -> SearchResult:
     """Design a fall for `robot` in `scen` (module doc): `budget` candidate evaluations in all, starts included.
     `scenarios`: score the candidates on these instead of the sample `sample_name` of `scen`'s set (e.g. one variant
-    alone, for a design tuned to it). Writes out/best.json, out/search.json and one folder per CMA-ES run
+    alone, for a design tuned to it). `aggregate`: a candidate's cost is the mean of its costs in the scenarios, or
+    with "max" the worst of them. Writes out/best.json, out/search.json and one folder per CMA-ES run
     (out/start_<name>/)."""
     out = Path(out)
     starts: dict[str, FallSequence] = {}
@@ -105,7 +107,7 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
         scenarios = search_scenarios(scen, sample_name)
     else:
         sample_name = "given"
-    evaluate = Evaluator(robot, scenarios, penalties, "mean", nthread)
+    evaluate = Evaluator(robot, scenarios, penalties, aggregate, nthread)
     scored = evaluate(list(starts.values()))
     start_costs = {name: float(c) for name, (c, _) in zip(starts, scored)}
     if progress:
@@ -117,7 +119,7 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
     for k, name in enumerate(ranked):
         runs[name] = optimize(robot, starts[name], scenarios, out / f"start_{name}", budget=share, seed=seed + k,
                               penalties=penalties, resume=resume, progress=progress, evaluator=evaluate,
-                              parameterization=kinds[k], n_keyframes=n_keyframes)
+                              parameterization=kinds[k], n_keyframes=n_keyframes, aggregate=aggregate)
     best_start = min(start_costs, key=start_costs.get)
     best, best_cost, winner, refined = starts[best_start], start_costs[best_start], best_start, False
     parts = mean_parts(scored[list(starts).index(best_start)][1])
@@ -128,11 +130,12 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
     best = replace(best, provenance={**best.provenance, "search": provenance(
         None, robot=robot.name, scenario=scen.as_dict(), budget=budget, n_starts=n_starts, seed=seed,
         starts=list(starts), winner=winner, refined=refined, penalties=penalties.__dict__,
-        parameterization=parameterization, n_keyframes=n_keyframes, sample=sample_name)["parameters"]})
+        parameterization=parameterization, n_keyframes=n_keyframes, sample=sample_name,
+        aggregate=aggregate)["parameters"]})
     save_sequence(best, out / "best.json")
     write_json_atomic(out / "search.json", {
         "robot": robot.name, "scenario": scen.as_dict(), "budget": budget, "parameterization": parameterization,
-        "sample": sample_name, "winner": winner, "refined": refined,
+        "sample": sample_name, "aggregate": aggregate, "winner": winner, "refined": refined,
         "best_cost": best_cost, "cost_parts": parts, "start_costs": start_costs,
         "runs": {n: {"seed_cost": r.seed_cost, "best_cost": r.best_cost, "evaluations": r.evaluations,
                      "best_is_seed": r.best_is_seed, "parameterization": kind}
