@@ -44,8 +44,8 @@ from retarget.design.search import SEARCH_AFTER, SEARCH_TIMESTEP, design_fall, s
 from retarget.errors import RetargetError  # noqa: E402
 from retarget.io import provenance, write_json_atomic, write_text_atomic  # noqa: E402
 from retarget.library.evaluate import library_push  # noqa: E402
-from retarget.retargeting.sequence import save_sequence  # noqa: E402
-from retarget.robots.model import load_robot  # noqa: E402
+from retarget.retargeting.sequence import load_sequence, save_sequence  # noqa: E402
+from retarget.robots.model import Robot, load_robot  # noqa: E402
 from retarget.sim.scenarios import Scenario, scenario  # noqa: E402
 from retarget.sim.uncertainty import uncertainty_set  # noqa: E402
 
@@ -104,20 +104,34 @@ def tuned(robot_name: str, fall: str, scen: Scenario, label: str, budget: int, s
     path = design_file(out, robot_name, fall, label, 1e3 * searched[0].timestep)
     path.parent.mkdir(parents=True, exist_ok=True)
     save_sequence(res.best, path)
-    s = spread(robot, scen, res.best)
-    ratios = s.variant_ratios()
-    own = dict(zip(s.labels, s.falls))[label]
-    base = dict(zip(s.labels, s.baselines))[label]
     e90 = [evaluations_to_fraction(r.history, 0.9) for r in res.runs.values()]
     return {"robot": robot_name, "fall": fall, "variant": label, "budget": budget,
             "search_timestep_ms": 1e3 * searched[0].timestep, "search_s": wall,
             "winner": res.winner, "refined": res.refined, "search_cost": res.best_cost,
             "start_costs": res.start_costs, "evaluations_to_90_percent": e90,
-            "no_reaction_f_star": base.objective_unit_free, "tuned_f_star": own.objective_unit_free,
+            "design": str(path.relative_to(out)), **figures(robot, scen, label, path)}
+
+
+def figures(robot: Robot, scen: Scenario, label: str, path: Path) -> dict:
+    """A tuned fall's figures, scored from its file (the file is the result: scoring it again gives them exactly):
+    f* of it and of no reaction in the variant `label`, and its ratio in every variant of `scen`'s set."""
+    s = spread(robot, scen, load_sequence(path))
+    ratios = s.variant_ratios()
+    own = dict(zip(s.labels, s.falls))[label]
+    base = dict(zip(s.labels, s.baselines))[label]
+    return {"no_reaction_f_star": base.objective_unit_free, "tuned_f_star": own.objective_unit_free,
             "tuned_ratio": ratios[label], "tuned_valuable": [c.part for c in own.valuable_contacts],
-            "design": str(path.relative_to(out)), "variant_ratios": ratios,
+            "variant_ratios": ratios,
             "over_the_set": {"min": s.ratio_unit_free.min, "median": s.ratio_unit_free.median,
                              "max": s.ratio_unit_free.max, "worst": s.worst_variant()}}
+
+
+def row_scenario(row: dict) -> Scenario:
+    """The scenario whose set a row's variant belongs to: a case-study fall's push, or a library push."""
+    if row["fall"].startswith("library "):
+        _, deg, _, strength, floor = row["fall"].split()  # "library DEG deg xSTRENGTH FLOOR"
+        return library_case(f"{deg},{strength.lstrip('x')},{floor}")[1]
+    return scenario(f"push-{row['fall']}")
 
 
 def case_ratio(case: dict, robot: str, fall: str, variant: str) -> float | None:
@@ -181,7 +195,7 @@ def markdown(rows: list[dict], case: dict) -> str:
         low = min(best, key=best.get)
         lines.append(f"| {key[0]} | {key[1]} | {_f(sp['min'])} / {_f(sp['median'])} | "
                      + ", ".join(f"{lab} {r:.2f}" for lab, r in best.items()) + f" | {best[low]:.2f} ({low}) | "
-                     f"{'**not reachable**' if best[low] < GOAL_MIN else 'not excluded'} | "
+                     f"{'**no fall found reaches it**' if best[low] < GOAL_MIN else 'not excluded'} | "
                      f"{_f(best.get('nominal'))} |")
     return "\n".join(lines) + "\n"
 
@@ -197,6 +211,7 @@ def main() -> None:
     ap.add_argument("--library-push", action="append", default=[], metavar="DEG,STRENGTH,FLOOR",
                     help="also a push of the library evaluation (nominal variant), e.g. 180,1,carpet; repeatable")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "reachability", help="the output folder")
+    ap.add_argument("--rescore", action="store_true", help="score every tuned fall already made again from its file")
     a = ap.parse_args()
     case = {(r["robot"], r["fall"]): r for r in json.loads(CASE_STUDY.read_text())["rows"]}
     out_json = a.out / "summary.json"
@@ -209,6 +224,11 @@ def main() -> None:
             for label in chosen_variants(case[(rb, d)], a.worst)]
     jobs += [(rb, name, scen, "nominal", nearest) for rb in robots
              for name, scen, nearest in map(library_case, a.library_push)]
+    if a.rescore:  # the figures of every tuned fall scored again from its file (after a change of the model)
+        kept = [{**r, **figures(load_robot(r["robot"]), row_scenario(r), r["variant"], a.out / r["design"]),
+                 "versions": tag} for r in kept]
+        write_json_atomic(out_json, {"rows": kept, "provenance": provenance(
+            {"case_study": CASE_STUDY}, last_run={"rescore": True})})
     for robot_name, fall, scen, label, direction in jobs:
         dt_ms = 1e3 * (dict(uncertainty_set(scen))[label].timestep if a.own_timestep else SEARCH_TIMESTEP)
         if any((r["robot"], r["fall"], r["variant"], r["budget"], r["search_timestep_ms"])

@@ -1,0 +1,56 @@
+"""The falls of the reachability study (docs/reachability/, written by benchmarks/bench_reachability.py) give its
+figures when scored again: each tuned fall in the variant it was tuned to, against no reaction there."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from retarget.damage.evaluate import evaluate_named
+from retarget.library.evaluate import library_push
+from retarget.retargeting.sequence import load_sequence
+from retarget.robots.model import load_robot
+from retarget.sim.scenarios import Scenario, scenario
+from retarget.sim.uncertainty import uncertainty_set
+
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "reachability"
+ROWS = json.loads((DOCS / "summary.json").read_text())["rows"]
+# the study's lowest bound, kept in the fast suite; every other row runs with the slow tests
+KEY = ("nao", "back", "floor carpet", 0.5)
+
+
+def _variant(row: dict) -> Scenario:
+    """The scenario a row's fall was tuned to: a variant of a case-study fall's set, or a library push."""
+    lib = re.fullmatch(r"library (\S+) deg x(\S+) (\S+)", row["fall"])
+    if lib:
+        return library_push(scenario("push-front"), float(lib[1]), float(lib[2]), lib[3])
+    return dict(uncertainty_set(scenario(f"push-{row['fall']}")))[row["variant"]]
+
+
+def _marks(row: dict) -> list:
+    key = (row["robot"], row["fall"], row["variant"], row["search_timestep_ms"])
+    return [] if key == KEY else [pytest.mark.slow]
+
+
+@pytest.mark.parametrize("row", [pytest.param(r, marks=_marks(r)) for r in ROWS],
+                         ids=[f"{r['robot']}-{r['fall']}-{r['variant']}-{r['search_timestep_ms']:g}ms" for r in ROWS])
+def test_a_tuned_fall_reproduces_its_figures(row):
+    robot = load_robot(row["robot"])
+    scen = _variant(row)
+    design = evaluate_named(robot, scen, load_sequence(DOCS / row["design"])).damage
+    hold = evaluate_named(robot, scen, "hold").damage
+    assert design.status == "ok" and hold.status == "ok"
+    assert design.objective_unit_free == pytest.approx(row["tuned_f_star"], rel=1e-9)
+    assert hold.objective_unit_free == pytest.approx(row["no_reaction_f_star"], rel=1e-9)
+    assert hold.objective_unit_free / design.objective_unit_free == pytest.approx(row["tuned_ratio"], rel=1e-9)
+
+
+def test_the_study_covers_every_case_study_fall():
+    """Each fall of the case study has its nominal variant and at least one other tuned."""
+    case = json.loads((DOCS.parent / "case_study" / "summary.json").read_text())["rows"]
+    for c in case:
+        tried = {r["variant"] for r in ROWS if (r["robot"], r["fall"]) == (c["robot"], c["fall"])}
+        assert "nominal" in tried and len(tried) >= 2, (c["robot"], c["fall"])
