@@ -1,12 +1,14 @@
 """Benchmark: which sample of the uncertainty set the design search should score its candidates on. The fast sample
 (nominal, weaker and stronger push, lower friction: the default) against the broad one (also the turned pushes, the
-other floor and the damping: `retarget.sim.uncertainty.SAMPLES`), at the same budget, starts and seed.
+other floor and the damping: `retarget.sim.uncertainty.SAMPLES`), at the same budget, starts and seed; and a
+candidate's cost over the sample as its mean (the default) or its worst variant (`--aggregates mean,max`).
 
 For each robot and direction: `design_fall` from the strategy seeds with each sample, then the design scored over
 the whole uncertainty set at the default time step (`retarget.damage.spread`): the ratio f*(no reaction) / f* at
 its minimum (and the variant where it falls), median and maximum, and the search's wall time on 2 cores. Printed and
 written to docs/sample.md; the rows are kept in docs/sample.json, so a run of some cases adds to (or replaces)
-theirs. Run `python benchmarks/bench_sample.py [--budget 300] [--cases nao:right,h1:right]`.
+theirs. Run `python benchmarks/bench_sample.py [--budget 300] [--cases nao:right,h1:right] [--samples fast,broad]
+[--aggregates mean]`.
 """
 
 from __future__ import annotations
@@ -29,33 +31,34 @@ DOC, ROWS = ROOT / "docs" / "sample.md", ROOT / "docs" / "sample.json"
 CASE_ORDER = ("front", "back", "left", "right")
 
 
-def run_case(robot_name: str, direction: str, budget: int) -> list[dict]:
+def run_case(robot_name: str, direction: str, budget: int, samples: list[str], aggregate: str) -> list[dict]:
     robot = load_robot(robot_name)
     scen = scenario(f"push-{direction}")
     rows = []
-    for name in SAMPLES:
+    for name in samples:
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
-            res = design_fall(robot, scen, out, budget=budget, resume=False, sample_name=name)
+            res = design_fall(robot, scen, out, budget=budget, resume=False, sample_name=name, aggregate=aggregate)
             wall = time.perf_counter() - t0
         spread = spreads(robot, scen, {"designed": res.best})["designed"]
         ratios = spread.variant_ratios()
         r = spread.ratio_unit_free
-        row = {"robot": robot_name, "direction": direction, "sample": name, "budget": budget,
+        row = {"robot": robot_name, "direction": direction, "sample": name, "aggregate": aggregate, "budget": budget,
                "variants_scored": len(SAMPLES[name]), "min": r.min, "median": r.median, "max": r.max,
                "worst": spread.worst_variant(),
                "ratios": ratios, "winner": res.winner, "wall_s": wall}
-        print(f"{robot_name} {direction:5s} {name:5s}: ratio over the set min {r.min:.2f} ({row['worst']}), median "
-              f"{r.median:.2f}, max {r.max:.2f}; {res.winner}; {wall:.0f} s", flush=True)
+        print(f"{robot_name} {direction:5s} {name:5s} {aggregate}: ratio over the set min {r.min:.2f} "
+              f"({row['worst']}), median {r.median:.2f}, max {r.max:.2f}; {res.winner}; {wall:.0f} s", flush=True)
         rows.append(row)
     return rows
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| robot | fall | sample (variants scored) | ratio over the set: min (where) / median / max | "
-             "winning start | search (2 cores) |", "|---|---|---|---|---|---|"]
+    lines = ["| robot | fall | sample (variants scored) | cost over the sample | ratio over the set: min (where) / "
+             "median / max | winning start | search (2 cores) |", "|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['robot']} | {r['direction']} | {r['sample']} ({r['variants_scored']}) | {r['min']:.2f} "
+        lines.append(f"| {r['robot']} | {r['direction']} | {r['sample']} ({r['variants_scored']}) | "
+                     f"{'worst variant' if r['aggregate'] == 'max' else 'mean'} | {r['min']:.2f} "
                      f"({r['worst']}) / **{r['median']:.2f}** / {r['max']:.2f} | {r['winner']} | {r['wall_s']:.0f} s |")
     return "\n".join(lines) + "\n"
 
@@ -64,17 +67,25 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--budget", type=int, default=300)
     ap.add_argument("--cases", default="nao:right,h1:right")
+    ap.add_argument("--samples", default=",".join(SAMPLES), help="the samples compared (default: every one)")
+    ap.add_argument("--aggregates", default="mean", help="mean, max or both (a candidate's cost over the sample)")
     args = ap.parse_args()
+    samples = args.samples.split(",")
+    unknown = sorted(set(samples) - set(SAMPLES)) + sorted(set(args.aggregates.split(",")) - {"mean", "max"})
+    if unknown:
+        raise SystemExit(f"unknown sample or aggregate: {', '.join(unknown)} (samples: {', '.join(SAMPLES)}; "
+                         "aggregates: mean, max)")
     rows = json.loads(ROWS.read_text()) if ROWS.is_file() else []
     for case in args.cases.split(","):
         robot, direction = case.split(":")
-        new = run_case(robot, direction, args.budget)
-        fresh = {(r["robot"], r["direction"], r["sample"], r["budget"]) for r in new}
-        rows = [r for r in rows if (r["robot"], r["direction"], r["sample"], r["budget"]) not in fresh] + new
+        new = [r for agg in args.aggregates.split(",") for r in run_case(robot, direction, args.budget, samples, agg)]
+        fresh = {(r["robot"], r["direction"], r["sample"], r["aggregate"], r["budget"]) for r in new}
+        rows = [r for r in rows
+                if (r["robot"], r["direction"], r["sample"], r["aggregate"], r["budget"]) not in fresh] + new
         rows.sort(key=lambda r: (r["budget"], r["robot"], CASE_ORDER.index(r["direction"]),
-                                 list(SAMPLES).index(r["sample"])))
+                                 list(SAMPLES).index(r["sample"]), r["aggregate"] == "max"))
         write_json_atomic(ROWS, rows)  # partial results are kept
-    prov = provenance(None, cases=args.cases, budget=args.budget)
+    prov = provenance(None, cases=args.cases, budget=args.budget, samples=samples, aggregates=args.aggregates)
     text = ("# Which sample of the uncertainty set the search scores on\n\nWritten by `benchmarks/bench_sample.py` "
             f"(retarget {prov['versions'].get('retarget', '?')}, mujoco {prov['versions'].get('mujoco', '?')}). "
             "Each design searched with the same budget, starts and seed, then scored over the whole uncertainty set "

@@ -265,6 +265,7 @@ OPTIONS: dict[str, tuple[tuple[str, ...], str]] = {
     "optimize_parameterization": (("optimize", "{seq}", "--parameterization", "pca", "-o", "{out}"),
                                   "--parameterization"),
     "optimize_sample": (("optimize", "{seq}", "--sample", "everything", "-o", "{out}"), "--sample"),
+    "optimize_aggregate": (("optimize", "{seq}", "--aggregate", "median", "-o", "{out}"), "--aggregate"),
     **{f"design_port_{v}": (("design", "{seq}", "--port", v, "-o", "{out}"), "--port") for v in ("99999", "-1")},
     "design_push_speed_nan": (("design", "{seq}", "--push-speed", "nan", "-o", "{out}"), "--push-speed"),
     "design_friction_0": (("design", "{seq}", "--friction", "0", "-o", "{out}"), "friction"),

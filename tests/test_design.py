@@ -94,9 +94,12 @@ def test_cli_optimize(tmp_path):
     save_sequence(_seed(), tmp_path / "seed.json")
     res = subprocess.run([sys.executable, "-m", "retarget.cli", "optimize", str(tmp_path / "seed.json"),
                           "--scenario", "push-front", "--budget", "12", "--starts", "1", "--no-strategies",
-                          "--no-spread", "-o", str(tmp_path / "out")], capture_output=True, text=True, timeout=600)
+                          "--no-spread", "--aggregate", "max", "-o", str(tmp_path / "out")], capture_output=True,
+                         text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     assert "best start seed" in res.stdout and "designed: f =" in res.stdout
+    assert "(cost: its worst variant)" in res.stdout
+    assert json.loads((tmp_path / "out" / "search.json").read_text())["aggregate"] == "max"
     for name in ("best.json", "search.json", "verdict.json", "start_seed/history.jsonl", "start_seed/checkpoint.json",
                  "report/report.html"):
         assert (tmp_path / "out" / name).is_file(), name

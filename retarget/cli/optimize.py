@@ -46,13 +46,16 @@ from retarget.cli.group import cli
               help="The variants of the uncertainty set every candidate is scored on: fast (nominal, weaker and "
                    "stronger push, lower friction) or broad (also the turned pushes, the other floor and the damping: "
                    "a design more robust over the set, in 2.25 times the time; benchmarks/bench_sample.py).")
+@click.option("--aggregate", type=click.Choice(["mean", "max"]), default="mean", show_default=True,
+              help="A candidate's cost over the sample: the mean, or its worst variant (max: a higher minimum over "
+                   "the set at the price of the median; docs/reachability/summary.md).")
 @click.option("--seed", type=int, default=1, show_default=True, help="Random seed (same seed, same result).")
 @click.option("--spread/--no-spread", "with_spread", default=True, show_default=True,
               help="Score the result over the uncertainty set (min / median / max).")
 @click.option("--resume/--no-resume", default=True, show_default=True, help="Resume the runs from their histories.")
 @click.option("-o", "--output", type=click.Path(file_okay=False), default="out/optimize", show_default=True)
 def optimize(fall, robot_name, scenario_name, push_speed, floor, control_period, strategies, budget, n_starts,
-             parameterization, valuable_goal, sample_name, seed, with_spread, resume, output):
+             parameterization, valuable_goal, sample_name, aggregate, seed, with_spread, resume, output):
     """Design a fall: the strategy seeds and FALL (a sequence file, or a BVH whose first fall is retargeted; optional)
     scored over a sample of the uncertainty set, the best refined by CMA-ES, the result scored against no reaction
     (spread over the whole set) and reported."""
@@ -70,7 +73,8 @@ def optimize(fall, robot_name, scenario_name, push_speed, floor, control_period,
         check_sequence(seeds[next(iter(seeds))], robot, scen, fall)
     design_and_report(robot, scen, output, seeds=seeds, strategies=strategies, budget=budget, n_starts=n_starts,
                       seed=seed, with_spread=with_spread, resume=resume, inputs={"fall": fall} if fall else {},
-                      parameterization=parameterization, valuable_goal=valuable_goal, sample_name=sample_name)
+                      parameterization=parameterization, valuable_goal=valuable_goal, sample_name=sample_name,
+                      aggregate=aggregate)
 
 
 def _seed_of(fall: str, robot_name: str | None):
@@ -88,12 +92,12 @@ def _seed_of(fall: str, robot_name: str | None):
 
 def design_and_report(robot, scen, output, *, seeds, strategies, budget, n_starts, seed, with_spread, resume,
                       inputs, report_dir=None, parameterization=None, valuable_goal=True, sample_name=None,
-                      shown_starts: tuple[str, ...] = ()) -> None:
+                      shown_starts: tuple[str, ...] = (), aggregate: str = "mean") -> None:
     """Search, judge and report a design (shared by `optimize` and `demo`); the report goes to `report_dir`
     (default output/report); `parameterization` None: the search's default; `valuable_goal` False: the cost
     without the valuable-part terms (`retarget.design.search.NO_VALUABLE_GOAL`); `sample_name` None: the default
     sample of the uncertainty set (`retarget.sim.uncertainty.SAMPLES`); `shown_starts`: starts reported beside the
-    winning one."""
+    winning one; `aggregate`: a candidate's cost over the sample, its mean or its worst (max)."""
     from tqdm import tqdm
 
     from retarget.design.search import DEFAULT_PENALTIES, DEFAULT_SEARCH_PARAMETERIZATION, NO_VALUABLE_GOAL, design_fall
@@ -110,6 +114,7 @@ def design_and_report(robot, scen, output, *, seeds, strategies, budget, n_start
     starts.update(seeds)
     click.echo(f"designing a {scen.name} fall on {robot.name} from {len(starts)} start(s) ({', '.join(starts)}), "
                f"budget {budget} evaluations, seed {seed}, parameterization {parameterization}, sample {sample_name}"
+               + ("" if aggregate == "mean" else " (cost: its worst variant)")
                + ("" if valuable_goal else ", without the valuable-part goal"))
     with tqdm(total=budget, unit="eval", disable=None) as bar:
         def progress(n, best):
@@ -118,7 +123,8 @@ def design_and_report(robot, scen, output, *, seeds, strategies, budget, n_start
 
         res = design_fall(robot, scen, output, seeds=seeds, strategies=strategies, budget=budget, n_starts=n_starts,
                           seed=seed, resume=resume, progress=progress, parameterization=parameterization,
-                          penalties=DEFAULT_PENALTIES if valuable_goal else NO_VALUABLE_GOAL, sample_name=sample_name)
+                          penalties=DEFAULT_PENALTIES if valuable_goal else NO_VALUABLE_GOAL, sample_name=sample_name,
+                          aggregate=aggregate)
     click.echo(f"best start {res.winner} (cost {res.start_costs[res.winner]:.3f}); design cost {res.best_cost:.3f} "
                f"({'refined by CMA-ES' if res.refined else 'no candidate beat the start'}); cost parts: "
                + ", ".join(f"{k} {v:.3f}" for k, v in res.cost_parts.items() if k != "cost"))
@@ -135,7 +141,8 @@ def design_and_report(robot, scen, output, *, seeds, strategies, budget, n_start
         click.echo(f"WARNING: {w}")
     save_sequence(with_warnings(res.best), Path(output) / "best.json")
     prov = command_provenance(inputs, scenario=scen.as_dict(), budget=budget, seed=seed,
-                              parameterization=parameterization, valuable_goal=valuable_goal, sample=sample_name)
+                              parameterization=parameterization, valuable_goal=valuable_goal, sample=sample_name,
+                              aggregate=aggregate)
     prov["design_warnings"] = verdict.warnings
     write_json_atomic(Path(output) / "verdict.json", {
         "warnings": verdict.warnings, "spreads": {k: v.as_dict() for k, v in verdict.spreads.items()},
