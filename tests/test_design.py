@@ -201,13 +201,20 @@ def test_the_search_samples_of_the_uncertainty_set():
         sample(scenario("push-front"), "everything")
 
 
+def _tiny_search(robot, tmp_path, **options):
+    """A three-candidate search of the NAO's front fall from the human seed alone, and its saved search.json."""
+    from retarget.design.search import design_fall
+
+    res = design_fall(robot, scenario("push-front"), tmp_path / "s", seeds={"human": _seed()}, strategies=False,
+                      budget=3, n_starts=1, **options)
+    return res, json.loads((tmp_path / "s" / "search.json").read_text())
+
+
 def test_a_broad_search_scores_its_candidates_on_the_broad_sample(tmp_path, nao):
-    from retarget.design.search import design_fall, search_scenarios
+    from retarget.design.search import search_scenarios
 
     scen = scenario("push-front")
-    res = design_fall(nao, scen, tmp_path / "s", seeds={"human": _seed()}, strategies=False, budget=3, n_starts=1,
-                      sample_name="broad")
-    saved = json.loads((tmp_path / "s" / "search.json").read_text())
+    res, saved = _tiny_search(nao, tmp_path, sample_name="broad")
     assert saved["sample"] == "broad" and res.best.provenance["search"]["sample"] == "broad"
     assert saved["search_scenarios"] == [s.as_dict() for s in search_scenarios(scen, "broad")]
     assert len(saved["search_scenarios"]) == 9
@@ -218,13 +225,11 @@ def test_a_search_given_one_variant_scores_its_candidates_there_alone(tmp_path, 
     """The reachability study tunes a fall to one variant: the candidates are scored in it alone, so the best's
     saved cost is its cost in that variant, scored again from scratch."""
     from retarget.design.optimizer import Evaluator
-    from retarget.design.search import DEFAULT_PENALTIES, design_fall, search_scenarios
+    from retarget.design.search import DEFAULT_PENALTIES, search_scenarios
     from retarget.sim.uncertainty import uncertainty_set
 
     target = search_scenarios(dict(uncertainty_set(scenario("push-front")))["push x1.3"], "fast")[:1]
-    res = design_fall(nao, scenario("push-front"), tmp_path / "s", seeds={"human": _seed()}, strategies=False,
-                      budget=3, n_starts=1, scenarios=target)
-    saved = json.loads((tmp_path / "s" / "search.json").read_text())
+    res, saved = _tiny_search(nao, tmp_path, scenarios=target)
     assert saved["sample"] == "given" and saved["search_scenarios"] == [target[0].as_dict()]
     assert len(res.best.diagnostics["scenarios"]) == 1
     again = Evaluator(nao, target, DEFAULT_PENALTIES, "mean")([res.best])[0][0]
@@ -235,12 +240,10 @@ def test_a_search_given_one_variant_scores_its_candidates_there_alone(tmp_path, 
 
 def test_a_worst_case_search_ranks_candidates_by_their_worst_scenario(tmp_path, nao):
     from retarget.design.optimizer import Evaluator
-    from retarget.design.search import DEFAULT_PENALTIES, design_fall, search_scenarios
+    from retarget.design.search import DEFAULT_PENALTIES, search_scenarios
 
     scen = scenario("push-front")
-    res = design_fall(nao, scen, tmp_path / "s", seeds={"human": _seed()}, strategies=False, budget=3, n_starts=1,
-                      aggregate="max")
-    saved = json.loads((tmp_path / "s" / "search.json").read_text())
+    res, saved = _tiny_search(nao, tmp_path, aggregate="max")
     assert saved["aggregate"] == "max" and res.best.provenance["search"]["aggregate"] == "max"
     cost, parts = Evaluator(nao, search_scenarios(scen), DEFAULT_PENALTIES, "max")([res.best])[0]
     assert cost == pytest.approx(res.best_cost, rel=1e-6)
