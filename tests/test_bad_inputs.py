@@ -437,7 +437,7 @@ def test_doubtful_sequence_warns_and_keeps_the_warnings(tmp_path):
     prov = json.loads((tmp_path / "out" / "damage.json").read_text())["provenance"]
     for place, says in (("times[0]", "the times start at 5 s"),
                         ("frame 3 (t = ", "LHipYawPitch target 100 rad is outside its range"),
-                        ("times", "the sequence lasts 600.000 s; only its first 1 s")):
+                        ("times", "the sequence lasts 600.000 s; only its first 60 s")):
         assert f"warning: {path}: {place}" in res.stderr and says in res.stderr, res.stderr
         assert any(says in w and str(path) in w for w in prov["warnings"]), prov["warnings"]
     assert res.stderr.count("fix:") == 3 and "Traceback" not in res.output

@@ -243,3 +243,23 @@ def test_link_velocities_from_the_record_equal_mujocos_sensors(nao):
         for tag, key in (("p", "pos"), ("v", "linvel"), ("w", "angvel")):
             np.testing.assert_allclose(kin[key][i], data.sensor(f"check_{tag}").data, atol=1e-12)
     assert np.abs(kin["linvel"]).max() > 1.0  # the forearm really moves in this fall
+
+
+def test_a_sequence_is_scored_until_it_has_ended_and_settled(nao):
+    """A sequence longer than the scenario's span is simulated to its end and SETTLE_AFTER_SEQUENCE beyond (damage
+    done late is scored: a search once rewarded falls whose last impact came after its span); a shorter one keeps
+    the span; a candidate's record does not depend on the others in its batch; both engines agree."""
+    from retarget.design.strategies import strategy_seeds
+    from retarget.sim.rollout import SETTLE_AFTER_SEQUENCE, simulate, simulate_batch
+
+    crouch = strategy_seeds(nao, "front")["crouch"]
+    short, long = (replace(crouch, times=crouch.times * end / crouch.duration) for end in (1.5, 4.0))  # s
+    scen = scenario("push-front", timestep=0.001)
+    assert short.duration + SETTLE_AFTER_SEQUENCE < scen.after < long.duration
+    a, b = simulate_batch(nao, scen, [short, long])
+    dt = scen.timestep
+    assert a.times[-1] - a.start_time == pytest.approx(scen.after, abs=1.5 * dt)
+    assert b.times[-1] - b.start_time == pytest.approx(long.duration + SETTLE_AFTER_SEQUENCE, abs=1.5 * dt)
+    alone = simulate(nao, scen, short)
+    np.testing.assert_array_equal(a.sensordata, alone.sensordata)  # the long companion changed nothing
+    np.testing.assert_array_equal(b.sensordata, simulate(nao, scen, long, engine="python").sensordata)

@@ -125,14 +125,16 @@ def check_sequence(seq, robot, scen, file) -> None:
              f"{robot.upper[j]:.3f}] rad: the servo stops at the limit ({int(outside.sum())} targets outside "
              "their ranges in all)", file=file, where=f"frame {k} (t = {seq.times[k]:.3f} s)",
              fix="keep the targets inside the joint ranges (retarget seed does)")
-    if scen is not None and seq.duration > scen.after + 1e-9:
+    if scen is not None:
+        from retarget.sim.rollout import SETTLE_AFTER_SEQUENCE
         from retarget.sim.scenarios import MAX_STEPS
 
-        longest = MAX_STEPS * scen.timestep
-        warn(f"the sequence lasts {seq.duration:.3f} s; only its first {scen.after:g} s after the reaction starts are "
-             "simulated and scored (the scenario's after)", file=file, where="times",
-             fix=f"pass --after {math.ceil(seq.duration)} to simulate all of it" if seq.duration <= longest else
-             f"at most {longest:g} s can be simulated at this timestep (--after {longest:g}): shorten the sequence")
+        longest = MAX_STEPS * scen.timestep  # a sequence is simulated to its end and settling, up to this
+        if seq.duration + SETTLE_AFTER_SEQUENCE > longest + 1e-9:
+            warn(f"the sequence lasts {seq.duration:.3f} s; only its first {longest:g} s after the reaction starts "
+                 f"are simulated and scored (at most {MAX_STEPS} steps of {scen.timestep:g} s)", file=file,
+                 where="times", fix=f"shorten the sequence to {longest - SETTLE_AFTER_SEQUENCE:g} s, or use a longer "
+                                    "--timestep")
 
 
 def command_provenance(inputs=None, **parameters) -> dict:

@@ -19,7 +19,7 @@ from retarget.robots import sensors
 from retarget.robots.model import Robot
 from retarget.robots.mujoco_model import MjIndex
 from retarget.sim.result import SimResult
-from retarget.sim.rollout import SimulationError, control_tick, play, run_to_trigger, scenario_model
+from retarget.sim.rollout import SimulationError, control_tick, play, reaction_steps, run_to_trigger, scenario_model
 from retarget.sim.scenarios import Scenario
 
 
@@ -56,4 +56,5 @@ def simulate_library(robot: Robot, scen: Scenario, library: FallLibrary) -> tupl
                 held[:] = cmd.targets[idx.motor_joint], cmd.stiffness[idx.motor_joint]
         return held[0], held[1]
 
-    return play(robot, scen, pre, command), runtime
+    n_steps = reaction_steps(scen, [f.sequence for f in library.falls], model.opt.timestep)  # whichever it picks
+    return play(robot, scen, pre, command, n_steps), runtime

@@ -34,7 +34,7 @@ from retarget.robots.mujoco_model import (
     standing_state,
 )
 from retarget.sim.result import SimResult
-from retarget.sim.scenarios import Scenario
+from retarget.sim.scenarios import MAX_STEPS, Scenario
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 RUNAWAY_SPEED = 100.0  # m/s or rad/s: any generalized speed above this is a diverged simulation
@@ -199,13 +199,28 @@ def reaction_gains(robot: Robot, idx: MjIndex, scen: Scenario) -> tuple[np.ndarr
     return (np.zeros_like(kp) if scen.reaction == "limp" else kp), kv
 
 
+SETTLE_AFTER_SEQUENCE = 0.5  # s simulated, at least, after a sequence's last target
+"""A sequence can move the robot on the floor until its end: the span scored must cover it and the robot settling
+after it, or damage done after the span goes unscored (a search rewarded such falls: the H1's front design made its
+last impact 2.5-4 s after the reaction started; docs/reachability/summary.md)."""
+
+
+def reaction_steps(scen: Scenario, seqs: Sequence[FallSequence | None], timestep: float) -> int:
+    """The steps simulated after the reaction starts: the scenario's `after`, and for the reaction "sequence" at
+    least until `SETTLE_AFTER_SEQUENCE` s after the longest sequence's last target (at most `MAX_STEPS`)."""
+    span = scen.after
+    if scen.reaction == "sequence":
+        span = max([span, *(seq.duration + SETTLE_AFTER_SEQUENCE for seq in seqs if seq is not None)])
+    return min(int(round(span / timestep)), MAX_STEPS)
+
+
 def reaction_controls(robot: Robot, model: mujoco.MjModel, scen: Scenario, seqs: list[FallSequence | None],
                       target0: np.ndarray, start: float = 0.0) -> np.ndarray:
     """(B, N, nu) actuator controls after the reaction starts (at `start` s), one row per sequence: the servo targets
     of the sequence (held between control steps, `held_times`) rate-limited to the joint speeds (reaction
     "sequence"), or the targets `target0` (m,) held ("hold", "limp"), with the reaction's gains
-    (`reaction_gains`). The rate limiter runs over all sequences at once."""
-    n_steps = int(round(scen.after / model.opt.timestep))
+    (`reaction_gains`), for `reaction_steps`. The rate limiter runs over all sequences at once."""
+    n_steps = reaction_steps(scen, seqs, model.opt.timestep)
     B = len(seqs)
     idx = MjIndex.of(model, robot)
     kp, kv = reaction_gains(robot, idx, scen)
@@ -315,7 +330,7 @@ def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, e
     pre = run_to_trigger(robot, scen)
     model = pre.model
     idx = MjIndex.of(model, robot)
-    n_steps = int(round(scen.after / model.opt.timestep))
+    n_steps = reaction_steps(scen, [seq], model.opt.timestep)
     if scen.reaction != "sequence":
         return play(robot, scen, pre, lambda k, data: (None, None))
     if seq is None:
@@ -330,7 +345,7 @@ def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, e
             return None, None
         return targets[k], None if stiff is None else stiff[k]
 
-    return play(robot, scen, pre, command)
+    return play(robot, scen, pre, command, n_steps)
 
 
 Command = Callable[[int, mujoco.MjData], "tuple[np.ndarray | None, np.ndarray | None]"]
@@ -338,8 +353,9 @@ Command = Callable[[int, mujoco.MjData], "tuple[np.ndarray | None, np.ndarray | 
 scales (m,) to aim at (None: keep the last), which the servo model then follows at its speed limits."""
 
 
-def play(robot: Robot, scen: Scenario, pre: TriggerState, command: Command) -> SimResult:
-    """The reaction stepped in Python from the trigger state for `scen.after` s: before each step `command` gives
+def play(robot: Robot, scen: Scenario, pre: TriggerState, command: Command, n_steps: int | None = None) -> SimResult:
+    """The reaction stepped in Python from the trigger state for `n_steps` steps (default: `scen.after` s; a caller
+    that plays sequences passes `reaction_steps` of them): before each step `command` gives
     the servo targets and stiffness, rate-limited to the joint speeds and to `STIFFNESS_RATE`, with the reaction's
     gains (`reaction_gains`). Where the detector never fired, the record ends there (status "no_fall")."""
     model = pre.model
@@ -350,7 +366,7 @@ def play(robot: Robot, scen: Scenario, pre: TriggerState, command: Command) -> S
     data.qacc_warmstart[:] = pre.warmstart
     data.xfrc_applied[:] = 0.0
     idx = MjIndex.of(model, robot)
-    n_steps = int(round(scen.after / model.opt.timestep))
+    n_steps = n_steps if n_steps is not None else reaction_steps(scen, [], model.opt.timestep)
     max_step = robot.speed_limit[idx.motor_joint] * model.opt.timestep
     lo, hi = motor_limits(robot, idx)
     kp, kv = reaction_gains(robot, idx, scen)
@@ -405,7 +421,7 @@ def simulate_jobs(robot: Robot, jobs: Sequence[tuple[Scenario, TriggerState, lis
         if pre.start_time is None:
             out[k] = [_finish(robot, scen, pre, *_empty(pre.model), []) for _ in seqs]
         else:
-            groups.setdefault((id(pre.model), int(round(scen.after / pre.model.opt.timestep))), []).append(k)
+            groups.setdefault((id(pre.model), reaction_steps(scen, seqs, pre.model.opt.timestep)), []).append(k)
     for (_, n_steps), ks in groups.items():
         model = jobs[ks[0]][1].model
         owner = [(k, b) for k in ks for b in range(len(jobs[k][2]))]  # (job, candidate) of each rollout row
@@ -428,7 +444,8 @@ def simulate_jobs(robot: Robot, jobs: Sequence[tuple[Scenario, TriggerState, lis
                                                  state=buf_state[:n], sensordata=buf_sens[:n])
             for i in range(n):
                 k, b = owner[g0 + i]
-                scen, pre, _ = jobs[k]
-                out[k][b] = _finish(robot, scen, pre, state[i, :, 0], state[i, :, 1:1 + nq],
-                                    state[i, :, 1 + nq:1 + nq + nv], sens[i], [])
+                scen, pre, seqs = jobs[k]
+                own = reaction_steps(scen, [seqs[b]], model.opt.timestep)  # its own span, whatever the batch's
+                out[k][b] = _finish(robot, scen, pre, state[i, :own, 0], state[i, :own, 1:1 + nq],
+                                    state[i, :own, 1 + nq:1 + nq + nv], sens[i, :own], [])
     return out

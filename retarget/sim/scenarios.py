@@ -67,7 +67,8 @@ class Push:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A fall scenario. Times in s; `after` is how long to simulate after the reaction starts; `max_wait`
+    """A fall scenario. Times in s; `after` is how long to simulate after the reaction starts (a sequence is
+    simulated at least until it has ended and the robot settled: `retarget.sim.rollout.reaction_steps`); `max_wait`
     how long to wait for the detector before reporting that the robot did not fall."""
 
     name: str
