@@ -12,14 +12,16 @@ A fall that must do well in every variant can do no better in one variant than a
 so the lowest of the tuned ratios bounds what one design can reach as its minimum over the set, as far as this
 search can find falls. The bound is the search's, not a proof: `--budget` lets a reader see what more candidates buy.
 
-The best fall found for a variant is the best of every fall at hand there: the case-study design and each fall
-tuned to any variant of the same set (all are scored over the whole set).
+The best fall found for a variant is the best of every fall at hand in that push: the case-study design and each
+tuned fall of the same robot, in any variant of any set that is the same push (a library push turned by 180 deg is
+the back fall's push; all are scored over their whole set).
 
 Writes docs/reachability/: summary.md, summary.json (kept after every search: an interrupted run resumes) and each
-tuned fall (designs/<robot>_<fall>_<variant>.json, a `retarget-fall` file).
+tuned fall (designs/<robot>_<fall>_<variant>_<candidates>c_<time step>.json, a `retarget-fall` file).
 
     python benchmarks/bench_reachability.py [--budget 1200] [--worst 1] [--robots nao,h1]
-        [--directions front,back,left,right] [--out docs/reachability]
+        [--directions front,back,left,right] [--library-push DEG,STRENGTH,FLOOR ...] [--own-timestep]
+        [--rescore] [--out docs/reachability]
 """
 
 from __future__ import annotations
@@ -30,8 +32,9 @@ import re
 import sys
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "examples"))
@@ -40,7 +43,8 @@ from case_study import GOAL_MEDIAN, GOAL_MIN, human_seed  # noqa: E402
 
 from retarget.damage.spread import spread  # noqa: E402
 from retarget.design.optimizer import Penalties, evaluations_to_fraction  # noqa: E402
-from retarget.design.search import SEARCH_AFTER, SEARCH_TIMESTEP, design_fall, search_scenarios  # noqa: E402
+from retarget.design.search import SEARCH_TIMESTEP, design_fall, search_scenarios  # noqa: E402
+from retarget.design.strategies import strategy_seeds  # noqa: E402
 from retarget.errors import RetargetError  # noqa: E402
 from retarget.io import provenance, write_json_atomic, write_text_atomic  # noqa: E402
 from retarget.library.evaluate import library_push  # noqa: E402
@@ -62,12 +66,12 @@ def chosen_variants(row: dict, worst: int) -> list[str]:
     return [*labels, "nominal"]
 
 
-def design_file(out: Path, robot: str, direction: str, label: str, timestep_ms: float) -> Path:
-    """Where the fall tuned to one variant (searched at `timestep_ms`) is saved."""
+def design_file(out: Path, robot: str, direction: str, label: str, budget: int, timestep_ms: float) -> Path:
+    """Where the fall tuned to one variant (`budget` candidates searched at `timestep_ms`) is saved."""
     def slug(text: str) -> str:
         return re.sub(r"[^a-z0-9]+", "_", text.lower().replace("+", "plus").replace("-", "minus")).strip("_")
 
-    return out / "designs" / f"{robot}_{slug(direction)}_{slug(label)}_{slug(f'{timestep_ms:g}ms')}.json"
+    return out / "designs" / f"{robot}_{slug(direction)}_{slug(label)}_{budget}c_{slug(f'{timestep_ms:g}ms')}.json"
 
 
 def library_case(text: str) -> tuple[str, Scenario, str]:
@@ -79,14 +83,15 @@ def library_case(text: str) -> tuple[str, Scenario, str]:
     except (ValueError, RetargetError) as e:
         raise SystemExit(f"--library-push {text!r}: give DEG,STRENGTH,FLOOR, e.g. 180,1,carpet ({e})") from None
     nearest = ("front", "left", "back", "right")[round(float(deg) % 360 / 90) % 4]
-    return f"library {float(deg):g} deg x{float(strength):g} {floor}", scen, nearest
+    return f"library {float(deg):.12g} deg x{float(strength):.12g} {floor}", scen, nearest
 
 
 def tuned(robot_name: str, fall: str, scen: Scenario, label: str, budget: int, seed_cache: dict, out: Path,
           own_timestep: bool = False, direction: str | None = None) -> dict:
     """Design a fall for the variant `label` of `scen`'s uncertainty set alone (module doc), save it and score it
-    over the whole set; `direction` names the human fall among the starts (default: `fall`). The search runs at the
-    search's time step (1 ms), or with `own_timestep` at the variant's own (the one it is judged at)."""
+    over the whole set; `direction` names the strategies and the human fall among the starts (default: `fall`). The
+    search runs at the search's time step and span (1 ms, 2 s), or with `own_timestep` in the variant as it is
+    judged (its own time step and span)."""
     robot = load_robot(robot_name)
     direction = direction or fall
     variants = dict(uncertainty_set(scen))
@@ -95,18 +100,19 @@ def tuned(robot_name: str, fall: str, scen: Scenario, label: str, budget: int, s
     if key not in seed_cache:
         seed_cache[key] = human_seed(robot, direction)[0]
     seq = seed_cache[key]
-    searched = [replace(target, after=SEARCH_AFTER)] if own_timestep else search_scenarios(target, "fast")[:1]
+    searched = [target] if own_timestep else search_scenarios(target, "fast")[:1]
+    starts = {**strategy_seeds(robot, direction), **({"human": seq} if seq is not None else {})}
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        res = design_fall(robot, target, tmp, seeds={"human": seq} if seq is not None else {}, budget=budget,
-                          resume=False, penalties=F_ONLY, scenarios=searched)
+        res = design_fall(robot, target, tmp, seeds=starts, strategies=False, budget=budget, resume=False,
+                          penalties=F_ONLY, scenarios=searched)
     wall = time.perf_counter() - t0
-    path = design_file(out, robot_name, fall, label, 1e3 * searched[0].timestep)
+    path = design_file(out, robot_name, fall, label, budget, 1e3 * searched[0].timestep)
     path.parent.mkdir(parents=True, exist_ok=True)
     save_sequence(res.best, path)
     e90 = [evaluations_to_fraction(r.history, 0.9) for r in res.runs.values()]
     return {"robot": robot_name, "fall": fall, "variant": label, "budget": budget,
-            "search_timestep_ms": 1e3 * searched[0].timestep, "search_s": wall,
+            "search_timestep_ms": 1e3 * searched[0].timestep, "strategies_for": direction, "search_s": wall,
             "winner": res.winner, "refined": res.refined, "search_cost": res.best_cost,
             "start_costs": res.start_costs, "evaluations_to_90_percent": e90,
             "design": str(path.relative_to(out)), **figures(robot, scen, label, path)}
@@ -140,16 +146,41 @@ def case_ratio(case: dict, robot: str, fall: str, variant: str) -> float | None:
     return row["spread"]["variants"].get(variant) if row else None
 
 
+def push_key(robot: Robot, scen: Scenario) -> str:
+    """What makes two scenarios the same push for `robot`: every field but the name, the push as its force (N, world
+    frame) and timing; push-front turned by 180 deg and push-back are then the same."""
+    d = scen.as_dict()
+    d.pop("name")
+    if scen.push is not None:
+        d["push"] = {"force": (np.round(scen.push.force(robot), 6) + 0.0).tolist(),
+                     "timing": [scen.push.duration, scen.push.start, scen.push.height]}
+    return json.dumps(d, sort_keys=True, default=str)
+
+
 def best_found(rows: list[dict], case: dict) -> dict[tuple[str, str], dict[str, float]]:
-    """Per fall, per variant tried: the best ratio there of the case-study design and of every fall tuned to a
-    variant of the same set (module doc)."""
+    """Per fall, per variant tried: the best ratio in that push (`push_key`) of the case-study designs and of every
+    tuned fall of the same robot, over their whole sets (module doc)."""
+    best: dict[tuple[str, str], float] = {}  # (robot, push key) -> the best ratio found there
+    sets: dict[tuple[str, str], dict[str, Scenario]] = {}
+    robots: dict[str, Robot] = {}
+
+    def note(robot: str, fall: str, scen: Scenario, ratios: dict[str, float | None]) -> None:
+        robots.setdefault(robot, load_robot(robot))
+        sets[(robot, fall)] = dict(uncertainty_set(scen))
+        for lab, r in ratios.items():
+            k = (robot, push_key(robots[robot], sets[(robot, fall)][lab]))
+            if r is not None:
+                best[k] = max(best.get(k, r), r)
+
+    for (robot, fall), c in case.items():
+        note(robot, fall, scenario(f"push-{fall}"), c["spread"]["variants"])
+    for r in rows:
+        note(r["robot"], r["fall"], row_scenario(r), r["variant_ratios"])
     out: dict[tuple[str, str], dict[str, float]] = {}
-    for key in dict.fromkeys((r["robot"], r["fall"]) for r in rows):
-        mine = [r for r in rows if (r["robot"], r["fall"]) == key]
-        out[key] = {r["variant"]: max(x for x in [case_ratio(case, *key, r["variant"]),
-                                                  *(m["variant_ratios"][r["variant"]] for m in mine)]
-                                      if x is not None)
-                    for r in mine}
+    for r in rows:
+        key = (r["robot"], r["fall"])
+        out.setdefault(key, {})[r["variant"]] = best[(r["robot"], push_key(robots[r["robot"]],
+                                                                          sets[key][r["variant"]]))]
     return out
 
 
@@ -162,13 +193,15 @@ def markdown(rows: list[dict], case: dict) -> str:
     lines = [
         "# How far a fall can get in its hardest variants",
         "",
-        "Written by `benchmarks/bench_reachability.py` " + rows[0]["versions"] + ".",
+        "Written by `benchmarks/bench_reachability.py` " + ", ".join(sorted({r["versions"] for r in rows})) + ".",
         "",
-        "Each row: a fall designed for that one variant of the uncertainty set alone (the case study's starts and "
-        "portfolio, its candidates scored on f* only, at the search time step given), then scored at the set's "
-        "time step. 'Case study' is the case-study design's ratio in the same variant; 'tuned' the tuned fall's "
-        "own; 'tuned, over the set' how the tuned fall does in every variant (min / median / max, where its worst "
-        "is). A 'library' fall is one push of `retarget library evaluate` (direction, strength, floor).",
+        "Each row: a fall designed for that one variant of the uncertainty set alone (the strategy starts for the "
+        "direction named in summary.json's strategies_for, the human fall of the nearest direction, the case "
+        "study's portfolio; its candidates scored on f* only, at the search time step given), then scored from its "
+        "saved file over the set at the set's time step. 'Case study' is the case-study design's ratio in the same "
+        "variant; 'tuned' the tuned fall's own; 'tuned, over the set' how the tuned fall does in every variant "
+        "(min / median / max, where its worst is). A 'library' fall is one push of `retarget library evaluate` "
+        "(direction, strength, floor).",
         "",
         "| robot | fall | variant | no reaction f* | case study | tuned f* | **tuned ratio** | tuned, over the set "
         "| valuable parts on the floor (tuned) | winning start | candidates, search time step | evaluations to 90 % "
@@ -184,10 +217,11 @@ def markdown(rows: list[dict], case: dict) -> str:
             f"{', '.join(r['tuned_valuable']) or 'none'} | {r['winner']}{'' if r['refined'] else ' (not refined)'} "
             f"| {r['budget']}, {r['search_timestep_ms']:g} ms | {e90} | {r['search_s']:.0f} s |")
     lines += ["", "## The bound on each fall's minimum", "",
-              "Per variant tried, the best ratio of any fall at hand there (the case-study design and every fall "
-              "tuned to a variant of the same set); the lowest of them bounds the minimum over the set one design "
-              f"can reach, as far as this search finds falls (the goal: {GOAL_MIN:g}). 'Nominal' is the best found "
-              f"for the nominal fall (the goal's median: {GOAL_MEDIAN:g}).", "",
+              "Per variant tried, the best ratio of any fall at hand in that push (the case-study designs and every "
+              "tuned fall of the robot, in whichever of their variants is the same push); the lowest of them bounds "
+              f"the minimum over the set one design can reach, as far as this search finds falls (a search's bound, "
+              f"not a proof; the goal: {GOAL_MIN:g}). 'Nominal' is the best found for the nominal fall (the goal's "
+              f"median: {GOAL_MEDIAN:g}).", "",
               "| robot | fall | case study min / median | best found per variant tried | bound on the minimum | "
               f"minimum ≥ {GOAL_MIN:g} | nominal, best found |", "|---|---|---|---|---|---|---|"]
     for key, best in best_found(rows, case).items():
@@ -211,7 +245,8 @@ def main() -> None:
     ap.add_argument("--library-push", action="append", default=[], metavar="DEG,STRENGTH,FLOOR",
                     help="also a push of the library evaluation (nominal variant), e.g. 180,1,carpet; repeatable")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "reachability", help="the output folder")
-    ap.add_argument("--rescore", action="store_true", help="score every tuned fall already made again from its file")
+    ap.add_argument("--rescore", action="store_true",
+                    help="only score every tuned fall already made again from its file (after a change of the model)")
     a = ap.parse_args()
     case = {(r["robot"], r["fall"]): r for r in json.loads(CASE_STUDY.read_text())["rows"]}
     out_json = a.out / "summary.json"
@@ -224,12 +259,19 @@ def main() -> None:
             for label in chosen_variants(case[(rb, d)], a.worst)]
     jobs += [(rb, name, scen, "nominal", nearest) for rb in robots
              for name, scen, nearest in map(library_case, a.library_push)]
+    earlier = json.loads(out_json.read_text())["provenance"]["parameters"].get("runs", []) if kept else []
+    runs = [*earlier, {"budget": a.budget, "worst": a.worst, "own_timestep": a.own_timestep,
+                       "library_push": a.library_push, "robots": a.robots, "directions": a.directions,
+                       "rescore": a.rescore, "versions": tag}]  # every invocation that wrote the file
+
+    def save() -> None:
+        write_json_atomic(out_json, {"rows": kept, "provenance": provenance({"case_study": CASE_STUDY}, runs=runs)})
+
     if a.rescore:  # the figures of every tuned fall scored again from its file (after a change of the model)
         kept = [{**r, **figures(load_robot(r["robot"]), row_scenario(r), r["variant"], a.out / r["design"]),
                  "versions": tag} for r in kept]
-        write_json_atomic(out_json, {"rows": kept, "provenance": provenance(
-            {"case_study": CASE_STUDY}, last_run={"rescore": True})})
-    for robot_name, fall, scen, label, direction in jobs:
+        save()
+    for robot_name, fall, scen, label, direction in [] if a.rescore else jobs:
         dt_ms = 1e3 * (dict(uncertainty_set(scen))[label].timestep if a.own_timestep else SEARCH_TIMESTEP)
         if any((r["robot"], r["fall"], r["variant"], r["budget"], r["search_timestep_ms"])
                == (robot_name, fall, label, a.budget, dt_ms) for r in kept):
@@ -237,16 +279,14 @@ def main() -> None:
         row = {**tuned(robot_name, fall, scen, label, a.budget, seed_cache, a.out, a.own_timestep, direction),
                "versions": tag}
         kept.append(row)
-        write_json_atomic(out_json, {"rows": kept, "provenance": provenance(
-            {"case_study": CASE_STUDY}, last_run={"budget": a.budget, "worst": a.worst,
-                                                  "own_timestep": a.own_timestep,
-                                                  "library_push": a.library_push})})
+        save()
         print(f"{robot_name} {fall} {label}: tuned ratio {row['tuned_ratio']:.2f} "
               f"(case study {_f(case_ratio(case, robot_name, fall, label))}); {row['search_s']:.0f} s", flush=True)
     order = list(dict.fromkeys((r["robot"], r["fall"]) for r in sorted(kept, key=lambda r: r["robot"] != "nao")))
     rows = sorted(kept, key=lambda r: (order.index((r["robot"], r["fall"])), r["tuned_ratio"]))
-    write_text_atomic(a.out / "summary.md", markdown(rows, case))
-    print(markdown(rows, case))
+    text = markdown(rows, case)
+    write_text_atomic(a.out / "summary.md", text)
+    print(text)
 
 
 if __name__ == "__main__":

@@ -18,8 +18,9 @@ from retarget.sim.uncertainty import uncertainty_set
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "reachability"
 ROWS = json.loads((DOCS / "summary.json").read_text())["rows"]
-# the study's lowest bound, kept in the fast suite; every other row runs with the slow tests
-KEY = ("nao", "back", "floor carpet", 0.5)
+# a refined fall of the study in the fast suite (the NAO pushed backwards onto the carpet); the others run with the
+# slow tests
+KEY = ("nao", "library 180 deg x1 carpet", "nominal", 0.5)
 
 
 def _variant(row: dict) -> Scenario:
@@ -28,6 +29,12 @@ def _variant(row: dict) -> Scenario:
     if lib:
         return library_push(scenario("push-front"), float(lib[1]), float(lib[2]), lib[3])
     return dict(uncertainty_set(scenario(f"push-{row['fall']}")))[row["variant"]]
+
+
+def test_the_fast_row_is_a_refined_fall():
+    """The row in the fast suite is a fall the search refined, not a start such as holding (whose ratio is 1)."""
+    row = next(r for r in ROWS if (r["robot"], r["fall"], r["variant"], r["search_timestep_ms"]) == KEY)
+    assert row["refined"] and row["tuned_ratio"] != pytest.approx(1.0, abs=0.01)
 
 
 def _marks(row: dict) -> list:

@@ -38,7 +38,8 @@ SEARCH_AFTER = 2.0  # s simulated after the reaction starts
 @dataclass(frozen=True)
 class SearchResult:
     """The best fall found (`best`, with its cost), which start it came from (`winner`), every start's cost, the
-    CMA-ES runs (start name -> result), and the best's cost parts averaged over the scenarios."""
+    CMA-ES runs (start name -> result), and the best's cost parts averaged over the scenarios (also where the cost
+    is the worst scenario's: `aggregate` "max")."""
 
     best: FallSequence
     best_cost: float
@@ -131,7 +132,8 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
         None, robot=robot.name, scenario=scen.as_dict(), budget=budget, n_starts=n_starts, seed=seed,
         starts=list(starts), winner=winner, refined=refined, penalties=penalties.__dict__,
         parameterization=parameterization, n_keyframes=n_keyframes, sample=sample_name,
-        aggregate=aggregate)["parameters"]})
+        aggregate=aggregate, **({"scenarios": [sc.as_dict() for sc in scenarios]} if sample_name == "given" else {})
+    )["parameters"]})
     save_sequence(best, out / "best.json")
     write_json_atomic(out / "search.json", {
         "robot": robot.name, "scenario": scen.as_dict(), "budget": budget, "parameterization": parameterization,
