@@ -56,5 +56,6 @@ def simulate_library(robot: Robot, scen: Scenario, library: FallLibrary) -> tupl
                 held[:] = cmd.targets[idx.motor_joint], cmd.stiffness[idx.motor_joint]
         return held[0], held[1]
 
-    n_steps = reaction_steps(scen, [f.sequence for f in library.falls], model.opt.timestep)  # whichever it picks
+    played = [f.sequence for f in library.falls if f.name in runtime.playing]  # picked at detection
+    n_steps = reaction_steps(scen, played, model.opt.timestep)
     return play(robot, scen, pre, command, n_steps), runtime

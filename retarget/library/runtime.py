@@ -66,6 +66,13 @@ class FallRuntime:
         self._mix: tuple[str, str, float] | None = None  # with `blend`: falls A, B and B's weight
 
     @property
+    def playing(self) -> tuple[str, ...]:
+        """The names of the falls it plays: none before a fall, the picked one, or with `blend` the two it mixes."""
+        if self.fall is None:
+            return ()
+        return self._mix[:2] if self._mix is not None else (self.fall.name,)
+
+    @property
     def start(self) -> float | None:
         """When the picked fall starts (s): detection plus the detector's latency."""
         return None if self.detected_at is None else self.detected_at + self.library.detector.latency
