@@ -263,3 +263,30 @@ def test_a_sequence_is_scored_until_it_has_ended_and_settled(nao):
     alone = simulate(nao, scen, short)
     np.testing.assert_array_equal(a.sensordata, alone.sensordata)  # the long companion changed nothing
     np.testing.assert_array_equal(b.sensordata, simulate(nao, scen, long, engine="python").sensordata)
+
+
+def test_jobs_of_different_spans_share_rollout_calls_without_changing_a_record(nao, monkeypatch):
+    """simulate_jobs sorts the candidates of all jobs on one model by span and cuts them into rollout calls (here
+    forced to two candidates a call): a short candidate beside a longer one from another job, a job whose every
+    candidate is shorter than the call it lands in, and a push of another strength each keep the record they
+    have alone."""
+    from retarget.design.strategies import strategy_seeds
+    from retarget.sim import rollout
+    from retarget.sim.rollout import run_to_trigger, simulate, simulate_jobs
+
+    crouch = strategy_seeds(nao, "front")["crouch"]
+    short, mid, long = (replace(crouch, times=crouch.times * end / crouch.duration) for end in (1.2, 2.6, 3.4))
+    base = scenario("push-front", timestep=0.002)
+    strong = replace(base, push=replace(base.push, speed=base.push.speed * 1.3))
+    jobs = [(base, run_to_trigger(nao, base), [long, short]), (strong, run_to_trigger(nao, strong), [mid, short])]
+    assert jobs[0][1].model is jobs[1][1].model  # one model: the four candidates are rolled out together
+    monkeypatch.setattr(rollout, "BATCH_BYTES", 1.0)  # two candidates (the thread count) per rollout call
+    together = simulate_jobs(nao, jobs, nthread=2)
+    monkeypatch.undo()
+    for (scen, _, seqs), results in zip(jobs, together):
+        for seq, res in zip(seqs, results):
+            alone = simulate(nao, scen, seq)
+            np.testing.assert_array_equal(res.times, alone.times)
+            np.testing.assert_array_equal(res.sensordata, alone.sensordata)
+            np.testing.assert_array_equal(res.state_qpos, alone.state_qpos)
+    assert len(together[0][0].times) > len(together[1][0].times) > len(together[0][1].times)

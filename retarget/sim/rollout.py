@@ -391,13 +391,15 @@ _BUFFERS = threading.local()
 
 
 def _output_buffers(n: int, n_steps: int, nstate: int, nsens: int) -> tuple[np.ndarray, np.ndarray]:
-    """Rollout output arrays (n, n_steps, nstate) and (n, n_steps, nsens), kept per thread and reused: fresh
-    arrays of this size cost about a third of the rollout itself here (the memory is faulted in page by page).
-    The results copy out of them (`_finish`), so reuse is safe."""
-    key = (n, n_steps, nstate, nsens)
-    if getattr(_BUFFERS, "key", None) != key:
-        _BUFFERS.key, _BUFFERS.arrays = key, (np.empty((n, n_steps, nstate)), np.empty((n, n_steps, nsens)))
-    return _BUFFERS.arrays
+    """Rollout output arrays (n, n_steps, nstate) and (n, n_steps, nsens), C-contiguous views of flat buffers kept
+    per thread and reused (grown when too small): fresh arrays of this size cost about a third of the rollout itself
+    here (the memory is faulted in page by page). The results copy out of them (`_finish`), so reuse is safe."""
+    size = n * n_steps
+    have = getattr(_BUFFERS, "arrays", None)
+    if have is None or have[0].size < size * nstate or have[1].size < size * nsens:
+        _BUFFERS.arrays = (np.empty(size * nstate), np.empty(size * nsens))
+    flat_state, flat_sens = _BUFFERS.arrays
+    return (flat_state[:size * nstate].reshape(n, n_steps, nstate), flat_sens[:size * nsens].reshape(n, n_steps, nsens))
 
 
 def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None], *, nthread: int | None = None,
@@ -409,43 +411,52 @@ def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None]
     return simulate_jobs(robot, [(scen, pre, seqs)], nthread=nthread)[0]
 
 
+def _padded(controls: np.ndarray, n_steps: int) -> np.ndarray:
+    """(n_steps, nu) the first `n_steps` rows of `controls` (N, nu), the last row repeated where N < n_steps (steps
+    past a candidate's own span, whose record is cut off)."""
+    if len(controls) >= n_steps:
+        return controls[:n_steps]
+    return np.concatenate([controls, np.repeat(controls[-1:], n_steps - len(controls), axis=0)])
+
+
 def simulate_jobs(robot: Robot, jobs: Sequence[tuple[Scenario, TriggerState, list[FallSequence | None]]], *,
                   nthread: int | None = None) -> list[list[SimResult]]:
     """Several batches at once: per job (scenario, its trigger state, sequences), the results of every sequence.
-    Jobs whose trigger states share a model and a duration are rolled out together, in one `mujoco.rollout` call
-    per group of candidates (each candidate from its own trigger state): a push, a random start or another
-    reaction needs no model of its own, so an uncertainty set costs about what its candidates cost."""
-    out: list[list[SimResult] | None] = [None] * len(jobs)
-    groups: dict[tuple[int, int], list[int]] = {}
+    The candidates of all jobs whose trigger states share a model are rolled out together, each from its own trigger
+    state and for its own span (`reaction_steps`): sorted by span and cut into `mujoco.rollout` calls whose output
+    fits BATCH_BYTES, each call as long as its longest candidate (a candidate's record is its own span of it). A
+    push, a random start or another reaction needs no model of its own, so an uncertainty set costs about what its
+    candidates cost, and a short candidate is not rolled out as long as the longest one."""
+    out: list[list[SimResult | None]] = [[None] * len(seqs) for _, _, seqs in jobs]
+    by_model: dict[int, list[int]] = {}
     for k, (scen, pre, seqs) in enumerate(jobs):
         if pre.start_time is None:
             out[k] = [_finish(robot, scen, pre, *_empty(pre.model), []) for _ in seqs]
         else:
-            groups.setdefault((id(pre.model), reaction_steps(scen, seqs, pre.model.opt.timestep)), []).append(k)
-    for (_, n_steps), ks in groups.items():
+            by_model.setdefault(id(pre.model), []).append(k)
+    for ks in by_model.values():
         model = jobs[ks[0]][1].model
-        owner = [(k, b) for k in ks for b in range(len(jobs[k][2]))]  # (job, candidate) of each rollout row
-        controls = np.concatenate([reaction_controls(robot, model, jobs[k][0], jobs[k][2], jobs[k][1].target0,
-                                                     jobs[k][1].start_time) for k in ks])
-        states = np.stack([jobs[k][1].state for k, _ in owner])
-        warm = np.stack([jobs[k][1].warmstart for k, _ in owner])
-        for k in ks:
-            out[k] = [None] * len(jobs[k][2])
-        B = len(owner)
+        controls = {k: reaction_controls(robot, model, jobs[k][0], jobs[k][2], jobs[k][1].target0,
+                                         jobs[k][1].start_time) for k in ks}
+        rows = sorted(((reaction_steps(jobs[k][0], [seq], model.opt.timestep), k, b)
+                       for k in ks for b, seq in enumerate(jobs[k][2])), key=lambda r: r[0])
+        B = len(rows)
         nthread_k = max(1, min(nthread or os.cpu_count() or 1, B))
         datas = [mujoco.MjData(model) for _ in range(nthread_k)]
-        nq, nv, nstate = model.nq, model.nv, states.shape[1]
-        group = min(B, max(nthread_k, int(BATCH_BYTES // (n_steps * (nstate + model.nsensordata) * 8))))
-        buf_state, buf_sens = _output_buffers(group, n_steps, nstate, model.nsensordata)
+        nq, nv = model.nq, model.nv
+        nstate = jobs[ks[0]][1].state.shape[0]
+        group = min(B, max(nthread_k, int(BATCH_BYTES // (rows[-1][0] * (nstate + model.nsensordata) * 8))))
         for g0 in range(0, B, group):
-            n = min(group, B - g0)
-            state, sens = mujoco.rollout.rollout(model, datas[:min(nthread_k, n)], states[g0:g0 + n],
-                                                 controls[g0:g0 + n], nstep=n_steps, initial_warmstart=warm[g0:g0 + n],
-                                                 state=buf_state[:n], sensordata=buf_sens[:n])
-            for i in range(n):
-                k, b = owner[g0 + i]
-                scen, pre, seqs = jobs[k]
-                own = reaction_steps(scen, [seqs[b]], model.opt.timestep)  # its own span, whatever the batch's
+            chunk = rows[g0:g0 + group]
+            n, n_steps = len(chunk), chunk[-1][0]
+            buf_state, buf_sens = _output_buffers(n, n_steps, nstate, model.nsensordata)
+            state, sens = mujoco.rollout.rollout(
+                model, datas[:min(nthread_k, n)], np.stack([jobs[k][1].state for _, k, _ in chunk]),
+                np.stack([_padded(controls[k][b], n_steps) for _, k, b in chunk]), nstep=n_steps,
+                initial_warmstart=np.stack([jobs[k][1].warmstart for _, k, _ in chunk]),
+                state=buf_state, sensordata=buf_sens)
+            for i, (own, k, b) in enumerate(chunk):
+                scen, pre, _ = jobs[k]
                 out[k][b] = _finish(robot, scen, pre, state[i, :own, 0], state[i, :own, 1:1 + nq],
                                     state[i, :own, 1 + nq:1 + nq + nv], sens[i, :own], [])
-    return out
+    return out  # type: ignore[return-value]
