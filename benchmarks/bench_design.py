@@ -1,7 +1,8 @@
 """Benchmark: candidate falls (3 s) evaluated per second by the optimizer's evaluator on this machine, how many
 evaluations a run needs to reach 90 % of its final improvement, and the time to a design with the command's defaults
 (`retarget optimize --robot R --scenario push-D`: the search, the verdict over the uncertainty set and the report;
-target: under 2 minutes on 2 cores). Run `python benchmarks/bench_design.py [--only-cli]`."""
+target: under 2 minutes on 2 cores), written to docs/time_to_design.md (the README quotes it through
+benchmarks/readme_figures.py). Run `python benchmarks/bench_design.py [--only-cli]`."""
 
 from __future__ import annotations
 
@@ -9,11 +10,13 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from bench_sim import interleaved  # benchmarks/ is on the path when run as a script
 
 from retarget.design.optimizer import Evaluator, decode, design_from_sequence, evaluations_to_fraction, optimize
+from retarget.io import provenance, write_text_atomic
 from retarget.mocap.shipped import shipped_clip
 from retarget.retargeting.pipeline import retarget_file
 from retarget.robots.model import load_robot
@@ -29,10 +32,31 @@ def time_to_design(robot: str, direction: str) -> float:
         return time.perf_counter() - t
 
 
+DOC = Path(__file__).resolve().parents[1] / "docs" / "time_to_design.md"
+CLI_CASES = (("nao", "front"), ("h1", "front"))
+TARGET_S = 120.0
+
+
+def write_times(times: dict[tuple[str, str], float]) -> None:
+    """docs/time_to_design.md: the time to a design per robot and direction, against the target."""
+    v = provenance(None)["versions"]
+    lines = ["# Time to a design with the defaults", "",
+             f"Written by `benchmarks/bench_design.py` (retarget {v.get('retarget', '?')}, mujoco "
+             f"{v.get('mujoco', '?')}): the wall time of `retarget optimize --robot R --scenario push-D` with its "
+             "defaults (the search's 300 candidates, the verdict over the uncertainty set, the report), 2 cores.", "",
+             "| robot | fall | time to a design | target | met |", "|---|---|---|---|---|"]
+    lines += [f"| {robot} | {direction} | {t:.0f} s | < {TARGET_S:.0f} s | {'yes' if t < TARGET_S else '**no**'} |"
+              for (robot, direction), t in times.items()]
+    write_text_atomic(DOC, "\n".join(lines) + "\n")
+
+
 def main(budget: int = 600) -> None:
-    for robot, direction in (("nao", "front"), ("h1", "front")):
+    times = {}
+    for robot, direction in CLI_CASES:
+        times[(robot, direction)] = time_to_design(robot, direction)
         print(f"time to a design, `retarget optimize --robot {robot} --scenario push-{direction}` (defaults): "
-              f"{time_to_design(robot, direction):.0f} s (target < 120 s)", flush=True)
+              f"{times[(robot, direction)]:.0f} s (target < {TARGET_S:.0f} s)", flush=True)
+    write_times(times)
     if "--only-cli" in sys.argv:
         return
     nao = load_robot("nao")

@@ -30,7 +30,7 @@ from retarget.design.search import design_fall, run_parameterizations
 from retarget.design.strategies import strategy_seeds
 from retarget.io import provenance, write_json_atomic, write_text_atomic
 from retarget.robots.model import load_robot
-from retarget.sim.rollout import simulate
+from retarget.sim.rollout import SETTLE_AFTER_SEQUENCE, simulate
 from retarget.sim.scenarios import scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,12 +66,23 @@ def run_case(robot_name: str, direction: str, budget: int, variants: dict) -> li
         e90 = [evaluations_to_fraction(r.history, 0.9) for r in res.runs.values()]
         row = {"robot": robot_name, "direction": direction, "variant": label, "dim": dim, "cost": res.best_cost,
                "best start": min(res.start_costs.values()), "winner": res.winner, "refined": res.refined,
-               "ratio": nominal_ratio(robot, scen, res.best), "e90": e90, "wall_s": wall}
+               "ratio": nominal_ratio(robot, scen, res.best), "e90": e90, "wall_s": wall,
+               "settle_s": SETTLE_AFTER_SEQUENCE}
         print(f"{robot_name} {direction:5s} {label:20s} dim {dim:>5s}: cost {row['cost']:.3f} (best start "
               f"{row['best start']:.3f}, {res.winner}{', refined' if res.refined else ''}), nominal ratio "
               f"{row['ratio']:.2f}, 90 % after {e90} evaluations, {wall:.0f} s", flush=True)
         rows.append(row)
     return rows
+
+
+def before_fix(row: dict) -> str:
+    """" †" for a row measured before the span fix (candidates scored over the scenario's span alone, not until
+    SETTLE_AFTER_SEQUENCE s after their last target), else ""."""
+    return "" if "settle_s" in row else " †"
+
+
+BEFORE_FIX_NOTE = ("† measured before the span fix (candidates and designs scored over the scenario's span only, "
+                   "not until 0.5 s after their last target); run this benchmark again to replace them.")
 
 
 def table(rows: list[dict], budget: int) -> str:
@@ -82,9 +93,9 @@ def table(rows: list[dict], budget: int) -> str:
              "evaluations to 90 % | search |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         e90 = ", ".join("—" if e is None else str(e) for e in r["e90"])
-        lines.append(f"| {r['robot']} | {r['direction']} | {r['variant']} | {r['dim']} | {r['cost']:.3f} "
-                     f"({r['best start']:.3f}) | {'yes' if r['refined'] else 'no'} | {r['ratio']:.2f} | {e90} | "
-                     f"{r['wall_s']:.0f} s |")
+        lines.append(f"| {r['robot']}{before_fix(r)} | {r['direction']} | {r['variant']} | {r['dim']} | "
+                     f"{r['cost']:.3f} ({r['best start']:.3f}) | {'yes' if r['refined'] else 'no'} | "
+                     f"{r['ratio']:.2f} | {e90} | {r['wall_s']:.0f} s |")
     cases = {v: {(r["robot"], r["direction"]) for r in rows if r["variant"] == v} for v in VARIANTS}
     ran = [v for v in VARIANTS if cases[v]]
     common = set.intersection(*(cases[v] for v in ran)) if ran else set()
@@ -116,7 +127,8 @@ def budget_table(saved: dict[str, list[dict]]) -> str:
         cells = [by.get((robot, direction, variant, b)) for b in budgets]
         if sum(c is not None for c in cells) < 2:
             continue
-        lines.append(f"| {robot} | {direction} | {variant} | " + " | ".join(
+        mark = "".join(dict.fromkeys(before_fix(c) for c in cells if c is not None))
+        lines.append(f"| {robot}{mark} | {direction} | {variant} | " + " | ".join(
             "—" if c is None else f"{c['cost']:.3f} ({c['ratio']:.2f})" for c in cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -144,7 +156,8 @@ def main() -> None:
     text = (f"# Design parameterisations at the same budget\n\nWritten by `benchmarks/bench_parameterization.py` "
             f"(retarget {prov['versions'].get('retarget', '?')}, mujoco {prov['versions'].get('mujoco', '?')}).\n\n"
             + "\n".join(f"## Budget {b}\n\n" + table(saved[str(b)], b) for b in budgets)
-            + (budget_table(saved) if len(budgets) > 1 else ""))
+            + (budget_table(saved) if len(budgets) > 1 else "")
+            + (f"\n{BEFORE_FIX_NOTE}\n" if any(before_fix(r) for b in budgets for r in saved[str(b)]) else ""))
     write_text_atomic(DOC, text)
     print(f"wrote {DOC}")
 

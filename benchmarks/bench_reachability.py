@@ -50,6 +50,7 @@ from retarget.io import provenance, write_json_atomic, write_text_atomic  # noqa
 from retarget.library.evaluate import library_push  # noqa: E402
 from retarget.retargeting.sequence import load_sequence, save_sequence  # noqa: E402
 from retarget.robots.model import Robot, load_robot  # noqa: E402
+from retarget.sim.rollout import SETTLE_AFTER_SEQUENCE  # noqa: E402
 from retarget.sim.scenarios import Scenario, scenario  # noqa: E402
 from retarget.sim.uncertainty import uncertainty_set  # noqa: E402
 
@@ -67,11 +68,19 @@ def chosen_variants(row: dict, worst: int) -> list[str]:
 
 
 def design_file(out: Path, robot: str, direction: str, label: str, budget: int, timestep_ms: float) -> Path:
-    """Where the fall tuned to one variant (`budget` candidates searched at `timestep_ms`) is saved."""
+    """Where the fall tuned to one variant (`budget` candidates searched at `timestep_ms`) is saved ("_to_end": its
+    candidates simulated to their end, `SETTLE_AFTER_SEQUENCE`; the files without it were searched before that)."""
     def slug(text: str) -> str:
         return re.sub(r"[^a-z0-9]+", "_", text.lower().replace("+", "plus").replace("-", "minus")).strip("_")
 
-    return out / "designs" / f"{robot}_{slug(direction)}_{slug(label)}_{budget}c_{slug(f'{timestep_ms:g}ms')}.json"
+    name = f"{robot}_{slug(direction)}_{slug(label)}_{budget}c_{slug(f'{timestep_ms:g}ms')}_to_end.json"
+    return out / "designs" / name
+
+
+def searched_to_end(row: dict) -> bool:
+    """Whether a row's search simulated its candidates to their end (`SETTLE_AFTER_SEQUENCE`): rows searched before
+    that fix were only scored again; their falls are still falls at hand, searched in the older model."""
+    return "settle_s" in row
 
 
 def library_case(text: str) -> tuple[str, Scenario, str]:
@@ -114,7 +123,7 @@ def tuned(robot_name: str, fall: str, scen: Scenario, label: str, budget: int, s
     return {"robot": robot_name, "fall": fall, "variant": label, "budget": budget,
             "search_timestep_ms": 1e3 * searched[0].timestep, "strategies_for": direction, "search_s": wall,
             "winner": res.winner, "refined": res.refined, "search_cost": res.best_cost,
-            "start_costs": res.start_costs, "evaluations_to_90_percent": e90,
+            "start_costs": res.start_costs, "evaluations_to_90_percent": e90, "settle_s": SETTLE_AFTER_SEQUENCE,
             "design": str(path.relative_to(out)), **figures(robot, scen, label, path)}
 
 
@@ -201,7 +210,9 @@ def markdown(rows: list[dict], case: dict) -> str:
         "saved file over the set at the set's time step. 'Case study' is the case-study design's ratio in the same "
         "variant; 'tuned' the tuned fall's own; 'tuned, over the set' how the tuned fall does in every variant "
         "(min / median / max, where its worst is). A 'library' fall is one push of `retarget library evaluate` "
-        "(direction, strength, floor).",
+        "(direction, strength, floor). † searched before the span fix (its candidates scored over the scenario's "
+        "span only, not to their end); scored again after it, so its figures are the current model's, and its fall "
+        "counts among the falls at hand.",
         "",
         "| robot | fall | variant | no reaction f* | case study | tuned f* | **tuned ratio** | tuned, over the set "
         "| valuable parts on the floor (tuned) | winning start | candidates, search time step | evaluations to 90 % "
@@ -215,7 +226,8 @@ def markdown(rows: list[dict], case: dict) -> str:
             f"{_f(case_ratio(case, r['robot'], r['fall'], r['variant']))} | {r['tuned_f_star']:.4f} | "
             f"**{r['tuned_ratio']:.2f}** | {o['min']:.2f} ({o['worst']}) / {o['median']:.2f} / {o['max']:.2f} | "
             f"{', '.join(r['tuned_valuable']) or 'none'} | {r['winner']}{'' if r['refined'] else ' (not refined)'} "
-            f"| {r['budget']}, {r['search_timestep_ms']:g} ms | {e90} | {r['search_s']:.0f} s |")
+            f"| {r['budget']}, {r['search_timestep_ms']:g} ms{'' if searched_to_end(r) else ' †'} | {e90} | "
+            f"{r['search_s']:.0f} s |")
     lines += ["", "## The bound on each fall's minimum", "",
               "Per variant tried, the best ratio of any fall at hand in that push (the case-study designs and every "
               "tuned fall of the robot, in whichever of their variants is the same push); the lowest of them bounds "
@@ -274,7 +286,7 @@ def main() -> None:
     for robot_name, fall, scen, label, direction in [] if a.rescore else jobs:
         dt_ms = 1e3 * (dict(uncertainty_set(scen))[label].timestep if a.own_timestep else SEARCH_TIMESTEP)
         if any((r["robot"], r["fall"], r["variant"], r["budget"], r["search_timestep_ms"])
-               == (robot_name, fall, label, a.budget, dt_ms) for r in kept):
+               == (robot_name, fall, label, a.budget, dt_ms) and searched_to_end(r) for r in kept):
             continue
         row = {**tuned(robot_name, fall, scen, label, a.budget, seed_cache, a.out, a.own_timestep, direction),
                "versions": tag}

@@ -2,12 +2,12 @@
 the demo's output (demo), the baseline falls (baselines), the floors (floors, from docs/floors.md), the time-step
 study (convergence, from docs/convergence.md), retargeting with the floor in the IK (retarget_floor, from
 docs/retarget_floor.md), the design parameterisations (parameterization, from docs/parameterization.md), the
-search's samples of the uncertainty set (sample, from docs/sample.md), the bound on the case study's goal
-(reachability, from docs/reachability/summary.md), the fall libraries (library, from
-docs/library/summary.md) and the designs under a control loop (control_period, from
+search's samples of the uncertainty set (sample, from docs/sample.md), the time to a design (time_to_design, from
+docs/time_to_design.md), the bound on the case study's goal (reachability, from docs/reachability/summary.md), the
+fall libraries (library, from docs/library/summary.md) and the designs under a control loop (control_period, from
 docs/library/control_period.md). Run benchmarks/bench_floors.py, bench_convergence.py, bench_retarget_floor.py,
-bench_parameterization.py, bench_sample.py, bench_reachability.py and bench_library.py first when the model
-changed; the case study (examples/case_study.py) fills its own section.
+bench_parameterization.py, bench_sample.py, bench_design.py --only-cli, bench_reachability.py and bench_library.py
+first when the model changed; the case study (examples/case_study.py) fills its own section.
 
     python benchmarks/readme_figures.py [--skip-demo]
 """
@@ -84,6 +84,7 @@ def main() -> None:
     text = replace_block(text, "retarget_floor", table_of(ROOT / "docs" / "retarget_floor.md"))
     text = replace_block(text, "parameterization", table_of(ROOT / "docs" / "parameterization.md"))
     text = replace_block(text, "sample", table_of(ROOT / "docs" / "sample.md"))
+    text = replace_block(text, "time_to_design", table_of(ROOT / "docs" / "time_to_design.md"))
     bound = table_of(ROOT / "docs" / "reachability" / "summary.md").split("\n\n")[-1]  # the bound, not every row
     text = replace_block(text, "reachability", bound)
     text = replace_block(text, "library", table_of(ROOT / "docs" / "library" / "summary.md"))

@@ -20,7 +20,12 @@ DOCS = Path(__file__).resolve().parents[1] / "docs" / "reachability"
 ROWS = json.loads((DOCS / "summary.json").read_text())["rows"]
 # a refined fall of the study in the fast suite (the NAO pushed backwards onto the carpet); the others run with the
 # slow tests
-KEY = ("nao", "library 180 deg x1 carpet", "nominal", 0.5)
+KEY = ("nao", "library 180 deg x1 carpet", "nominal", 0.5, True)  # the last: searched to the candidates' end
+
+
+def _key(row: dict) -> tuple:
+    """robot, fall, variant, search time step (ms), and whether its search simulated candidates to their end."""
+    return row["robot"], row["fall"], row["variant"], row["search_timestep_ms"], "settle_s" in row
 
 
 def _variant(row: dict) -> Scenario:
@@ -33,17 +38,17 @@ def _variant(row: dict) -> Scenario:
 
 def test_the_fast_row_is_a_refined_fall():
     """The row in the fast suite is a fall the search refined, not a start such as holding (whose ratio is 1)."""
-    row = next(r for r in ROWS if (r["robot"], r["fall"], r["variant"], r["search_timestep_ms"]) == KEY)
+    row = next(r for r in ROWS if _key(r) == KEY)
     assert row["refined"] and row["tuned_ratio"] != pytest.approx(1.0, abs=0.01)
 
 
 def _marks(row: dict) -> list:
-    key = (row["robot"], row["fall"], row["variant"], row["search_timestep_ms"])
-    return [] if key == KEY else [pytest.mark.slow]
+    return [] if _key(row) == KEY else [pytest.mark.slow]
 
 
 @pytest.mark.parametrize("row", [pytest.param(r, marks=_marks(r)) for r in ROWS],
-                         ids=[f"{r['robot']}-{r['fall']}-{r['variant']}-{r['search_timestep_ms']:g}ms" for r in ROWS])
+                         ids=[f"{r['robot']}-{r['fall']}-{r['variant']}-{r['search_timestep_ms']:g}ms"
+                              f"{'-to-end' if 'settle_s' in r else ''}" for r in ROWS])
 def test_a_tuned_fall_reproduces_its_figures(row):
     robot = load_robot(row["robot"])
     scen = _variant(row)

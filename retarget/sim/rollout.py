@@ -440,6 +440,8 @@ def simulate_jobs(robot: Robot, jobs: Sequence[tuple[Scenario, TriggerState, lis
                                          jobs[k][1].start_time) for k in ks}
         rows = sorted(((reaction_steps(jobs[k][0], [seq], model.opt.timestep), k, b)
                        for k in ks for b, seq in enumerate(jobs[k][2])), key=lambda r: r[0])
+        if not rows:
+            continue
         B = len(rows)
         nthread_k = max(1, min(nthread or os.cpu_count() or 1, B))
         datas = [mujoco.MjData(model) for _ in range(nthread_k)]
