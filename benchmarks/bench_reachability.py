@@ -41,6 +41,7 @@ sys.path.insert(0, str(ROOT / "examples"))
 
 from case_study import GOAL_MEDIAN, GOAL_MIN, human_seed  # noqa: E402
 
+from retarget.damage.evaluate import evaluate_named  # noqa: E402
 from retarget.damage.spread import spread  # noqa: E402
 from retarget.design.optimizer import Penalties, evaluations_to_fraction  # noqa: E402
 from retarget.design.search import SEARCH_TIMESTEP, design_fall, search_scenarios  # noqa: E402
@@ -124,19 +125,29 @@ def tuned(robot_name: str, fall: str, scen: Scenario, label: str, budget: int, s
             "search_timestep_ms": 1e3 * searched[0].timestep, "strategies_for": direction, "search_s": wall,
             "winner": res.winner, "refined": res.refined, "search_cost": res.best_cost,
             "start_costs": res.start_costs, "evaluations_to_90_percent": e90, "settle_s": SETTLE_AFTER_SEQUENCE,
-            "design": str(path.relative_to(out)), **figures(robot, scen, label, path)}
+            "design": str(path.relative_to(out)), **figures(robot, scen, label, path, 1e3 * searched[0].timestep)}
 
 
-def figures(robot: Robot, scen: Scenario, label: str, path: Path) -> dict:
+def figures(robot: Robot, scen: Scenario, label: str, path: Path, search_timestep_ms: float) -> dict:
     """A tuned fall's figures, scored from its file (the file is the result: scoring it again gives them exactly):
-    f* of it and of no reaction in the variant `label`, and its ratio in every variant of `scen`'s set."""
-    s = spread(robot, scen, load_sequence(path))
+    f* of it and of no reaction in the variant `label`, its ratio in every variant of `scen`'s set, and, where the
+    search ran at another time step (`search_timestep_ms`) than the variant is judged at, its ratio in the scenario
+    the search scored it on (how far the search's model was from the judged one for this fall)."""
+    seq = load_sequence(path)
+    s = spread(robot, scen, seq)
     ratios = s.variant_ratios()
     own = dict(zip(s.labels, s.falls))[label]
     base = dict(zip(s.labels, s.baselines))[label]
+    variant = dict(uncertainty_set(scen))[label]
+    at_search = None
+    if abs(1e3 * variant.timestep - search_timestep_ms) > 1e-9:
+        searched = search_scenarios(variant, "fast")[0]
+        f, f0 = (evaluate_named(robot, searched, r).damage.objective_unit_free for r in (seq, "hold"))
+        at_search = {"timestep_ms": 1e3 * searched.timestep, "tuned_f_star": f, "no_reaction_f_star": f0,
+                     "tuned_ratio": f0 / f}
     return {"no_reaction_f_star": base.objective_unit_free, "tuned_f_star": own.objective_unit_free,
             "tuned_ratio": ratios[label], "tuned_valuable": [c.part for c in own.valuable_contacts],
-            "variant_ratios": ratios,
+            "variant_ratios": ratios, "at_search_step": at_search,
             "over_the_set": {"min": s.ratio_unit_free.min, "median": s.ratio_unit_free.median,
                              "max": s.ratio_unit_free.max, "worst": s.worst_variant()}}
 
@@ -197,6 +208,12 @@ def _f(x: float | None, spec: str = ".2f") -> str:
     return "n/a" if x is None else format(x, spec)
 
 
+def at_search(row: dict) -> str:
+    """The tuned ratio in the scenario the search scored the fall on, where its time step was not the judged one."""
+    a = row.get("at_search_step")
+    return "same" if a is None else f"{a['tuned_ratio']:.2f} ({a['timestep_ms']:g} ms)"
+
+
 def markdown(rows: list[dict], case: dict) -> str:
     """The tables of summary.md."""
     lines = [
@@ -208,23 +225,28 @@ def markdown(rows: list[dict], case: dict) -> str:
         "direction named in summary.json's strategies_for, the human fall of the nearest direction, the case "
         "study's portfolio; its candidates scored on f* only, at the search time step given), then scored from its "
         "saved file over the set at the set's time step. 'Case study' is the case-study design's ratio in the same "
-        "variant; 'tuned' the tuned fall's own; 'tuned, over the set' how the tuned fall does in every variant "
+        "variant; 'tuned' the tuned fall's own; 'at the search's step' the tuned fall's ratio in the scenario its "
+        "search scored it on, where that ran at another time step than the one it is judged at (the search's 1 ms "
+        "against the set's 0.5 ms: a fall the search found good there may not be at the judged step); 'tuned, over "
+        "the set' how the tuned fall does in every variant "
         "(min / median / max, where its worst is). A 'library' fall is one push of `retarget library evaluate` "
         "(direction, strength, floor). † searched before the span fix (its candidates scored over the scenario's "
         "span only, not to their end); scored again after it, so its figures are the current model's, and its fall "
         "counts among the falls at hand.",
         "",
-        "| robot | fall | variant | no reaction f* | case study | tuned f* | **tuned ratio** | tuned, over the set "
+        "| robot | fall | variant | no reaction f* | case study | tuned f* | **tuned ratio** | at the search's step "
+        "| tuned, over the set "
         "| valuable parts on the floor (tuned) | winning start | candidates, search time step | evaluations to 90 % "
         "| search |",
-        "|" + "---|" * 13]
+        "|" + "---|" * 14]
     for r in rows:
         o = r["over_the_set"]
         e90 = ", ".join("—" if e is None else str(e) for e in r["evaluations_to_90_percent"])
         lines.append(
             f"| {r['robot']} | {r['fall']} | {r['variant']} | {r['no_reaction_f_star']:.4f} | "
             f"{_f(case_ratio(case, r['robot'], r['fall'], r['variant']))} | {r['tuned_f_star']:.4f} | "
-            f"**{r['tuned_ratio']:.2f}** | {o['min']:.2f} ({o['worst']}) / {o['median']:.2f} / {o['max']:.2f} | "
+            f"**{r['tuned_ratio']:.2f}** | {at_search(r)} | {o['min']:.2f} ({o['worst']}) / {o['median']:.2f} / "
+            f"{o['max']:.2f} | "
             f"{', '.join(r['tuned_valuable']) or 'none'} | {r['winner']}{'' if r['refined'] else ' (not refined)'} "
             f"| {r['budget']}, {r['search_timestep_ms']:g} ms{'' if searched_to_end(r) else ' †'} | {e90} | "
             f"{r['search_s']:.0f} s |")
@@ -280,8 +302,8 @@ def main() -> None:
         write_json_atomic(out_json, {"rows": kept, "provenance": provenance({"case_study": CASE_STUDY}, runs=runs)})
 
     if a.rescore:  # the figures of every tuned fall scored again from its file (after a change of the model)
-        kept = [{**r, **figures(load_robot(r["robot"]), row_scenario(r), r["variant"], a.out / r["design"]),
-                 "versions": tag} for r in kept]
+        kept = [{**r, **figures(load_robot(r["robot"]), row_scenario(r), r["variant"], a.out / r["design"],
+                                r["search_timestep_ms"]), "versions": tag} for r in kept]
         save()
     for robot_name, fall, scen, label, direction in [] if a.rescore else jobs:
         dt_ms = 1e3 * (dict(uncertainty_set(scen))[label].timestep if a.own_timestep else SEARCH_TIMESTEP)

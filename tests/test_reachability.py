@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from retarget.damage.evaluate import evaluate_named
+from retarget.design.search import search_scenarios
 from retarget.library.evaluate import library_push
 from retarget.retargeting.sequence import load_sequence
 from retarget.robots.model import load_robot
@@ -18,9 +19,9 @@ from retarget.sim.uncertainty import uncertainty_set
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "reachability"
 ROWS = json.loads((DOCS / "summary.json").read_text())["rows"]
-# a refined fall of the study in the fast suite (the NAO pushed backwards onto the carpet); the others run with the
-# slow tests
-KEY = ("nao", "library 180 deg x1 carpet", "nominal", 0.5, True)  # the last: searched to the candidates' end
+# a refined fall of the study in the fast suite (the H1 pushed backwards 1.3 times as hard, searched at 0.5 ms with its
+# candidates simulated to their end); the others run with the slow tests
+KEY = ("h1", "library 180 deg x1.3 hard", "nominal", 0.5, True)
 
 
 def _key(row: dict) -> tuple:
@@ -58,6 +59,12 @@ def test_a_tuned_fall_reproduces_its_figures(row):
     assert design.objective_unit_free == pytest.approx(row["tuned_f_star"], rel=1e-9)
     assert hold.objective_unit_free == pytest.approx(row["no_reaction_f_star"], rel=1e-9)
     assert hold.objective_unit_free / design.objective_unit_free == pytest.approx(row["tuned_ratio"], rel=1e-9)
+    at = row.get("at_search_step")
+    if at is not None:  # searched at another time step: its figures in the scenario the search scored it on
+        searched = search_scenarios(scen, "fast")[0]
+        assert 1e3 * searched.timestep == pytest.approx(at["timestep_ms"]) != 1e3 * scen.timestep
+        f = evaluate_named(robot, searched, load_sequence(DOCS / row["design"])).damage.objective_unit_free
+        assert f == pytest.approx(at["tuned_f_star"], rel=1e-9)
 
 
 def test_the_study_covers_every_case_study_fall():
