@@ -75,10 +75,15 @@ def run_case(robot_name: str, direction: str, budget: int, variants: dict) -> li
     return rows
 
 
+def after_fix(row: dict) -> bool:
+    """Whether a benchmark row was measured with candidates simulated to their end (SETTLE_AFTER_SEQUENCE s after
+    their last target; rows record it as "settle_s"), not over the scenario's span alone as before the span fix."""
+    return "settle_s" in row
+
+
 def before_fix(row: dict) -> str:
-    """" †" for a row measured before the span fix (candidates scored over the scenario's span alone, not until
-    SETTLE_AFTER_SEQUENCE s after their last target), else ""."""
-    return "" if "settle_s" in row else " †"
+    """" †" for a row measured before the span fix (`after_fix`), else ""."""
+    return "" if after_fix(row) else " †"
 
 
 BEFORE_FIX_NOTE = ("† measured before the span fix (candidates and designs scored over the scenario's span only, "

@@ -39,6 +39,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "examples"))
 
+from bench_parameterization import after_fix, before_fix  # noqa: E402  (benchmarks/ is on the path)
 from case_study import GOAL_MEDIAN, GOAL_MIN, human_seed  # noqa: E402
 
 from retarget.damage.evaluate import evaluate_named  # noqa: E402
@@ -76,12 +77,6 @@ def design_file(out: Path, robot: str, direction: str, label: str, budget: int, 
 
     name = f"{robot}_{slug(direction)}_{slug(label)}_{budget}c_{slug(f'{timestep_ms:g}ms')}_to_end.json"
     return out / "designs" / name
-
-
-def searched_to_end(row: dict) -> bool:
-    """Whether a row's search simulated its candidates to their end (`SETTLE_AFTER_SEQUENCE`): rows searched before
-    that fix were only scored again; their falls are still falls at hand, searched in the older model."""
-    return "settle_s" in row
 
 
 def library_case(text: str) -> tuple[str, Scenario, str]:
@@ -248,7 +243,7 @@ def markdown(rows: list[dict], case: dict) -> str:
             f"**{r['tuned_ratio']:.2f}** | {at_search(r)} | {o['min']:.2f} ({o['worst']}) / {o['median']:.2f} / "
             f"{o['max']:.2f} | "
             f"{', '.join(r['tuned_valuable']) or 'none'} | {r['winner']}{'' if r['refined'] else ' (not refined)'} "
-            f"| {r['budget']}, {r['search_timestep_ms']:g} ms{'' if searched_to_end(r) else ' †'} | {e90} | "
+            f"| {r['budget']}, {r['search_timestep_ms']:g} ms{before_fix(r)} | {e90} | "
             f"{r['search_s']:.0f} s |")
     lines += ["", "## The bound on each fall's minimum", "",
               "Per variant tried, the best ratio of any fall at hand in that push (the case-study designs and every "
@@ -308,7 +303,7 @@ def main() -> None:
     for robot_name, fall, scen, label, direction in [] if a.rescore else jobs:
         dt_ms = 1e3 * (dict(uncertainty_set(scen))[label].timestep if a.own_timestep else SEARCH_TIMESTEP)
         if any((r["robot"], r["fall"], r["variant"], r["budget"], r["search_timestep_ms"])
-               == (robot_name, fall, label, a.budget, dt_ms) and searched_to_end(r) for r in kept):
+               == (robot_name, fall, label, a.budget, dt_ms) and after_fix(r) for r in kept):
             continue
         row = {**tuned(robot_name, fall, scen, label, a.budget, seed_cache, a.out, a.own_timestep, direction),
                "versions": tag}
