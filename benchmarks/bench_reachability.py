@@ -109,8 +109,10 @@ def tuned(robot_name: str, fall: str, scen: Scenario, label: str, budget: int, s
     starts = {**strategy_seeds(robot, direction), **({"human": seq} if seq is not None else {})}
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
+        # confirm=0: the study measures what a search finds at its own step (the at-search-step column shows what
+        # the 1 ms step hides), not the designer's re-ranking at the judged step
         res = design_fall(robot, target, tmp, seeds=starts, strategies=False, budget=budget, resume=False,
-                          penalties=F_ONLY, scenarios=searched)
+                          penalties=F_ONLY, scenarios=searched, confirm=0)
     wall = time.perf_counter() - t0
     path = design_file(out, robot_name, fall, label, budget, 1e3 * searched[0].timestep)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -80,7 +80,8 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
     else:
         saved = json.loads((folder / "search" / "search.json").read_text())
         res = SearchResult(load_sequence(folder / "search" / "best.json"), saved["best_cost"], saved["winner"],
-                           saved["refined"], saved["start_costs"], {}, saved["cost_parts"], folder / "search")
+                           saved["refined"], saved["start_costs"], {}, saved["cost_parts"], folder / "search",
+                           saved.get("search_cost", saved["best_cost"]))
         e90, runs = earlier["evaluations_to_90_percent"], earlier["evaluations"]
     wall = time.perf_counter() - t0 if earlier is None else earlier["search_s"]
     if earlier is None:  # the goal's price: the same search without it

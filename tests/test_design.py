@@ -13,6 +13,7 @@ import pytest
 
 from retarget.design import optimizer as design_mod
 from retarget.design.optimizer import decode, design_from_sequence, optimize
+from retarget.design.strategies import strategy_seeds
 from retarget.mocap.shipped import shipped_clip
 from retarget.retargeting.pipeline import retarget_file
 from retarget.retargeting.sequence import save_sequence
@@ -233,7 +234,10 @@ def test_a_search_given_one_variant_scores_its_candidates_there_alone(tmp_path, 
     assert saved["sample"] == "given" and saved["search_scenarios"] == [target[0].as_dict()]
     assert len(res.best.diagnostics["scenarios"]) == 1
     again = Evaluator(nao, target, DEFAULT_PENALTIES, "mean")([res.best])[0][0]
-    assert again == pytest.approx(res.best_cost, rel=1e-6)  # the history keeps x to 8 decimals
+    assert again == pytest.approx(res.search_cost, rel=1e-6)  # the history keeps x to 8 decimals
+    judged = [replace(target[0], timestep=0.0005, after=2.5)]  # the variant as it is judged
+    assert Evaluator(nao, judged, DEFAULT_PENALTIES, "mean")([res.best])[0][0] == pytest.approx(res.best_cost,
+                                                                                                 rel=1e-6)
     nominal = Evaluator(nao, search_scenarios(scenario("push-front"), "fast")[:1], DEFAULT_PENALTIES, "mean")
     assert nominal([res.best])[0][0] != pytest.approx(res.best_cost, rel=1e-3)  # not the nominal push's cost
 
@@ -246,8 +250,42 @@ def test_a_worst_case_search_ranks_candidates_by_their_worst_scenario(tmp_path, 
     res, saved = _tiny_search(nao, tmp_path, aggregate="max")
     assert saved["aggregate"] == "max" and res.best.provenance["search"]["aggregate"] == "max"
     cost, parts = Evaluator(nao, search_scenarios(scen), DEFAULT_PENALTIES, "max")([res.best])[0]
-    assert cost == pytest.approx(res.best_cost, rel=1e-6)
+    assert cost == pytest.approx(res.search_cost, rel=1e-6)
     assert cost == max(p["cost"] for p in parts) > min(p["cost"] for p in parts)
+
+
+def test_the_best_is_chosen_at_the_judged_step_among_the_starts_and_each_runs_leaders(tmp_path, nao):
+    """The 1 ms search step ranks some falls wrongly, so the starts and each run's best candidates are scored again
+    at the scenario's own step: the best is the cheapest there, its saved cost is its cost there scored from scratch,
+    and it is never worse there than any start; without the confirmation the search's ranking stands."""
+    from retarget.design.optimizer import Evaluator
+    from retarget.design.search import DEFAULT_PENALTIES, design_fall, search_scenarios
+    from retarget.sim.uncertainty import sample
+
+    scen = scenario("push-front")
+    starts = {"human": _seed(), **{k: v for k, v in strategy_seeds(nao, "front").items() if k in ("hold", "limp")}}
+    res = design_fall(nao, scen, tmp_path / "s", seeds=starts, strategies=False, budget=9, n_starts=2, confirm=2)
+    saved = json.loads((tmp_path / "s" / "search.json").read_text())
+    conf = saved["confirmation"]
+    assert conf["timestep"] == scen.timestep and len(conf["candidates"]) == 3 + 2 * 2
+    costs = [c["cost"] for c in conf["candidates"]]
+    assert res.best_cost == min(costs) == saved["best_cost"]
+    picked = conf["candidates"][conf["pick"]]
+    assert (picked["start"], picked["refined"]) == (res.winner, res.refined)
+    assert res.search_cost == picked["search_cost"] == saved["search_cost"]
+    # two models: every candidate's cost differs between them, but holding's (no reaction is the unit of both)
+    assert all(c["cost"] != pytest.approx(c["search_cost"], rel=1e-3)
+               for c in conf["candidates"] if c["refined"] or c["start"] != "hold")
+    judged = [v for _, v in sample(scen)]
+    again = Evaluator(nao, judged, DEFAULT_PENALTIES, "mean")([res.best, *starts.values()])
+    assert again[0][0] == pytest.approx(res.best_cost, rel=1e-6)
+    assert all(again[0][0] <= c for c, _ in again[1:])
+    plain = design_fall(nao, scen, tmp_path / "p", seeds=starts, strategies=False, budget=9, n_starts=2, confirm=0)
+    search_costs = [c["search_cost"] for c in conf["candidates"]]
+    assert plain.best_cost == plain.search_cost == pytest.approx(min(search_costs), rel=1e-9)
+    assert json.loads((tmp_path / "p" / "search.json").read_text())["confirmation"] is None
+    assert Evaluator(nao, search_scenarios(scen), DEFAULT_PENALTIES, "mean")([plain.best])[0][0] == pytest.approx(
+        plain.best_cost, rel=1e-6)
 
 
 def test_the_portfolio_alternates_parameterizations():

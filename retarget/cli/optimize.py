@@ -125,8 +125,10 @@ def design_and_report(robot, scen, output, *, seeds, strategies, budget, n_start
                           seed=seed, resume=resume, progress=progress, parameterization=parameterization,
                           penalties=DEFAULT_PENALTIES if valuable_goal else NO_VALUABLE_GOAL, sample_name=sample_name,
                           aggregate=aggregate)
-    click.echo(f"best start {res.winner} (cost {res.start_costs[res.winner]:.3f}); design cost {res.best_cost:.3f} "
-               f"({'refined by CMA-ES' if res.refined else 'no candidate beat the start'}); cost parts: "
+    step = (f" at the judged step ({1e3 * scen.timestep:g} ms; {res.search_cost:.3f} at the search's)"
+            if res.best_cost != res.search_cost else "")
+    click.echo(f"best start {res.winner} (cost {res.start_costs[res.winner]:.3f}); design cost {res.best_cost:.3f}"
+               f"{step} ({'refined by CMA-ES' if res.refined else 'no candidate beat the start'}); cost parts: "
                + ", ".join(f"{k} {v:.3f}" for k, v in res.cost_parts.items() if k != "cost"))
     verdict = judge(robot, scen, res, starts, with_spread=with_spread, shown=shown_starts)
     click.echo(f"in {scen.name}:")

@@ -259,11 +259,25 @@ class OptimizeResult:
     evaluations: int
     history: list[dict]
     out: Path
+    design: Design | None = None  # the design space the history's x live in
 
     @property
     def best_is_seed(self) -> bool:
         """True where no candidate beat the start."""
         return self.best_cost >= self.seed_cost
+
+    def leaders(self, robot: Robot, k: int) -> list[tuple[float, FallSequence]]:
+        """The `k` cheapest candidates the run evaluated (its start excluded), best first, as (cost, sequence)."""
+        if self.design is None:
+            return []
+        ranked = sorted((h for h in self.history if h["generation"] >= 0), key=lambda h: h["cost"])[:k]
+        out = []
+        for h in ranked:
+            seq = decode(self.design, robot, np.asarray(h["x"]))
+            out.append((float(h["cost"]), replace(seq, provenance={**self.best.provenance, **seq.provenance},
+                                                  diagnostics={"cost": h["cost"], "seed_cost": self.seed_cost,
+                                                               "scenarios": h["scenarios"]})))
+        return out
 
 
 def read_history(path: Path) -> list[dict]:
@@ -380,7 +394,7 @@ def optimize(robot: Robot, seed_seq: FallSequence, scenarios: list[Scenario], ou
                                              "best_is_seed": best_rec["generation"] < 0,
                                              "best_scenarios": best_rec["scenarios"],
                                              "evaluations_to_90_percent": evaluations_to_fraction(history, 0.9)})
-    return OptimizeResult(best, float(best_rec["cost"]), float(seed_cost), evals, history, out)
+    return OptimizeResult(best, float(best_rec["cost"]), float(seed_cost), evals, history, out, design)
 
 
 def evaluations_to_fraction(history: list[dict], fraction: float) -> int | None:

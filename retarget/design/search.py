@@ -6,7 +6,10 @@ best start, the strategy basis from the next.
 Candidates are scored over a sample of the uncertainty set (`retarget.sim.uncertainty.SAMPLES`: by default nominal,
 weaker and stronger push, lower friction; "broad" adds the turned pushes, the other floor and the damping), at a
 search time step of 1 ms and 2 s after the reaction's start (the fall is over by then): cheap enough for a few
-hundred candidates a minute on two cores. The figures a user reads come from re-scoring the result at the default
+hundred candidates a minute on two cores. The 1 ms step is not converged for every fall (docs/reachability.md), so
+the best is chosen at the judged step: every start and each run's `DEFAULT_CONFIRM` best candidates are scored
+again on the same sample at the scenario's own (default 0.5 ms) step and span, and the cheapest there wins; these
+evaluations come on top of the budget. The figures a user reads come from re-scoring the result at the default
 time step over the whole set (`retarget.damage.spread`).
 """
 
@@ -33,13 +36,15 @@ DEFAULT_PENALTIES = Penalties()
 # give the goal's price in f*
 NO_VALUABLE_GOAL = replace(DEFAULT_PENALTIES, valuable_touch=0.0, valuable_speed=0.0, clearance=0.0)
 SEARCH_AFTER = 2.0  # s simulated after the reaction starts
+DEFAULT_CONFIRM = 4  # best candidates of each CMA-ES run ranked again, with the starts, at the judged time step
 
 
 @dataclass(frozen=True)
 class SearchResult:
-    """The best fall found (`best`, with its cost), which start it came from (`winner`), every start's cost, the
-    CMA-ES runs (start name -> result), and the best's cost parts averaged over the scenarios (also where the cost
-    is the worst scenario's: `aggregate` "max")."""
+    """The best fall found (`best`, with its cost at the judged step where the candidates were ranked again there,
+    else at the search's), which start it came from (`winner`), every start's cost at the search's step, the CMA-ES
+    runs (start name -> result), and the best's cost parts averaged over the scenarios (also where the cost is the
+    worst scenario's: `aggregate` "max")."""
 
     best: FallSequence
     best_cost: float
@@ -49,6 +54,7 @@ class SearchResult:
     runs: dict[str, OptimizeResult]
     cost_parts: dict[str, float]
     out: Path
+    search_cost: float  # the best's cost at the search's step (`best_cost`: as judged, where it was confirmed)
 
 
 def search_scenarios(scen: Scenario, sample_name: str = DEFAULT_SAMPLE) -> list[Scenario]:
@@ -87,12 +93,13 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
                 progress: Callable[[int, float], None] | None = None,
                 parameterization: str = DEFAULT_SEARCH_PARAMETERIZATION, n_keyframes: int = 4,
                 sample_name: str = DEFAULT_SAMPLE, scenarios: list[Scenario] | None = None,
-                aggregate: str = "mean") -> SearchResult:
+                aggregate: str = "mean", confirm: int = DEFAULT_CONFIRM) -> SearchResult:
     """Design a fall for `robot` in `scen` (module doc): `budget` candidate evaluations in all, starts included.
     `scenarios`: score the candidates on these instead of the sample `sample_name` of `scen`'s set (e.g. one variant
     alone, for a design tuned to it). `aggregate`: a candidate's cost is the mean of its costs in the scenarios, or
-    with "max" the worst of them. Writes out/best.json, out/search.json and one folder per CMA-ES run
-    (out/start_<name>/)."""
+    with "max" the worst of them. `confirm`: how many of each run's best candidates are ranked again, with the
+    starts, at `scen`'s own time step and span (0: the search's ranking stands; module doc). Writes out/best.json,
+    out/search.json (with every confirmed candidate's two costs) and one folder per CMA-ES run (out/start_<name>/)."""
     out = Path(out)
     starts: dict[str, FallSequence] = {}
     if strategies:
@@ -121,26 +128,44 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
         runs[name] = optimize(robot, starts[name], scenarios, out / f"start_{name}", budget=share, seed=seed + k,
                               penalties=penalties, resume=resume, progress=progress, evaluator=evaluate,
                               parameterization=kinds[k], n_keyframes=n_keyframes, aggregate=aggregate)
-    best_start = min(start_costs, key=start_costs.get)
-    best, best_cost, winner, refined = starts[best_start], start_costs[best_start], best_start, False
-    parts = mean_parts(scored[list(starts).index(best_start)][1])
+    # every start and each run's `confirm` best candidates, as (start, refined, sequence, search cost, its parts)
+    candidates = [(name, False, seq, c, parts) for (name, seq), (c, parts) in zip(starts.items(), scored)]
     for name, r in runs.items():
-        if r.best_cost < best_cost:
-            best, best_cost, winner, refined = r.best, r.best_cost, name, True
-            parts = mean_parts(r.best.diagnostics["scenarios"])
+        candidates += [(name, True, seq, c, seq.diagnostics["scenarios"]) for c, seq in r.leaders(robot, confirm)]
+    judged = [replace(s, timestep=scen.timestep, after=scen.after) for s in scenarios]
+    confirmation = None
+    if confirm > 0 and judged != scenarios:
+        # the search's coarser step ranks some falls wrongly (docs/reachability.md: a fall can look three times
+        # better at 1 ms than at the converged 0.5 ms): the candidates are ranked again as they are judged
+        confirmed = Evaluator(robot, judged, penalties, aggregate, nthread)([c[2] for c in candidates])
+        pick = int(np.argmin([c for c, _ in confirmed]))
+        confirmation = {"timestep": scen.timestep, "after": scen.after,
+                        "candidates": [{"start": c[0], "refined": c[1], "search_cost": c[3], "cost": j[0]}
+                                       for c, j in zip(candidates, confirmed)], "pick": pick}
+        winner, refined, best, search_cost, _ = candidates[pick]
+        best_cost, scenario_parts = confirmed[pick]
+        best = replace(best, diagnostics={**best.diagnostics, "cost": best_cost, "search_cost": search_cost,
+                                          "scenarios": scenario_parts})
+    else:
+        pick = int(np.argmin([c[3] for c in candidates]))
+        winner, refined, best, search_cost, scenario_parts = candidates[pick]
+        best_cost = search_cost
+    parts = mean_parts(scenario_parts)
     best = replace(best, provenance={**best.provenance, "search": provenance(
         None, robot=robot.name, scenario=scen.as_dict(), budget=budget, n_starts=n_starts, seed=seed,
         starts=list(starts), winner=winner, refined=refined, penalties=penalties.__dict__,
         parameterization=parameterization, n_keyframes=n_keyframes, sample=sample_name,
-        aggregate=aggregate, **({"scenarios": [sc.as_dict() for sc in scenarios]} if sample_name == "given" else {})
+        aggregate=aggregate, confirm=confirm,
+        **({"scenarios": [sc.as_dict() for sc in scenarios]} if sample_name == "given" else {})
     )["parameters"]})
     save_sequence(best, out / "best.json")
     write_json_atomic(out / "search.json", {
         "robot": robot.name, "scenario": scen.as_dict(), "budget": budget, "parameterization": parameterization,
         "sample": sample_name, "aggregate": aggregate, "winner": winner, "refined": refined,
-        "best_cost": best_cost, "cost_parts": parts, "start_costs": start_costs,
+        "best_cost": best_cost, "search_cost": search_cost, "confirmation": confirmation, "cost_parts": parts,
+        "start_costs": start_costs,
         "runs": {n: {"seed_cost": r.seed_cost, "best_cost": r.best_cost, "evaluations": r.evaluations,
                      "best_is_seed": r.best_is_seed, "parameterization": kind}
                  for (n, r), kind in zip(runs.items(), kinds)},
         "search_scenarios": [s.as_dict() for s in scenarios]})
-    return SearchResult(best, float(best_cost), winner, refined, start_costs, runs, parts, out)
+    return SearchResult(best, float(best_cost), winner, refined, start_costs, runs, parts, out, float(search_cost))
