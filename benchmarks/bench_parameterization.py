@@ -26,7 +26,7 @@ import numpy as np
 
 from retarget.damage.score import score
 from retarget.design.optimizer import design_from_sequence, evaluations_to_fraction
-from retarget.design.search import design_fall, run_parameterizations
+from retarget.design.search import DEFAULT_CONFIRM, design_fall, run_parameterizations
 from retarget.design.strategies import strategy_seeds
 from retarget.io import provenance, write_json_atomic, write_text_atomic
 from retarget.robots.model import load_robot
@@ -64,7 +64,8 @@ def run_case(robot_name: str, direction: str, budget: int, variants: dict) -> li
                                                 parameterization=kind, direction=direction).dim)
                        for kind in dict.fromkeys(run_parameterizations(param, 2)))
         e90 = [evaluations_to_fraction(r.history, 0.9) for r in res.runs.values()]
-        row = {"robot": robot_name, "direction": direction, "variant": label, "dim": dim, "cost": res.best_cost,
+        row = {"robot": robot_name, "direction": direction, "variant": label, "dim": dim, "cost": res.search_cost,
+               "judged_cost": res.best_cost, "confirm": DEFAULT_CONFIRM,
                "best start": min(res.start_costs.values()), "winner": res.winner, "refined": res.refined,
                "ratio": nominal_ratio(robot, scen, res.best), "e90": e90, "wall_s": wall,
                "settle_s": SETTLE_AFTER_SEQUENCE}
@@ -86,19 +87,35 @@ def before_fix(row: dict) -> str:
     return "" if after_fix(row) else " †"
 
 
-BEFORE_FIX_NOTE = ("† measured before the span fix (candidates and designs scored over the scenario's span only, "
-                   "not until 0.5 s after their last target); run this benchmark again to replace them.")
+def stale_mark(row: dict) -> str:
+    """`before_fix`'s " †", or " ‡" for a design searched after the span fix but chosen by its cost at the search's
+    step alone, before the search ranked its best candidates again at the judged step (rows record that as
+    "confirm", `retarget.design.search.DEFAULT_CONFIRM`); "" for a row measured as the search runs now."""
+    return before_fix(row) or ("" if "confirm" in row else " ‡")
+
+
+STALE_NOTES = {" †": "† measured before the span fix (candidates and designs scored over the scenario's span only, "
+                     "not until 0.5 s after their last target); run this benchmark again to replace them.",
+               " ‡": "‡ searched before the best was chosen at the judged step (the search's 1 ms ranking stood; "
+                     "cost at the search's step); run this benchmark again to replace them."}
+
+
+def stale_notes(rows: list[dict]) -> str:
+    """The footnotes of the marks `stale_mark` puts on `rows` ("" where none)."""
+    marks = {stale_mark(r) for r in rows} - {""}
+    return "".join(f"\n{STALE_NOTES[m]}\n" for m in STALE_NOTES if m in marks)
 
 
 def table(rows: list[dict], budget: int) -> str:
     lines = [f"Budget {budget} evaluations per design (the strategy starts' own included), 2 CMA-ES runs from the "
-             "two best starts, 2 cores; cost: the search's (mean over its sample of the uncertainty set; the best "
-             "start's in brackets); ratio: f*(no reaction) / f* of the design in the nominal scenario at 0.5 ms.", "",
+             "two best starts, 2 cores; cost: the search's (mean over its sample of the uncertainty set at its 1 "
+             "ms step, of the design it chose; the best start's in brackets); ratio: f*(no reaction) / f* of the "
+             "design in the nominal scenario at 0.5 ms.", "",
              "| robot | fall | parameterisation | dim | cost (best start) | CMA-ES beat the starts | ratio (nominal) | "
              "evaluations to 90 % | search |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         e90 = ", ".join("—" if e is None else str(e) for e in r["e90"])
-        lines.append(f"| {r['robot']}{before_fix(r)} | {r['direction']} | {r['variant']} | {r['dim']} | "
+        lines.append(f"| {r['robot']}{stale_mark(r)} | {r['direction']} | {r['variant']} | {r['dim']} | "
                      f"{r['cost']:.3f} ({r['best start']:.3f}) | {'yes' if r['refined'] else 'no'} | "
                      f"{r['ratio']:.2f} | {e90} | {r['wall_s']:.0f} s |")
     cases = {v: {(r["robot"], r["direction"]) for r in rows if r["variant"] == v} for v in VARIANTS}
@@ -132,7 +149,7 @@ def budget_table(saved: dict[str, list[dict]]) -> str:
         cells = [by.get((robot, direction, variant, b)) for b in budgets]
         if sum(c is not None for c in cells) < 2:
             continue
-        mark = "".join(dict.fromkeys(before_fix(c) for c in cells if c is not None))
+        mark = "".join(dict.fromkeys(stale_mark(c) for c in cells if c is not None))
         lines.append(f"| {robot}{mark} | {direction} | {variant} | " + " | ".join(
             "—" if c is None else f"{c['cost']:.3f} ({c['ratio']:.2f})" for c in cells) + " |")
     return "\n".join(lines) + "\n"
@@ -162,7 +179,7 @@ def main() -> None:
             f"(retarget {prov['versions'].get('retarget', '?')}, mujoco {prov['versions'].get('mujoco', '?')}).\n\n"
             + "\n".join(f"## Budget {b}\n\n" + table(saved[str(b)], b) for b in budgets)
             + (budget_table(saved) if len(budgets) > 1 else "")
-            + (f"\n{BEFORE_FIX_NOTE}\n" if any(before_fix(r) for b in budgets for r in saved[str(b)]) else ""))
+            + stale_notes([r for b in budgets for r in saved[str(b)]]))
     write_text_atomic(DOC, text)
     print(f"wrote {DOC}")
 

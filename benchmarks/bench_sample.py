@@ -19,10 +19,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench_parameterization import BEFORE_FIX_NOTE, before_fix  # benchmarks/ is on the path as a script
+from bench_parameterization import stale_mark, stale_notes  # benchmarks/ is on the path as a script
 
 from retarget.damage.spread import spreads
-from retarget.design.search import design_fall
+from retarget.design.search import DEFAULT_CONFIRM, design_fall
 from retarget.io import provenance, write_json_atomic, write_text_atomic
 from retarget.robots.model import load_robot
 from retarget.sim.rollout import SETTLE_AFTER_SEQUENCE
@@ -49,7 +49,8 @@ def run_case(robot_name: str, direction: str, budget: int, samples: list[str], a
         row = {"robot": robot_name, "direction": direction, "sample": name, "aggregate": aggregate, "budget": budget,
                "variants_scored": len(SAMPLES[name]), "min": r.min, "median": r.median, "max": r.max,
                "worst": spread.worst_variant(),
-               "ratios": ratios, "winner": res.winner, "wall_s": wall, "settle_s": SETTLE_AFTER_SEQUENCE}
+               "ratios": ratios, "winner": res.winner, "wall_s": wall, "settle_s": SETTLE_AFTER_SEQUENCE,
+               "confirm": DEFAULT_CONFIRM}
         print(f"{robot_name} {direction:5s} {name:5s} {aggregate}: ratio over the set min {r.min:.2f} "
               f"({row['worst']}), median {r.median:.2f}, max {r.max:.2f}; {res.winner}; {wall:.0f} s", flush=True)
         rows.append(row)
@@ -60,7 +61,7 @@ def table(rows: list[dict]) -> str:
     lines = ["| robot | fall | sample (variants scored) | cost over the sample | ratio over the set: min (where) / "
              "median / max | winning start | search (2 cores) |", "|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['robot']}{before_fix(r)} | {r['direction']} | {r['sample']} ({r['variants_scored']}) | "
+        lines.append(f"| {r['robot']}{stale_mark(r)} | {r['direction']} | {r['sample']} ({r['variants_scored']}) | "
                      f"{'worst variant' if r['aggregate'] == 'max' else 'mean'} | {r['min']:.2f} "
                      f"({r['worst']}) / **{r['median']:.2f}** / {r['max']:.2f} | {r['winner']} | {r['wall_s']:.0f} s |")
     return "\n".join(lines) + "\n"
@@ -93,7 +94,7 @@ def main() -> None:
             f"(retarget {prov['versions'].get('retarget', '?')}, mujoco {prov['versions'].get('mujoco', '?')}). "
             "Each design searched with the same budget, starts and seed, then scored over the whole uncertainty set "
             "(13 variants, 0.5 ms); ratio f*(no reaction) / f*.\n\n" + table(rows)
-            + (f"\n{BEFORE_FIX_NOTE}\n" if any(before_fix(r) for r in rows) else ""))
+            + stale_notes(rows))
     write_text_atomic(DOC, text)
     print(f"wrote {DOC}")
 
