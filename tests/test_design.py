@@ -283,6 +283,7 @@ def test_the_best_is_chosen_at_the_judged_step_among_the_starts_and_each_runs_le
     plain = design_fall(nao, scen, tmp_path / "p", seeds=starts, strategies=False, budget=9, n_starts=2, confirm=0)
     search_costs = [c["search_cost"] for c in conf["candidates"]]
     assert plain.best_cost == plain.search_cost == pytest.approx(min(search_costs), rel=1e-9)
+    assert plain.best_cost == min([*plain.start_costs.values(), *(r.best_cost for r in plain.runs.values())])
     assert json.loads((tmp_path / "p" / "search.json").read_text())["confirmation"] is None
     assert Evaluator(nao, search_scenarios(scen), DEFAULT_PENALTIES, "mean")([plain.best])[0][0] == pytest.approx(
         plain.best_cost, rel=1e-6)

@@ -128,10 +128,12 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
         runs[name] = optimize(robot, starts[name], scenarios, out / f"start_{name}", budget=share, seed=seed + k,
                               penalties=penalties, resume=resume, progress=progress, evaluator=evaluate,
                               parameterization=kinds[k], n_keyframes=n_keyframes, aggregate=aggregate)
-    # every start and each run's `confirm` best candidates, as (start, refined, sequence, search cost, its parts)
+    # every start and each run's `confirm` best candidates (its best at least), as (start, refined, sequence, search
+    # cost, its parts)
     candidates = [(name, False, seq, c, parts) for (name, seq), (c, parts) in zip(starts.items(), scored)]
     for name, r in runs.items():
-        candidates += [(name, True, seq, c, seq.diagnostics["scenarios"]) for c, seq in r.leaders(robot, confirm)]
+        candidates += [(name, True, seq, c, seq.diagnostics["scenarios"])
+                       for c, seq in r.leaders(robot, max(1, confirm))]
     judged = [replace(s, timestep=scen.timestep, after=scen.after) for s in scenarios]
     confirmation = None
     if confirm > 0 and judged != scenarios:
