@@ -8,7 +8,8 @@ the whole uncertainty set at the default time step (`retarget.damage.spread`): t
 its minimum (and the variant where it falls), median and maximum, and the search's wall time on 2 cores. Printed and
 written to docs/sample.md; the rows are kept in docs/sample.json, so a run of some cases adds to (or replaces)
 theirs. Run `python benchmarks/bench_sample.py [--budget 300] [--cases nao:right,h1:right] [--samples fast,broad]
-[--aggregates mean]`.
+[--aggregates mean] [--parameterization portfolio] [--keyframes 4]` (the last two: the search's parameterisation,
+as in docs/parameterization.md, whose table gives the nominal ratio only).
 """
 
 from __future__ import annotations
@@ -22,7 +23,12 @@ from pathlib import Path
 from bench_parameterization import stale_mark, stale_notes  # benchmarks/ is on the path as a script
 
 from retarget.damage.spread import spreads
-from retarget.design.search import DEFAULT_CONFIRM, design_fall
+from retarget.design.search import (
+    DEFAULT_CONFIRM,
+    DEFAULT_SEARCH_PARAMETERIZATION,
+    SEARCH_PARAMETERIZATIONS,
+    design_fall,
+)
 from retarget.io import provenance, write_json_atomic, write_text_atomic
 from retarget.robots.model import load_robot
 from retarget.sim.rollout import SETTLE_AFTER_SEQUENCE
@@ -34,14 +40,16 @@ DOC, ROWS = ROOT / "docs" / "sample.md", ROOT / "docs" / "sample.json"
 CASE_ORDER = ("front", "back", "left", "right")
 
 
-def run_case(robot_name: str, direction: str, budget: int, samples: list[str], aggregate: str) -> list[dict]:
+def run_case(robot_name: str, direction: str, budget: int, samples: list[str], aggregate: str,
+             parameterization: str = DEFAULT_SEARCH_PARAMETERIZATION, keyframes: int = 4) -> list[dict]:
     robot = load_robot(robot_name)
     scen = scenario(f"push-{direction}")
     rows = []
     for name in samples:
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
-            res = design_fall(robot, scen, out, budget=budget, resume=False, sample_name=name, aggregate=aggregate)
+            res = design_fall(robot, scen, out, budget=budget, resume=False, sample_name=name, aggregate=aggregate,
+                              parameterization=parameterization, n_keyframes=keyframes)
             wall = time.perf_counter() - t0
         spread = spreads(robot, scen, {"designed": res.best})["designed"]
         ratios = spread.variant_ratios()
@@ -50,19 +58,29 @@ def run_case(robot_name: str, direction: str, budget: int, samples: list[str], a
                "variants_scored": len(SAMPLES[name]), "min": r.min, "median": r.median, "max": r.max,
                "worst": spread.worst_variant(),
                "ratios": ratios, "winner": res.winner, "wall_s": wall, "settle_s": SETTLE_AFTER_SEQUENCE,
-               "confirm": DEFAULT_CONFIRM}
-        print(f"{robot_name} {direction:5s} {name:5s} {aggregate}: ratio over the set min {r.min:.2f} "
+               "confirm": DEFAULT_CONFIRM, "parameterization": parameterization, "keyframes": keyframes}
+        print(f"{robot_name} {direction:5s} {name:5s} {aggregate} {searched(row)}: ratio over the set min {r.min:.2f} "
               f"({row['worst']}), median {r.median:.2f}, max {r.max:.2f}; {res.winner}; {wall:.0f} s", flush=True)
         rows.append(row)
     return rows
 
 
+def searched(row: dict) -> str:
+    """The row's parameterisation and keyframes (rows from before they were recorded: the default's)."""
+    return f"{row.get('parameterization', DEFAULT_SEARCH_PARAMETERIZATION)} x {row.get('keyframes', 4)} keyframes"
+
+
+def row_key(row: dict) -> tuple:
+    """What a row measured: a new row replaces the saved one with the same key."""
+    return row["robot"], row["direction"], row["sample"], row["aggregate"], row["budget"], searched(row)
+
+
 def table(rows: list[dict]) -> str:
-    lines = ["| robot | fall | sample (variants scored) | cost over the sample | ratio over the set: min (where) / "
-             "median / max | winning start | search (2 cores) |", "|---|---|---|---|---|---|---|"]
+    lines = ["| robot | fall | sample (variants scored) | cost over the sample | parameterisation | ratio over the "
+             "set: min (where) / median / max | winning start | search (2 cores) |", "|" + "---|" * 8]
     for r in rows:
         lines.append(f"| {r['robot']}{stale_mark(r)} | {r['direction']} | {r['sample']} ({r['variants_scored']}) | "
-                     f"{'worst variant' if r['aggregate'] == 'max' else 'mean'} | {r['min']:.2f} "
+                     f"{'worst variant' if r['aggregate'] == 'max' else 'mean'} | {searched(r)} | {r['min']:.2f} "
                      f"({r['worst']}) / **{r['median']:.2f}** / {r['max']:.2f} | {r['winner']} | {r['wall_s']:.0f} s |")
     return "\n".join(lines) + "\n"
 
@@ -73,23 +91,29 @@ def main() -> None:
     ap.add_argument("--cases", default="nao:right,h1:right")
     ap.add_argument("--samples", default=",".join(SAMPLES), help="the samples compared (default: every one)")
     ap.add_argument("--aggregates", default="mean", help="mean, max or both (a candidate's cost over the sample)")
+    ap.add_argument("--parameterization", default=DEFAULT_SEARCH_PARAMETERIZATION,
+                    help=f"the search's parameterisation: {', '.join(SEARCH_PARAMETERIZATIONS)}")
+    ap.add_argument("--keyframes", type=int, default=4, help="keyframes of the design (default 4)")
     args = ap.parse_args()
     samples = args.samples.split(",")
-    unknown = sorted(set(samples) - set(SAMPLES)) + sorted(set(args.aggregates.split(",")) - {"mean", "max"})
+    unknown = (sorted(set(samples) - set(SAMPLES)) + sorted(set(args.aggregates.split(",")) - {"mean", "max"})
+               + sorted({args.parameterization} - set(SEARCH_PARAMETERIZATIONS)))
     if unknown:
-        raise SystemExit(f"unknown sample or aggregate: {', '.join(unknown)} (samples: {', '.join(SAMPLES)}; "
-                         "aggregates: mean, max)")
+        raise SystemExit(f"unknown sample, aggregate or parameterization: {', '.join(unknown)} (samples: "
+                         f"{', '.join(SAMPLES)}; aggregates: mean, max; parameterizations: "
+                         f"{', '.join(SEARCH_PARAMETERIZATIONS)})")
     rows = json.loads(ROWS.read_text()) if ROWS.is_file() else []
     for case in args.cases.split(","):
         robot, direction = case.split(":")
-        new = [r for agg in args.aggregates.split(",") for r in run_case(robot, direction, args.budget, samples, agg)]
-        fresh = {(r["robot"], r["direction"], r["sample"], r["aggregate"], r["budget"]) for r in new}
-        rows = [r for r in rows
-                if (r["robot"], r["direction"], r["sample"], r["aggregate"], r["budget"]) not in fresh] + new
-        rows.sort(key=lambda r: (r["budget"], r["robot"], CASE_ORDER.index(r["direction"]),
+        new = [r for agg in args.aggregates.split(",")
+               for r in run_case(robot, direction, args.budget, samples, agg, args.parameterization, args.keyframes)]
+        fresh = {row_key(r) for r in new}
+        rows = [r for r in rows if row_key(r) not in fresh] + new
+        rows.sort(key=lambda r: (r["budget"], r["robot"], CASE_ORDER.index(r["direction"]), searched(r),
                                  list(SAMPLES).index(r["sample"]), r["aggregate"] == "max"))
         write_json_atomic(ROWS, rows)  # partial results are kept
-    prov = provenance(None, cases=args.cases, budget=args.budget, samples=samples, aggregates=args.aggregates)
+    prov = provenance(None, cases=args.cases, budget=args.budget, samples=samples, aggregates=args.aggregates,
+                      parameterization=args.parameterization, keyframes=args.keyframes)
     text = ("# Which sample of the uncertainty set the search scores on\n\nWritten by `benchmarks/bench_sample.py` "
             f"(retarget {prov['versions'].get('retarget', '?')}, mujoco {prov['versions'].get('mujoco', '?')}). "
             "Each design searched with the same budget, starts and seed, then scored over the whole uncertainty set "
