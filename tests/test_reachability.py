@@ -48,7 +48,7 @@ def _marks(row: dict) -> list:
 
 
 @pytest.mark.parametrize("row", [pytest.param(r, marks=_marks(r)) for r in ROWS],
-                         ids=[f"{r['robot']}-{r['fall']}-{r['variant']}-{r['search_timestep_ms']:g}ms"
+                         ids=[f"{r['robot']}-{r['fall']}-{r['variant']}-{r['budget']}c-{r['search_timestep_ms']:g}ms"
                               f"{'-to-end' if 'settle_s' in r else ''}" for r in ROWS])
 def test_a_tuned_fall_reproduces_its_figures(row):
     robot = load_robot(row["robot"])
