@@ -4,7 +4,8 @@ For each robot: the runtime's cost per control step on one core (before a fall: 
 playback), and a full `library evaluate` (36 directions x 3 strengths x 2 floors by default, the runtime in the
 simulated loop, against no reaction and each single fall) timed on this machine's cores. Writes
 docs/library/<robot>/ (evaluation.json, evaluation.md, polar.png) and docs/library/summary.md, which the README
-quotes through benchmarks/readme_figures.py.
+quotes through benchmarks/readme_figures.py; a run of some robots (`--robots nao`) replaces their rows of the two
+tables and keeps the others'.
 
     python benchmarks/bench_library.py [--robots nao h1] [--directions 36] [--strengths 0.7 1 1.3]
     python benchmarks/bench_library.py --replot   # evaluation.md and polar.png again from evaluation.json
@@ -67,6 +68,30 @@ def control_sensitivity(robot, lib) -> list[str]:
     return rows
 
 
+def kept_rows(page: Path, robots: list[str]) -> list[str]:
+    """The table rows of `page` (a page this script wrote) for the robots other than `robots`: a run of some robots
+    replaces their rows and keeps the others'."""
+    if not page.is_file():
+        return []
+    return [line for line in page.read_text().splitlines()
+            if line.startswith("| ") and not line.startswith("| robot ")
+            and row_robot(line) not in robots]
+
+
+def row_robot(row: str) -> str:
+    return row.split("|")[1].strip()
+
+
+def order(robot: str) -> tuple[bool, str]:
+    """The NAO first, then the other robots by name."""
+    return robot != "nao", robot
+
+
+def by_robot(table: list[str]) -> list[str]:
+    """A table (header and separator, then rows) with its rows in `order` of their robot, each robot's in turn."""
+    return table[:2] + sorted(table[2:], key=lambda r: order(row_robot(r)))
+
+
 def _fmt(r: dict) -> str:
     return " / ".join("—" if r[k] is None else f"{r[k]:.2f}" for k in ("min", "median", "max"))
 
@@ -92,6 +117,8 @@ def main() -> None:
             "|---|---|---|---|---|---|---|---|---|---|"]
     sensitivity = ["| robot | fall | f* every step (0.5 ms) | 2 ms loop | 5 ms loop | 10 ms loop | 10 ms against every "
                    "step |", "|---|---|---|---|---|---|---|"]
+    rows += kept_rows(DOCS / "summary.md", args.robots)
+    sensitivity += kept_rows(DOCS / "control_period.md", args.robots)
     for name in args.robots:
         robot = load_robot(name)
         designs = {d: ROOT / "docs" / "case_study" / name / d / "search" for d in ("front", "left", "back", "right")}
@@ -117,6 +144,7 @@ def main() -> None:
                     f"{seconds:.0f} s | {before * 1e6:.1f} / {during * 1e6:.1f} µs (target < "
                     f"{TARGET_STEP_S * 1e6:.0f}) |")
         print(rows[-1])
+    rows, sensitivity = by_robot(rows), by_robot(sensitivity)
     text = "\n".join(["# Fall libraries, evaluated", "",
                       "Written by `benchmarks/bench_library.py`: each robot's library holds the case study's four "
                       f"designs; pushes from {args.directions} directions x strengths {args.strengths} x floors "
@@ -124,7 +152,7 @@ def main() -> None:
                       "1.5, median >= 2); the best single fall is the library fall with the highest median ratio "
                       "when played whatever the direction. Runtime step: Python, one core.", "", *rows, "",
                       *(f"- {n}: [evaluation]({n}/evaluation.md), ![{n} polar plot]({n}/polar.png)"
-                        for n in args.robots), ""])
+                        for n in dict.fromkeys(map(row_robot, rows[2:]))), ""])
     write_text_atomic(DOCS / "summary.md", text)
     print(text)
     control = "\n".join(["# A design's damage under the robot's control loop", "",

@@ -8,8 +8,9 @@ the whole uncertainty set at the default time step (`retarget.damage.spread`): t
 its minimum (and the variant where it falls), median and maximum, and the search's wall time on 2 cores. Printed and
 written to docs/sample.md; the rows are kept in docs/sample.json, so a run of some cases adds to (or replaces)
 theirs. Run `python benchmarks/bench_sample.py [--budget 300] [--cases nao:right,h1:right] [--samples fast,broad]
-[--aggregates mean] [--parameterization portfolio] [--keyframes 4]` (the last two: the search's parameterisation,
-as in docs/parameterization.md, whose table gives the nominal ratio only).
+[--aggregates mean] [--parameterization portfolio] [--keyframes 4] [--seed 1]` (the search's parameterisation, as in
+docs/parameterization.md, whose table gives the nominal ratio only; the search's seed: another seed, another search of
+the same settings, shows the run-to-run spread).
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ CASE_ORDER = ("front", "back", "left", "right")
 
 
 def run_case(robot_name: str, direction: str, budget: int, samples: list[str], aggregate: str,
-             parameterization: str = DEFAULT_SEARCH_PARAMETERIZATION, keyframes: int = 4) -> list[dict]:
+             parameterization: str = DEFAULT_SEARCH_PARAMETERIZATION, keyframes: int = 4, seed: int = 1) -> list[dict]:
     robot = load_robot(robot_name)
     scen = scenario(f"push-{direction}")
     rows = []
@@ -49,7 +50,7 @@ def run_case(robot_name: str, direction: str, budget: int, samples: list[str], a
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
             res = design_fall(robot, scen, out, budget=budget, resume=False, sample_name=name, aggregate=aggregate,
-                              parameterization=parameterization, n_keyframes=keyframes)
+                              parameterization=parameterization, n_keyframes=keyframes, seed=seed)
             wall = time.perf_counter() - t0
         spread = spreads(robot, scen, {"designed": res.best})["designed"]
         ratios = spread.variant_ratios()
@@ -58,7 +59,8 @@ def run_case(robot_name: str, direction: str, budget: int, samples: list[str], a
                "variants_scored": len(SAMPLES[name]), "min": r.min, "median": r.median, "max": r.max,
                "worst": spread.worst_variant(),
                "ratios": ratios, "winner": res.winner, "wall_s": wall, "settle_s": SETTLE_AFTER_SEQUENCE,
-               "confirm": DEFAULT_CONFIRM, "parameterization": parameterization, "keyframes": keyframes}
+               "confirm": DEFAULT_CONFIRM, "parameterization": parameterization, "keyframes": keyframes,
+               "seed": seed}
         print(f"{robot_name} {direction:5s} {name:5s} {aggregate} {searched(row)}: ratio over the set min {r.min:.2f} "
               f"({row['worst']}), median {r.median:.2f}, max {r.max:.2f}; {res.winner}; {wall:.0f} s", flush=True)
         rows.append(row)
@@ -66,8 +68,11 @@ def run_case(robot_name: str, direction: str, budget: int, samples: list[str], a
 
 
 def searched(row: dict) -> str:
-    """The row's parameterisation and keyframes (rows from before they were recorded: the default's)."""
-    return f"{row.get('parameterization', DEFAULT_SEARCH_PARAMETERIZATION)} x {row.get('keyframes', 4)} keyframes"
+    """The row's parameterisation and keyframes, and its seed where not 1 (rows from before they were recorded: the
+    defaults')."""
+    seed = row.get("seed", 1)
+    return (f"{row.get('parameterization', DEFAULT_SEARCH_PARAMETERIZATION)} x {row.get('keyframes', 4)} keyframes"
+            + (f", seed {seed}" if seed != 1 else ""))
 
 
 def row_key(row: dict) -> tuple:
@@ -76,8 +81,9 @@ def row_key(row: dict) -> tuple:
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| robot | fall | sample (variants scored) | cost over the sample | parameterisation | ratio over the "
-             "set: min (where) / median / max | winning start | search (2 cores) |", "|" + "---|" * 8]
+    lines = ["| robot | fall | sample (variants scored) | cost over the sample | parameterisation (seed, where not 1) "
+             "| ratio over the set: min (where) / median / max | winning start | search (2 cores) |",
+             "|" + "---|" * 8]
     for r in rows:
         lines.append(f"| {r['robot']}{stale_mark(r)} | {r['direction']} | {r['sample']} ({r['variants_scored']}) | "
                      f"{'worst variant' if r['aggregate'] == 'max' else 'mean'} | {searched(r)} | {r['min']:.2f} "
@@ -94,6 +100,7 @@ def main() -> None:
     ap.add_argument("--parameterization", default=DEFAULT_SEARCH_PARAMETERIZATION,
                     help=f"the search's parameterisation: {', '.join(SEARCH_PARAMETERIZATIONS)}")
     ap.add_argument("--keyframes", type=int, default=4, help="keyframes of the design (default 4)")
+    ap.add_argument("--seed", type=int, default=1, help="the search's seed (default 1)")
     args = ap.parse_args()
     samples = args.samples.split(",")
     unknown = (sorted(set(samples) - set(SAMPLES)) + sorted(set(args.aggregates.split(",")) - {"mean", "max"})
@@ -106,14 +113,15 @@ def main() -> None:
     for case in args.cases.split(","):
         robot, direction = case.split(":")
         new = [r for agg in args.aggregates.split(",")
-               for r in run_case(robot, direction, args.budget, samples, agg, args.parameterization, args.keyframes)]
+               for r in run_case(robot, direction, args.budget, samples, agg, args.parameterization, args.keyframes,
+                                 args.seed)]
         fresh = {row_key(r) for r in new}
         rows = [r for r in rows if row_key(r) not in fresh] + new
         rows.sort(key=lambda r: (r["budget"], r["robot"], CASE_ORDER.index(r["direction"]), searched(r),
                                  list(SAMPLES).index(r["sample"]), r["aggregate"] == "max"))
         write_json_atomic(ROWS, rows)  # partial results are kept
     prov = provenance(None, cases=args.cases, budget=args.budget, samples=samples, aggregates=args.aggregates,
-                      parameterization=args.parameterization, keyframes=args.keyframes)
+                      parameterization=args.parameterization, keyframes=args.keyframes, seed=args.seed)
     text = ("# Which sample of the uncertainty set the search scores on\n\nWritten by `benchmarks/bench_sample.py` "
             f"(retarget {prov['versions'].get('retarget', '?')}, mujoco {prov['versions'].get('mujoco', '?')}). "
             "Each design searched with the same budget, starts and seed, then scored over the whole uncertainty set "

@@ -163,7 +163,7 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
     save_sequence(best, out / "best.json")
     write_json_atomic(out / "search.json", {
         "robot": robot.name, "scenario": scen.as_dict(), "budget": budget, "parameterization": parameterization,
-        "sample": sample_name, "aggregate": aggregate, "winner": winner, "refined": refined,
+        "n_keyframes": n_keyframes, "sample": sample_name, "aggregate": aggregate, "winner": winner, "refined": refined,
         "best_cost": best_cost, "search_cost": search_cost, "confirmation": confirmation, "cost_parts": parts,
         "start_costs": start_costs,
         "runs": {n: {"seed_cost": r.seed_cost, "best_cost": r.best_cost, "evaluations": r.evaluations,
