@@ -12,8 +12,12 @@ f* at 0.25 ms (its time-step convergence), and the valuable-part goal's price: t
 design made with the goal. Writes docs/case_study/ (summary.md, summary.json, a report per fall)
 and the README's case-study section.
 
-    python examples/case_study.py [--budget 300] [--sample fast] [--robots nao,h1] [--directions front,back,left,right]
-        [--rejudge]
+Every fall is searched with `retarget optimize`'s defaults except those in `SETTINGS`: the falls where other search
+settings measured better over the set (docs/sample.md); each row records its settings and the table names them. A run
+of some falls (`--robots`, `--directions`) replaces their rows and keeps the others'.
+
+    python examples/case_study.py [--budget 300] [--robots nao,h1] [--directions front,back,left,right]
+        [--defaults] [--rejudge]
 """
 
 from __future__ import annotations
@@ -26,7 +30,12 @@ from pathlib import Path
 
 from retarget.damage.evaluate import evaluate_named
 from retarget.design.optimizer import evaluations_to_fraction
-from retarget.design.search import NO_VALUABLE_GOAL, SearchResult, design_fall
+from retarget.design.search import (
+    DEFAULT_SEARCH_PARAMETERIZATION,
+    NO_VALUABLE_GOAL,
+    SearchResult,
+    design_fall,
+)
 from retarget.design.strategies import strategy_seeds
 from retarget.design.verdict import judge
 from retarget.io import provenance, write_json_atomic, write_text_atomic
@@ -36,12 +45,17 @@ from retarget.retargeting.pipeline import retarget_file
 from retarget.retargeting.sequence import load_sequence
 from retarget.robots.model import load_robot
 from retarget.sim.scenarios import scenario
-from retarget.sim.uncertainty import DEFAULT_SAMPLE, SAMPLES
+from retarget.sim.uncertainty import DEFAULT_SAMPLE
 
 ROOT = Path(__file__).resolve().parents[1]
 LAFAN_BACK = ROOT.parent / "shared" / "data" / "bvh" / "lafan1_pushAndFall1_subject1.bvh"
 SAFEFALL = {"peak_floor_force": -68.3, "peak_joint_torque": -78.4, "valuable_hits": -99.3}  # % vs unprotected
 GOAL_MEDIAN, GOAL_MIN = 2.0, 1.5
+DEFAULTS = {"sample": DEFAULT_SAMPLE, "parameterization": DEFAULT_SEARCH_PARAMETERIZATION, "keyframes": 4}
+# the falls searched with other settings than the defaults, each as measured best over the set in docs/sample.md
+# (benchmarks/bench_sample.py: the NAO's left fall, fast sample and portfolio 0.97 / 1.89 / 2.74; broad sample and
+# every joint's angle over two keyframes 1.77 / 2.31 / 3.33)
+SETTINGS = {("nao", "left"): {"sample": "broad", "parameterization": "joints", "keyframes": 2}}
 
 
 def human_seed(robot, direction: str):
@@ -60,11 +74,30 @@ def reduction(a: float | None, b: float | None) -> float | None:
     return 100.0 * (b - a) / a if a and b is not None else None
 
 
+def row_settings(row: dict) -> dict:
+    """The search settings a row was made with (rows from before they were recorded: the defaults of the time, the
+    portfolio over four keyframes, and the row's sample)."""
+    return {**DEFAULTS, **row.get("settings", {"sample": row.get("sample", DEFAULT_SAMPLE)})}
+
+
+def settings_note(row: dict) -> str:
+    """The row's search settings where they differ from the defaults ('' where it used them)."""
+    s = row_settings(row)
+    parts = ([f"{s['sample']} sample"] if s["sample"] != DEFAULTS["sample"] else []) + (
+        [f"{s['parameterization']} x {s['keyframes']} keyframes"]
+        if (s["parameterization"], s["keyframes"]) != (DEFAULTS["parameterization"], DEFAULTS["keyframes"]) else [])
+    return ", ".join(parts)
+
+
 def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict | None = None,
-          sample_name: str = DEFAULT_SAMPLE) -> dict:
-    """One robot and direction: search (or, with `earlier`, the row of a search already made, whose best.json is
-    judged again), then judge the design as saved: the file is the result, so scoring it again gives these
-    figures exactly."""
+          settings: dict | None = None) -> dict:
+    """One robot and direction: search with `settings` (sample, parameterization, keyframes; `DEFAULTS` where
+    None) or, with `earlier`, take the row of a search already made, whose best.json is judged again (with its
+    settings); then judge the design as saved: the file is the result, so scoring it again gives these figures
+    exactly."""
+    settings = row_settings(earlier) if earlier else {**DEFAULTS, **(settings or {})}
+    search = {"sample_name": settings["sample"], "parameterization": settings["parameterization"],
+              "n_keyframes": settings["keyframes"]}
     robot = load_robot(robot_name)
     scen = scenario(f"push-{direction}")
     seq, clip = human_seed(robot, direction)
@@ -73,8 +106,7 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
     folder = out / robot.name / direction
     t0 = time.perf_counter()
     if earlier is None:
-        res = design_fall(robot, scen, folder / "search", seeds=seeds, budget=budget, resume=False,
-                          sample_name=sample_name)
+        res = design_fall(robot, scen, folder / "search", seeds=seeds, budget=budget, resume=False, **search)
         e90 = [evaluations_to_fraction(r.history, 0.9) for r in res.runs.values()]
         runs = {n: r.evaluations for n, r in res.runs.items()}
     else:
@@ -86,7 +118,7 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
     wall = time.perf_counter() - t0 if earlier is None else earlier["search_s"]
     if earlier is None:  # the goal's price: the same search without it
         design_fall(robot, scen, folder / "search_free", seeds=seeds, budget=budget, resume=False,
-                    sample_name=sample_name, penalties=NO_VALUABLE_GOAL)
+                    penalties=NO_VALUABLE_GOAL, **search)
     free = evaluate_named(robot, scen, load_sequence(folder / "search_free" / "best.json")).damage
     res = replace(res, best=load_sequence(folder / "search" / "best.json"))
     v = judge(robot, scen, res, starts)
@@ -98,7 +130,7 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
     s = v.spreads["designed"].ratio_unit_free
     row = {
         "robot": robot.name, "fall": direction, "human_seed": clip, "budget": budget,
-        "sample": earlier.get("sample", DEFAULT_SAMPLE) if earlier else sample_name, "search_s": wall,
+        "sample": settings["sample"], "settings": settings, "search_s": wall,
         "winner": res.winner, "refined": res.refined, "cost_parts": res.cost_parts, "start_costs": res.start_costs,
         "evaluations": runs, "evaluations_to_90_percent": e90,
         "head_f": h.objective, "head_f_star": h.objective_unit_free, "low_f": d.objective,
@@ -148,7 +180,8 @@ def markdown(rows: list[dict]) -> str:
             f"{r['low_first_contact']} {r['low_impact_speed']:.2f} m/s | "
             f"{_pct(m['peak_floor_force']['reduction_percent'])} | {_pct(m['peak_joint_torque']['reduction_percent'])} "
             f"| {_pct(m['valuable_hits']['reduction_percent'])} | {r['winner']}{'' if r['refined'] else ' (as is)'} | "
-            f"{r['search_s']:.0f} s | {r['free_f_star']:.4f} ({', '.join(r['free_valuable']) or 'none'}) | "
+            f"{r['search_s']:.0f} s{f' ({n})' if (n := settings_note(r)) else ''} | "
+            f"{r['free_f_star']:.4f} ({', '.join(r['free_valuable']) or 'none'}) | "
             f"{_pct(100.0 * (r['goal_price'] - 1.0))} |")
     lines += ["", "Ratios are f*(no reaction) / f* (above 1: less damage than not reacting), f* the unit-free "
               "objective; the goal is a median of at least 2 and a minimum of at least 1.5 over the uncertainty set "
@@ -158,7 +191,10 @@ def markdown(rows: list[dict]) -> str:
               "The goal's price: f* of the design made with the valuable-part goal against f* of the same "
               "search made without it (nominal fall; positive: keeping the valuable parts off the floor costs "
               "that much more damage elsewhere). Search: the time of the search with the goal (the strategy starts "
-              "and a human fall, the budget's candidates, 2 cores).", ""]
+              "and a human fall, the budget's candidates, 2 cores), with `retarget optimize`'s defaults (the "
+              f"{DEFAULTS['sample']} sample, {DEFAULTS['parameterization']} x {DEFAULTS['keyframes']} keyframes) "
+              "unless it names other settings: those measured better over the set on that fall (docs/sample.md; "
+              "`SETTINGS` in examples/case_study.py).", ""]
     for r in rows:
         if r["warnings"]:
             lines.append(f"- **{r['robot']} {r['fall']}**: " + "; ".join(f"**{w}**" for w in r["warnings"]))
@@ -175,11 +211,17 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def ordered(rows: dict[tuple[str, str], dict]) -> list[dict]:
+    """The rows by robot (NAO first) and direction (front, back, left, right)."""
+    order = ("front", "back", "left", "right")
+    return [rows[k] for k in sorted(rows, key=lambda k: (k[0] != "nao", k[0], order.index(k[1])))]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--budget", type=int, default=300)
-    ap.add_argument("--sample", choices=list(SAMPLES), default=DEFAULT_SAMPLE,
-                    help="the variants each search scores its candidates on (retarget.sim.uncertainty.SAMPLES)")
+    ap.add_argument("--defaults", action="store_true",
+                    help="search every fall with retarget optimize's defaults (not the falls' own SETTINGS)")
     ap.add_argument("--robots", default="nao,h1")
     ap.add_argument("--directions", default="front,back,left,right")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "case_study")
@@ -187,19 +229,22 @@ def main() -> None:
     ap.add_argument("--rejudge", action="store_true",
                     help="keep the searches already made (docs/case_study/*/*/search/) and judge their best.json again")
     args = ap.parse_args()
-    earlier = {(r["robot"], r["fall"]): r for r in json.loads((args.out / "summary.json").read_text())["rows"]} \
-        if args.rejudge else {}
-    rows = []
+    summary = args.out / "summary.json"
+    saved = {(r["robot"], r["fall"]): r for r in json.loads(summary.read_text())["rows"]} if summary.is_file() else {}
+    rows = dict(saved)  # the falls not run this time keep their rows
     for name in args.robots.split(","):
         for direction in args.directions.split(","):
-            rows.append(study(name, direction, args.budget, args.out, earlier.get((name, direction)), args.sample))
-            write_json_atomic(args.out / "summary.json", {"rows": rows})  # partial results are kept
+            key = (name, direction)
+            rows[key] = study(name, direction, args.budget, args.out, saved.get(key) if args.rejudge else None,
+                              None if args.defaults else SETTINGS.get(key))
+            write_json_atomic(summary, {"rows": ordered(rows)})  # partial results are kept
+    rows = ordered(rows)
     for p in args.out.glob("*/*/search*/start_*/history.jsonl"):  # keep the results, drop the bulky histories
         p.unlink()
     md = markdown(rows)
     write_text_atomic(args.out / "summary.md", md)
     params = {k: str(v) for k, v in vars(args).items()}
-    write_json_atomic(args.out / "summary.json", {"rows": rows, "provenance": provenance(None, **params)})
+    write_json_atomic(summary, {"rows": rows, "provenance": provenance(None, **params)})
     if args.readme.is_file():
         text = args.readme.read_text()
         start, end = "<!-- case-study:start -->", "<!-- case-study:end -->"

@@ -43,3 +43,20 @@ def test_the_summary_reproduces(path):
     assert d.objective_unit_free == pytest.approx(row["low_f_star"], rel=1e-9)
     assert h.objective_unit_free == pytest.approx(row["head_f_star"], rel=1e-9)
     assert np.isfinite(row["spread"]["median"])
+
+
+def test_each_design_was_searched_with_the_settings_its_row_names():
+    """A row's search settings (the defaults, or the fall's own from examples/case_study.py's SETTINGS) are the ones
+    its saved search ran with, so the table names how each design was made."""
+    import sys
+
+    sys.path.insert(0, str(DOCS.parents[1] / "examples"))
+    from case_study import DEFAULTS, SETTINGS, row_settings
+
+    for row in json.loads((DOCS / "summary.json").read_text())["rows"]:
+        key = (row["robot"], row["fall"])
+        expected = {**DEFAULTS, **SETTINGS.get(key, {})}
+        assert row_settings(row) == expected, key
+        search = json.loads((DOCS / row["robot"] / row["fall"] / "search" / "search.json").read_text())
+        assert (search["sample"], search["parameterization"], search.get("n_keyframes", 4)) == (
+            expected["sample"], expected["parameterization"], expected["keyframes"]), key
