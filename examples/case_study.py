@@ -230,8 +230,14 @@ def main() -> None:
                     help="keep the searches already made (docs/case_study/*/*/search/) and judge their best.json again")
     args = ap.parse_args()
     summary = args.out / "summary.json"
-    saved = {(r["robot"], r["fall"]): r for r in json.loads(summary.read_text())["rows"]} if summary.is_file() else {}
+    before = json.loads(summary.read_text()) if summary.is_file() else {"rows": []}
+    saved = {(r["robot"], r["fall"]): r for r in before["rows"]}
     rows = dict(saved)  # the falls not run this time keep their rows
+    params = {k: str(v) for k, v in vars(args).items()}
+    earlier_params = before.get("provenance", {}).get("parameters", {})
+    # every invocation that wrote the file, with its versions: the rows kept come from earlier ones
+    runs = [*earlier_params.get("runs", [earlier_params] if earlier_params else []),
+            {**params, "versions": provenance(None)["versions"]}]
     for name in args.robots.split(","):
         for direction in args.directions.split(","):
             key = (name, direction)
@@ -243,8 +249,7 @@ def main() -> None:
         p.unlink()
     md = markdown(rows)
     write_text_atomic(args.out / "summary.md", md)
-    params = {k: str(v) for k, v in vars(args).items()}
-    write_json_atomic(summary, {"rows": rows, "provenance": provenance(None, **params)})
+    write_json_atomic(summary, {"rows": rows, "provenance": provenance(None, runs=runs)})
     if args.readme.is_file():
         text = args.readme.read_text()
         start, end = "<!-- case-study:start -->", "<!-- case-study:end -->"
