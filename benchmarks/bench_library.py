@@ -79,6 +79,7 @@ def kept_rows(page: Path, robots: list[str]) -> list[str]:
 
 
 def row_robot(row: str) -> str:
+    """The robot named in a table row's first cell."""
     return row.split("|")[1].strip()
 
 
