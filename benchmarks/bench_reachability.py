@@ -40,9 +40,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "examples"))
 
 from bench_parameterization import after_fix, before_fix  # noqa: E402  (benchmarks/ is on the path)
-from case_study import GOAL_MEDIAN, GOAL_MIN, human_seed  # noqa: E402
+from case_study import human_seed  # noqa: E402
 
 from retarget.damage.evaluate import evaluate_named  # noqa: E402
+from retarget.damage.objective import GOAL_MEDIAN_RATIO, GOAL_MIN_RATIO  # noqa: E402
 from retarget.damage.spread import spread  # noqa: E402
 from retarget.design.optimizer import Penalties, evaluations_to_fraction  # noqa: E402
 from retarget.design.search import SEARCH_TIMESTEP, design_fall, search_scenarios  # noqa: E402
@@ -251,16 +252,16 @@ def markdown(rows: list[dict], case: dict) -> str:
               "Per variant tried, the best ratio of any fall at hand in that push (the case-study designs and every "
               "tuned fall of the robot, in whichever of their variants is the same push); the lowest of them bounds "
               f"the minimum over the set one design can reach, as far as this search finds falls (a search's bound, "
-              f"not a proof; the goal: {GOAL_MIN:g}). 'Nominal' is the best found for the nominal fall (the goal's "
-              f"median: {GOAL_MEDIAN:g}).", "",
+              f"not a proof; the goal: {GOAL_MIN_RATIO:g}). 'Nominal' is the best found for the nominal fall (the "
+              f"goal's median: {GOAL_MEDIAN_RATIO:g}).", "",
               "| robot | fall | case study min / median | best found per variant tried | bound on the minimum | "
-              f"minimum ≥ {GOAL_MIN:g} | nominal, best found |", "|---|---|---|---|---|---|---|"]
+              f"minimum ≥ {GOAL_MIN_RATIO:g} | nominal, best found |", "|---|---|---|---|---|---|---|"]
     for key, best in best_found(rows, case).items():
         sp = case[key]["spread"] if key in case else {"min": None, "median": None}
         low = min(best, key=best.get)
         lines.append(f"| {key[0]} | {key[1]} | {_f(sp['min'])} / {_f(sp['median'])} | "
                      + ", ".join(f"{lab} {r:.2f}" for lab, r in best.items()) + f" | {best[low]:.2f} ({low}) | "
-                     f"{'**no fall found reaches it**' if best[low] < GOAL_MIN else 'not excluded'} | "
+                     f"{'**no fall found reaches it**' if best[low] < GOAL_MIN_RATIO else 'not excluded'} | "
                      f"{_f(best.get('nominal'))} |")
     return "\n".join(lines) + "\n"
 

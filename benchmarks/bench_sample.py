@@ -1,7 +1,8 @@
 """Benchmark: which sample of the uncertainty set the design search should score its candidates on. The fast sample
 (nominal, weaker and stronger push, lower friction: the default) against the broad one (also the turned pushes, the
 other floor and the damping: `retarget.sim.uncertainty.SAMPLES`), at the same budget, starts and seed; and a
-candidate's cost over the sample as its mean (the default) or its worst variant (`--aggregates mean,max`).
+candidate's cost over the sample as its mean (the default), its worst variant or the goal's margin (the larger of
+the median against a ratio of 2 and the worst against 1.5: `--aggregates mean,max,goal`).
 
 For each robot and direction: `design_fall` from the strategy seeds with each sample, then the design scored over
 the whole uncertainty set at the default time step (`retarget.damage.spread`): the ratio f*(no reaction) / f* at
@@ -24,6 +25,7 @@ from pathlib import Path
 from bench_parameterization import stale_mark, stale_notes  # benchmarks/ is on the path as a script
 
 from retarget.damage.spread import spreads
+from retarget.design.optimizer import AGGREGATES, goal_margin
 from retarget.design.search import (
     DEFAULT_CONFIRM,
     DEFAULT_SEARCH_PARAMETERIZATION,
@@ -82,12 +84,14 @@ def row_key(row: dict) -> tuple:
 
 def table(rows: list[dict]) -> str:
     lines = ["| robot | fall | sample (variants scored) | cost over the sample | parameterisation (seed, where not 1) "
-             "| ratio over the set: min (where) / median / max | winning start | search (2 cores) |",
-             "|" + "---|" * 8]
+             "| ratio over the set: min (where) / median / max | goal's margin (1 or less: met) | winning start "
+             "| search (2 cores) |",
+             "|" + "---|" * 9]
     for r in rows:
         lines.append(f"| {r['robot']}{stale_mark(r)} | {r['direction']} | {r['sample']} ({r['variants_scored']}) | "
-                     f"{'worst variant' if r['aggregate'] == 'max' else 'mean'} | {searched(r)} | {r['min']:.2f} "
-                     f"({r['worst']}) / **{r['median']:.2f}** / {r['max']:.2f} | {r['winner']} | {r['wall_s']:.0f} s |")
+                     f"{AGGREGATES[r['aggregate']]} | {searched(r)} | {r['min']:.2f} "
+                     f"({r['worst']}) / **{r['median']:.2f}** / {r['max']:.2f} | "
+                     f"{goal_margin(list(r['ratios'].values())):.2f} | {r['winner']} | {r['wall_s']:.0f} s |")
     return "\n".join(lines) + "\n"
 
 
@@ -96,18 +100,19 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=300)
     ap.add_argument("--cases", default="nao:right,h1:right")
     ap.add_argument("--samples", default=",".join(SAMPLES), help="the samples compared (default: every one)")
-    ap.add_argument("--aggregates", default="mean", help="mean, max or both (a candidate's cost over the sample)")
+    ap.add_argument("--aggregates", default="mean",
+                    help=f"a candidate's cost over the sample, one or more of {', '.join(AGGREGATES)}")
     ap.add_argument("--parameterization", default=DEFAULT_SEARCH_PARAMETERIZATION,
                     help=f"the search's parameterisation: {', '.join(SEARCH_PARAMETERIZATIONS)}")
     ap.add_argument("--keyframes", type=int, default=4, help="keyframes of the design (default 4)")
     ap.add_argument("--seed", type=int, default=1, help="the search's seed (default 1)")
     args = ap.parse_args()
     samples = args.samples.split(",")
-    unknown = (sorted(set(samples) - set(SAMPLES)) + sorted(set(args.aggregates.split(",")) - {"mean", "max"})
+    unknown = (sorted(set(samples) - set(SAMPLES)) + sorted(set(args.aggregates.split(",")) - set(AGGREGATES))
                + sorted({args.parameterization} - set(SEARCH_PARAMETERIZATIONS)))
     if unknown:
         raise SystemExit(f"unknown sample, aggregate or parameterization: {', '.join(unknown)} (samples: "
-                         f"{', '.join(SAMPLES)}; aggregates: mean, max; parameterizations: "
+                         f"{', '.join(SAMPLES)}; aggregates: {', '.join(AGGREGATES)}; parameterizations: "
                          f"{', '.join(SEARCH_PARAMETERIZATIONS)})")
     rows = json.loads(ROWS.read_text()) if ROWS.is_file() else []
     for case in args.cases.split(","):
@@ -118,7 +123,7 @@ def main() -> None:
         fresh = {row_key(r) for r in new}
         rows = [r for r in rows if row_key(r) not in fresh] + new
         rows.sort(key=lambda r: (r["budget"], r["robot"], CASE_ORDER.index(r["direction"]), searched(r),
-                                 list(SAMPLES).index(r["sample"]), r["aggregate"] == "max"))
+                                 list(SAMPLES).index(r["sample"]), list(AGGREGATES).index(r["aggregate"])))
         write_json_atomic(ROWS, rows)  # partial results are kept
     prov = provenance(None, cases=args.cases, budget=args.budget, samples=samples, aggregates=args.aggregates,
                       parameterization=args.parameterization, keyframes=args.keyframes, seed=args.seed)

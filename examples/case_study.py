@@ -13,7 +13,8 @@ design made with the goal. Writes docs/case_study/ (summary.md, summary.json, a 
 and the README's case-study section.
 
 Every fall is searched with `retarget optimize`'s defaults except those in `SETTINGS`: the falls where other search
-settings measured better over the set (docs/sample.md); each row records its settings and the table names them. A run
+settings measured closer to the goal over the set (a lower goal's margin in docs/sample.md); each row records its
+settings and the table names them. A run
 of some falls (`--robots`, `--directions`) replaces their rows and keeps the others'.
 
     python examples/case_study.py [--budget 300] [--robots nao,h1] [--directions front,back,left,right]
@@ -29,7 +30,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from retarget.damage.evaluate import evaluate_named
-from retarget.design.optimizer import evaluations_to_fraction
+from retarget.damage.objective import GOAL_MEDIAN_RATIO, GOAL_MIN_RATIO
+from retarget.design.optimizer import AGGREGATES, evaluations_to_fraction, goal_margin
 from retarget.design.search import (
     DEFAULT_SEARCH_PARAMETERIZATION,
     NO_VALUABLE_GOAL,
@@ -50,12 +52,16 @@ from retarget.sim.uncertainty import DEFAULT_SAMPLE
 ROOT = Path(__file__).resolve().parents[1]
 LAFAN_BACK = ROOT.parent / "shared" / "data" / "bvh" / "lafan1_pushAndFall1_subject1.bvh"
 SAFEFALL = {"peak_floor_force": -68.3, "peak_joint_torque": -78.4, "valuable_hits": -99.3}  # % vs unprotected
-GOAL_MEDIAN, GOAL_MIN = 2.0, 1.5
-DEFAULTS = {"sample": DEFAULT_SAMPLE, "parameterization": DEFAULT_SEARCH_PARAMETERIZATION, "keyframes": 4}
-# the falls searched with other settings than the defaults, each as measured best over the set in docs/sample.md
-# (benchmarks/bench_sample.py: the NAO's left fall, fast sample and portfolio 0.97 / 1.89 / 2.74; broad sample and
-# every joint's angle over two keyframes 1.77 / 2.31 / 3.33)
-SETTINGS = {("nao", "left"): {"sample": "broad", "parameterization": "joints", "keyframes": 2}}
+DEFAULTS = {"sample": DEFAULT_SAMPLE, "parameterization": DEFAULT_SEARCH_PARAMETERIZATION, "keyframes": 4,
+            "aggregate": "mean"}
+# the falls searched with other settings than the defaults: on each, the settings of docs/sample.md's row with the
+# lowest goal's margin over the set where it is lower than the defaults' (benchmarks/bench_sample.py; the margin
+# with the defaults -> with these: NAO front 1.29 -> 1.04, NAO left 1.54 -> 0.86, H1 left 1.65 -> 1.63, H1 right
+# 2.15 -> 1.58)
+SETTINGS = {("nao", "front"): {"sample": "broad", "parameterization": "joints", "keyframes": 2, "aggregate": "goal"},
+            ("nao", "left"): {"sample": "broad", "parameterization": "joints", "keyframes": 2},
+            ("h1", "left"): {"sample": "broad"},
+            ("h1", "right"): {"sample": "broad", "aggregate": "goal"}}
 
 
 def human_seed(robot, direction: str):
@@ -83,21 +89,24 @@ def row_settings(row: dict) -> dict:
 def settings_note(row: dict) -> str:
     """The row's search settings where they differ from the defaults ('' where it used them)."""
     s = row_settings(row)
-    parts = ([f"{s['sample']} sample"] if s["sample"] != DEFAULTS["sample"] else []) + (
-        [f"{s['parameterization']} x {s['keyframes']} keyframes"]
-        if (s["parameterization"], s["keyframes"]) != (DEFAULTS["parameterization"], DEFAULTS["keyframes"]) else [])
+    differs = {k for k in DEFAULTS if s[k] != DEFAULTS[k]}
+    parts = [f"{s['sample']} sample"] if "sample" in differs else []
+    if differs & {"parameterization", "keyframes"}:
+        parts.append(f"{s['parameterization']} x {s['keyframes']} keyframes")
+    if "aggregate" in differs:
+        parts.append(f"cost: {AGGREGATES[s['aggregate']]}")
     return ", ".join(parts)
 
 
 def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict | None = None,
           settings: dict | None = None) -> dict:
-    """One robot and direction: search with `settings` (sample, parameterization, keyframes; `DEFAULTS` where
+    """One robot and direction: search with `settings` (sample, parameterization, keyframes, aggregate; `DEFAULTS` where
     None) or, with `earlier`, take the row of a search already made, whose best.json is judged again (with its
     settings); then judge the design as saved: the file is the result, so scoring it again gives these figures
     exactly."""
     settings = row_settings(earlier) if earlier else {**DEFAULTS, **(settings or {})}
     search = {"sample_name": settings["sample"], "parameterization": settings["parameterization"],
-              "n_keyframes": settings["keyframes"]}
+              "n_keyframes": settings["keyframes"], "aggregate": settings["aggregate"]}
     robot = load_robot(robot_name)
     scen = scenario(f"push-{direction}")
     seq, clip = human_seed(robot, direction)
@@ -148,7 +157,7 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
         "measures": {k: {"no_reaction": h.measures.get(k), "design": d.measures.get(k),
                          "reduction_percent": reduction(h.measures.get(k), d.measures.get(k)),
                          "safefall_percent": SAFEFALL.get(k)} for k in SAFEFALL},
-        "goal_met": bool(s.median is not None and s.median >= GOAL_MEDIAN and s.min >= GOAL_MIN
+        "goal_met": bool(s.median is not None and s.median >= GOAL_MEDIAN_RATIO and s.min >= GOAL_MIN_RATIO
                          and not d.valuable_contacts),
         "warnings": v.warnings,
     }
@@ -164,7 +173,7 @@ def _pct(x: float | None) -> str:
 
 def markdown(rows: list[dict]) -> str:
     lines = ["| robot | fall | f* no reaction → design | ratio (nominal) | "
-             "ratio over the set min (where) / median / max | goal met | "
+             "ratio over the set min (where) / median / max | goal met (margin) | "
              "head or torso computer on the floor (design) | first contact, speed: no reaction → design | "
              "peak contact force | peak joint torque | valuable-part hits | winning start | search | "
              "without the goal: f* (valuable parts on the floor) | the goal's price in f* |",
@@ -175,7 +184,7 @@ def markdown(rows: list[dict]) -> str:
         lines.append(
             f"| {r['robot']} | {r['fall']} | {r['head_f_star']:.4f} → {r['low_f_star']:.4f} | **{r['ratio']:.2f}** | "
             f"{s['min']:.2f}{f' ({w})' if (w := s.get('worst')) else ''} / **{s['median']:.2f}** / {s['max']:.2f} | "
-            f"{'yes' if r['goal_met'] else '**no**'} | "
+            f"{'yes' if r['goal_met'] else '**no**'} ({goal_margin(list(s['variants'].values())):.2f}) | "
             f"{', '.join(r['low_valuable']) or 'none'} | {r['head_first_contact']} {r['head_impact_speed']:.2f} → "
             f"{r['low_first_contact']} {r['low_impact_speed']:.2f} m/s | "
             f"{_pct(m['peak_floor_force']['reduction_percent'])} | {_pct(m['peak_joint_torque']['reduction_percent'])} "
@@ -193,8 +202,9 @@ def markdown(rows: list[dict]) -> str:
               "that much more damage elsewhere). Search: the time of the search with the goal (the strategy starts "
               "and a human fall, the budget's candidates, 2 cores), with `retarget optimize`'s defaults (the "
               f"{DEFAULTS['sample']} sample, {DEFAULTS['parameterization']} x {DEFAULTS['keyframes']} keyframes) "
-              "unless it names other settings: those measured better over the set on that fall (docs/sample.md; "
-              "`SETTINGS` in examples/case_study.py).", ""]
+              "unless it names other settings: those measured closer to the goal over the set on that fall "
+              "(docs/sample.md; `SETTINGS` in examples/case_study.py). The goal's margin: max(2 / median, 1.5 / min) "
+              "over the set, 1 or less where the median and the minimum meet the goal.", ""]
     for r in rows:
         if r["warnings"]:
             lines.append(f"- **{r['robot']} {r['fall']}**: " + "; ".join(f"**{w}**" for w in r["warnings"]))

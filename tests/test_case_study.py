@@ -58,5 +58,5 @@ def test_each_design_was_searched_with_the_settings_its_row_names():
         expected = {**DEFAULTS, **SETTINGS.get(key, {})}
         assert row_settings(row) == expected, key
         search = json.loads((DOCS / row["robot"] / row["fall"] / "search" / "search.json").read_text())
-        assert (search["sample"], search["parameterization"], search.get("n_keyframes", 4)) == (
-            expected["sample"], expected["parameterization"], expected["keyframes"]), key
+        assert (search["sample"], search["parameterization"], search.get("n_keyframes", 4), search["aggregate"]) == (
+            expected["sample"], expected["parameterization"], expected["keyframes"], expected["aggregate"]), key

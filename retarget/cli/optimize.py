@@ -46,9 +46,10 @@ from retarget.cli.group import cli
               help="The variants of the uncertainty set every candidate is scored on: fast (nominal, weaker and "
                    "stronger push, lower friction) or broad (also the turned pushes, the other floor and the damping: "
                    "a design more robust over the set, in 2.25 times the time; benchmarks/bench_sample.py).")
-@click.option("--aggregate", type=click.Choice(["mean", "max"]), default="mean", show_default=True,
-              help="A candidate's cost over the sample: the mean, or its worst variant (max: a higher minimum over "
-                   "the set at the price of the median; docs/reachability/summary.md).")
+@click.option("--aggregate", type=click.Choice(["mean", "max", "goal"]), default="mean", show_default=True,
+              help="A candidate's cost over the sample: the mean, its worst variant (max: a higher minimum over "
+                   "the set at the price of the median; docs/sample.md), or the goal's margin (goal: the larger of "
+                   "the median against a ratio of 2 and the worst against 1.5).")
 @click.option("--seed", type=int, default=1, show_default=True, help="Random seed (same seed, same result).")
 @click.option("--spread/--no-spread", "with_spread", default=True, show_default=True,
               help="Score the result over the uncertainty set (min / median / max).")
@@ -97,9 +98,11 @@ def design_and_report(robot, scen, output, *, seeds, strategies, budget, n_start
     (default output/report); `parameterization` None: the search's default; `valuable_goal` False: the cost
     without the valuable-part terms (`retarget.design.search.NO_VALUABLE_GOAL`); `sample_name` None: the default
     sample of the uncertainty set (`retarget.sim.uncertainty.SAMPLES`); `shown_starts`: starts reported beside the
-    winning one; `aggregate`: a candidate's cost over the sample, its mean or its worst (max)."""
+    winning one; `aggregate`: a candidate's cost over the sample, its mean, its worst (max) or the goal's margin
+    (goal)."""
     from tqdm import tqdm
 
+    from retarget.design.optimizer import AGGREGATES
     from retarget.design.search import DEFAULT_PENALTIES, DEFAULT_SEARCH_PARAMETERIZATION, NO_VALUABLE_GOAL, design_fall
     from retarget.design.strategies import strategy_seeds
     from retarget.design.verdict import judge
@@ -114,7 +117,7 @@ def design_and_report(robot, scen, output, *, seeds, strategies, budget, n_start
     starts.update(seeds)
     click.echo(f"designing a {scen.name} fall on {robot.name} from {len(starts)} start(s) ({', '.join(starts)}), "
                f"budget {budget} evaluations, seed {seed}, parameterization {parameterization}, sample {sample_name}"
-               + ("" if aggregate == "mean" else " (cost: its worst variant)")
+               + ("" if aggregate == "mean" else f" (cost: its {AGGREGATES[aggregate]})")
                + ("" if valuable_goal else ", without the valuable-part goal"))
     with tqdm(total=budget, unit="eval", disable=None) as bar:
         def progress(n, best):

@@ -16,7 +16,7 @@ fractions: each valuable part touching the ground (a goal: the report shows its 
 valuable part comes within a margin of the floor, joints leaving their ranges, an impact speed over the robot's
 limit, impulses over their thresholds, and any registered damage measure that declares a penalty. A candidate whose
 simulation diverged or where the robot did not fall costs `FAIL_COST`. Over several scenarios the cost is their
-mean (default) or worst case.
+mean (default), worst case, or the goal's margin (`aggregate_costs`).
 
 Runs are reproducible (fixed seed) and show progress. Every evaluation is appended to `history.jsonl` (flushed and
 fsynced); `checkpoint.json` holds the run's parameters only: the CMA-ES state is rebuilt on resume by replaying the
@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from retarget.damage.measures import penalties as measure_penalties
-from retarget.damage.objective import objective, unit_free_objective
+from retarget.damage.objective import GOAL_MEDIAN_RATIO, GOAL_MIN_RATIO, objective, unit_free_objective
 from retarget.damage.report import DamageReport
 from retarget.damage.score import score
 from retarget.design.strategies import strategy_basis
@@ -54,6 +54,28 @@ if TYPE_CHECKING:
 
 FAIL_COST = 1e3
 CHECKPOINT_FORMAT = "retarget-optimize/2"
+AGGREGATES = {"mean": "mean", "max": "worst variant", "goal": "goal's margin"}  # a candidate's cost over a sample
+
+
+def aggregate_costs(costs: list[float], how: str) -> float:
+    """A candidate's cost over the scenarios of a sample from its costs in each (unit-free, about 1 / its ratio to
+    no reaction there): their mean ("mean"), their worst ("max"), or the goal's margin ("goal"): the larger of
+    the median cost over 1 / `GOAL_MEDIAN_RATIO` and the worst over 1 / `GOAL_MIN_RATIO`, so 1 or less where the
+    goal holds on the sample and the search works on whichever of the two is short."""
+    if how == "mean":
+        return float(np.mean(costs))
+    if how == "max":
+        return float(np.max(costs))
+    if how == "goal":
+        return float(max(np.median(costs) * GOAL_MEDIAN_RATIO, np.max(costs) * GOAL_MIN_RATIO))
+    raise RetargetError(f"unknown aggregate {how!r}", fix=f"use one of {', '.join(AGGREGATES)}")
+
+
+def goal_margin(ratios: list[float]) -> float:
+    """A design's margin to the goal over variants from its ratios to no reaction in each: the goal's margin
+    (`aggregate_costs`) of their inverses, so max(`GOAL_MEDIAN_RATIO` / median, `GOAL_MIN_RATIO` / min) over an
+    odd count (the uncertainty set's 13); 1 or less where the goal is met, and the lower the closer."""
+    return aggregate_costs([1.0 / r for r in ratios], "goal")
 
 
 @dataclass(frozen=True)
@@ -219,8 +241,8 @@ class Evaluator:
     backend: Backend | None = None  # where the candidates are rolled out and scored; None: here (`score_here`)
 
     def __post_init__(self) -> None:
-        if self.aggregate not in ("mean", "max"):
-            raise RetargetError(f"unknown aggregate {self.aggregate!r}", fix="use mean or max")
+        if self.aggregate not in AGGREGATES:
+            raise RetargetError(f"unknown aggregate {self.aggregate!r}", fix=f"use one of {', '.join(AGGREGATES)}")
         self.scenarios = [replace(s, reaction="sequence") for s in self.scenarios]
         self.pre = [run_to_trigger(self.robot, s) for s in self.scenarios]
         for s, p in zip(self.scenarios, self.pre):
@@ -245,7 +267,7 @@ class Evaluator:
         out = []
         for i in range(len(seqs)):
             costs = [per[s][i][0] for s in range(len(self.scenarios))]
-            agg = float(np.mean(costs) if self.aggregate == "mean" else np.max(costs))
+            agg = aggregate_costs(costs, self.aggregate)
             out.append((agg, [dict(per[s][i][1], cost=per[s][i][0], scenario=self.scenarios[s].name)
                               for s in range(len(self.scenarios))]))
         return out

@@ -44,7 +44,7 @@ class SearchResult:
     """The best fall found (`best`, with its cost at the judged step where the candidates were ranked again there,
     else at the search's), which start it came from (`winner`), every start's cost at the search's step, the CMA-ES
     runs (start name -> result), and the best's cost parts averaged over the scenarios (also where the cost is the
-    worst scenario's: `aggregate` "max")."""
+    worst scenario's or the goal's margin: `aggregate` "max" or "goal")."""
 
     best: FallSequence
     best_cost: float
@@ -96,9 +96,10 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
                 aggregate: str = "mean", confirm: int = DEFAULT_CONFIRM) -> SearchResult:
     """Design a fall for `robot` in `scen` (module doc): `budget` candidate evaluations in all, starts included.
     `scenarios`: score the candidates on these instead of the sample `sample_name` of `scen`'s set (e.g. one variant
-    alone, for a design tuned to it). `aggregate`: a candidate's cost is the mean of its costs in the scenarios, or
-    with "max" the worst of them. `confirm`: how many of each run's best candidates are ranked again, with the
-    starts, at `scen`'s own time step and span (0: the search's ranking stands; module doc). Writes out/best.json,
+    alone, for a design tuned to it). `aggregate`: a candidate's cost over the scenarios, the mean of its costs,
+    with "max" the worst of them, with "goal" the goal's margin (`retarget.design.optimizer.aggregate_costs`).
+    `confirm`: how many of each run's best candidates are ranked again, with the starts, at `scen`'s own time step
+    and span (0: the search's ranking stands; module doc). Writes out/best.json,
     out/search.json (with every confirmed candidate's two costs) and one folder per CMA-ES run (out/start_<name>/)."""
     out = Path(out)
     starts: dict[str, FallSequence] = {}

@@ -48,7 +48,7 @@ from pathlib import Path
 from typing import Any
 
 from retarget.design.backends import Backend, Scored
-from retarget.design.optimizer import PARAMETERIZATIONS, Evaluator, optimize, read_history
+from retarget.design.optimizer import AGGREGATES, PARAMETERIZATIONS, Evaluator, optimize, read_history
 from retarget.design.strategies import STRATEGIES, strategy_seeds
 from retarget.errors import RetargetError
 from retarget.io import write_json_atomic, write_text_atomic
@@ -274,8 +274,8 @@ def _scenario_sets(data: dict, file: Path) -> list[ScenarioSet]:
 def _setting(key: str, value: Any, file: Path, where: str) -> Any:
     """One optimizer option, checked here rather than by every cell."""
     value = _typed(value, SETTING_KEYS[key], file, where)
-    if key == "aggregate" and value not in ("mean", "max"):
-        raise _fail(f"unknown aggregate {value!r}", file, where, fix="use mean or max")
+    if key == "aggregate" and value not in AGGREGATES:
+        raise _fail(f"unknown aggregate {value!r}", file, where, fix=f"use one of {', '.join(AGGREGATES)}")
     if key == "parameterization" and value not in PARAMETERIZATIONS:
         raise _fail(f"unknown parameterization {value!r}", file, where,
                     fix=f"use one of {', '.join(PARAMETERIZATIONS)}")

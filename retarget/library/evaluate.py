@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from retarget.damage.objective import GOAL_MEDIAN_RATIO, GOAL_MIN_RATIO
 from retarget.damage.score import score
 from retarget.errors import warn
 from retarget.library.closed_loop import simulate_library
@@ -32,7 +33,6 @@ from retarget.sim.rollout import run_to_trigger, simulate_jobs
 from retarget.sim.scenarios import Scenario, scenario
 
 STRENGTHS = (0.7, 1.0, 1.3)  # push speed multiples
-GOAL_MIN_RATIO, GOAL_MEDIAN_RATIO = 1.5, 2.0
 
 
 @dataclass(frozen=True)

@@ -9,8 +9,9 @@ import io
 from pathlib import Path
 from statistics import median
 
+from retarget.damage.objective import GOAL_MIN_RATIO
 from retarget.io import read_json, write_bytes_atomic, write_json_atomic, write_text_atomic
-from retarget.library.evaluate import GOAL_MIN_RATIO, Case, Evaluation, summarize
+from retarget.library.evaluate import Case, Evaluation, summarize
 
 MODES = {"pick": "picking one fall", "interpolate": "interpolating between the falls around the direction"}
 
