@@ -11,7 +11,9 @@ written to docs/sample.md; the rows are kept in docs/sample.json, so a run of so
 theirs. Run `python benchmarks/bench_sample.py [--budget 300] [--cases nao:right,h1:right] [--samples fast,broad]
 [--aggregates mean] [--parameterization portfolio] [--keyframes 4] [--seed 1]` (the search's parameterisation, as in
 docs/parameterization.md, whose table gives the nominal ratio only; the search's seed: another seed, another search of
-the same settings, shows the run-to-run spread).
+the same settings, shows the run-to-run spread). `--candidates K` also scores the search's candidates over the whole
+set (every start and each CMA-ES run's K cheapest) and names the one with the lowest goal's margin there: the
+limit of ranking on a larger sample, which says whether the pick or the candidates fall short of the goal.
 """
 
 from __future__ import annotations
@@ -30,8 +32,10 @@ from retarget.design.search import (
     DEFAULT_CONFIRM,
     DEFAULT_SEARCH_PARAMETERIZATION,
     SEARCH_PARAMETERIZATIONS,
+    SearchResult,
     design_fall,
 )
+from retarget.design.strategies import strategy_seeds
 from retarget.io import provenance, write_json_atomic, write_text_atomic
 from retarget.robots.model import load_robot
 from retarget.sim.rollout import SETTLE_AFTER_SEQUENCE
@@ -43,8 +47,21 @@ DOC, ROWS = ROOT / "docs" / "sample.md", ROOT / "docs" / "sample.json"
 CASE_ORDER = ("front", "back", "left", "right")
 
 
+def whole_set_pick(robot, scen, res: SearchResult, k: int) -> dict:
+    """The search's candidates, every strategy start and each CMA-ES run's `k` cheapest (its own ranking), scored over
+    the whole uncertainty set: their count, and the label and goal's margin of the one with the lowest margin."""
+    falls = {f"start {n}": s for n, s in strategy_seeds(robot, scen.push.direction).items()}
+    for name, run in res.runs.items():
+        falls.update({f"{name} run #{i + 1}": s for i, (_, s) in enumerate(run.leaders(robot, k))})
+    margins = {lab: goal_margin([r for r in sp.variant_ratios().values() if r is not None])
+               for lab, sp in spreads(robot, scen, falls).items()}
+    best = min(margins, key=margins.get)
+    return {"scored": len(falls), "per_run": k, "best": best, "best_margin": margins[best], "margins": margins}
+
+
 def run_case(robot_name: str, direction: str, budget: int, samples: list[str], aggregate: str,
-             parameterization: str = DEFAULT_SEARCH_PARAMETERIZATION, keyframes: int = 4, seed: int = 1) -> list[dict]:
+             parameterization: str = DEFAULT_SEARCH_PARAMETERIZATION, keyframes: int = 4, seed: int = 1,
+             candidates: int = 0) -> list[dict]:
     robot = load_robot(robot_name)
     scen = scenario(f"push-{direction}")
     rows = []
@@ -63,6 +80,8 @@ def run_case(robot_name: str, direction: str, budget: int, samples: list[str], a
                "ratios": ratios, "winner": res.winner, "wall_s": wall, "settle_s": SETTLE_AFTER_SEQUENCE,
                "confirm": DEFAULT_CONFIRM, "parameterization": parameterization, "keyframes": keyframes,
                "seed": seed}
+        if candidates:
+            row["candidates"] = whole_set_pick(robot, scen, res, candidates)
         print(f"{robot_name} {direction:5s} {name:5s} {aggregate} {searched(row)}: ratio over the set min {r.min:.2f} "
               f"({row['worst']}), median {r.median:.2f}, max {r.max:.2f}; {res.winner}; {wall:.0f} s", flush=True)
         rows.append(row)
@@ -85,13 +104,15 @@ def row_key(row: dict) -> tuple:
 def table(rows: list[dict]) -> str:
     lines = ["| robot | fall | sample (variants scored) | cost over the sample | parameterisation (seed, where not 1) "
              "| ratio over the set: min (where) / median / max | goal's margin (1 or less: met) | winning start "
-             "| search (2 cores) |",
-             "|" + "---|" * 9]
+             "| search (2 cores) | its candidates over the set: lowest margin (which, of how many) |",
+             "|" + "---|" * 10]
     for r in rows:
         lines.append(f"| {r['robot']}{stale_mark(r)} | {r['direction']} | {r['sample']} ({r['variants_scored']}) | "
                      f"{AGGREGATES[r['aggregate']]} | {searched(r)} | {r['min']:.2f} "
                      f"({r['worst']}) / **{r['median']:.2f}** / {r['max']:.2f} | "
-                     f"{goal_margin(list(r['ratios'].values())):.2f} | {r['winner']} | {r['wall_s']:.0f} s |")
+                     f"{goal_margin(list(r['ratios'].values())):.2f} | {r['winner']} | {r['wall_s']:.0f} s | "
+                     + (f"{c['best_margin']:.2f} ({c['best']}, of {c['scored']}) |" if (c := r.get("candidates"))
+                        else "— |"))
     return "\n".join(lines) + "\n"
 
 
@@ -106,6 +127,8 @@ def main() -> None:
                     help=f"the search's parameterisation: {', '.join(SEARCH_PARAMETERIZATIONS)}")
     ap.add_argument("--keyframes", type=int, default=4, help="keyframes of the design (default 4)")
     ap.add_argument("--seed", type=int, default=1, help="the search's seed (default 1)")
+    ap.add_argument("--candidates", type=int, default=0,
+                    help="also score each CMA-ES run's K cheapest candidates and every start over the whole set")
     args = ap.parse_args()
     samples = args.samples.split(",")
     unknown = (sorted(set(samples) - set(SAMPLES)) + sorted(set(args.aggregates.split(",")) - set(AGGREGATES))
@@ -119,7 +142,7 @@ def main() -> None:
         robot, direction = case.split(":")
         new = [r for agg in args.aggregates.split(",")
                for r in run_case(robot, direction, args.budget, samples, agg, args.parameterization, args.keyframes,
-                                 args.seed)]
+                                 args.seed, args.candidates)]
         fresh = {row_key(r) for r in new}
         rows = [r for r in rows if row_key(r) not in fresh] + new
         rows.sort(key=lambda r: (r["budget"], r["robot"], CASE_ORDER.index(r["direction"]), searched(r),
