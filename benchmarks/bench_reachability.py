@@ -20,7 +20,7 @@ Writes docs/reachability/: summary.md, summary.json (kept after every search: an
 tuned fall (designs/<robot>_<fall>_<variant>_<candidates>c_<time step>.json, a `retarget-fall` file).
 
     python benchmarks/bench_reachability.py [--budget 1200] [--worst 1] [--robots nao,h1]
-        [--directions front,back,left,right] [--library-push DEG,STRENGTH,FLOOR ...] [--own-timestep]
+        [--directions front,back,left,right] [--library-push DEG,STRENGTH,FLOOR ...] [--own-timestep] [--hardest-only]
         [--rescore] [--out docs/reachability]
 """
 
@@ -63,11 +63,12 @@ F_ONLY = Penalties(valuable_touch=0.0, valuable_speed=0.0, clearance=0.0, joint_
 CASE_STUDY = ROOT / "docs" / "case_study" / "summary.json"
 
 
-def chosen_variants(row: dict, worst: int) -> list[str]:
-    """The `worst` variants where the case-study design's ratio is lowest, and the nominal one."""
+def chosen_variants(row: dict, worst: int, nominal: bool = True) -> list[str]:
+    """The `worst` variants where the case-study design's ratio is lowest, and the nominal one (unless not
+    `nominal`)."""
     ranked = sorted(row["spread"]["variants"].items(), key=lambda kv: kv[1])
     labels = [lab for lab, _ in ranked if lab != "nominal"][:worst]
-    return [*labels, "nominal"]
+    return [*labels, *(["nominal"] if nominal else [])]
 
 
 def design_file(out: Path, robot: str, direction: str, label: str, budget: int, timestep_ms: float) -> Path:
@@ -270,6 +271,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--budget", type=int, default=1200, help="candidates per tuned design (default 1200)")
     ap.add_argument("--worst", type=int, default=1, help="the case-study design's worst variants tried per fall")
+    ap.add_argument("--hardest-only", action="store_true",
+                    help="search only the hardest variants of the case-study falls, not their nominal one")
     ap.add_argument("--own-timestep", action="store_true",
                     help="search at each variant's own time step (the one it is judged at) instead of 1 ms")
     ap.add_argument("--robots", default="nao,h1")
@@ -288,11 +291,12 @@ def main() -> None:
     tag = "(" + ", ".join(f"{k} {v}" for k, v in versions.items() if k in ("retarget", "mujoco")) + ")"
     robots = a.robots.split(",")
     jobs = [(rb, d, scenario(f"push-{d}"), label, d) for rb in robots for d in filter(None, a.directions.split(","))
-            for label in chosen_variants(case[(rb, d)], a.worst)]
+            for label in chosen_variants(case[(rb, d)], a.worst, not a.hardest_only)]
     jobs += [(rb, name, scen, "nominal", nearest) for rb in robots
              for name, scen, nearest in map(library_case, a.library_push)]
     earlier = json.loads(out_json.read_text())["provenance"]["parameters"].get("runs", []) if kept else []
-    runs = [*earlier, {"budget": a.budget, "worst": a.worst, "own_timestep": a.own_timestep,
+    runs = [*earlier, {"budget": a.budget, "worst": a.worst, "hardest_only": a.hardest_only,
+                       "own_timestep": a.own_timestep,
                        "library_push": a.library_push, "robots": a.robots, "directions": a.directions,
                        "rescore": a.rescore, "versions": tag}]  # every invocation that wrote the file
 
