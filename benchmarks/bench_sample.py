@@ -9,9 +9,11 @@ the whole uncertainty set at the default time step (`retarget.damage.spread`): t
 its minimum (and the variant where it falls), median and maximum, and the search's wall time on 2 cores. Printed and
 written to docs/sample.md; the rows are kept in docs/sample.json, so a run of some cases adds to (or replaces)
 theirs. Run `python benchmarks/bench_sample.py [--budget 300] [--cases nao:right,h1:right] [--samples fast,broad]
-[--aggregates mean] [--parameterization portfolio] [--keyframes 4] [--seed 1]` (the search's parameterisation, as in
+[--aggregates mean] [--parameterization portfolio] [--keyframes 4] [--seed 1] [--search-timestep-ms 1]`
+(the search's parameterisation, as in
 docs/parameterization.md, whose table gives the nominal ratio only; the search's seed: another seed, another search of
-the same settings, shows the run-to-run spread). `--candidates K` also scores the search's candidates over the whole
+the same settings, shows the run-to-run spread; the search's time step: 0.5 ms ranks candidates as they are judged,
+at about twice the time). `--candidates K` also scores the search's candidates over the whole
 set (every start and each CMA-ES run's K cheapest) and names the one with the lowest goal's margin there: the
 limit of ranking on a larger sample, which says whether the pick or the candidates fall short of the goal.
 """
@@ -32,6 +34,7 @@ from retarget.design.search import (
     DEFAULT_CONFIRM,
     DEFAULT_SEARCH_PARAMETERIZATION,
     SEARCH_PARAMETERIZATIONS,
+    SEARCH_TIMESTEP,
     SearchResult,
     design_fall,
 )
@@ -61,7 +64,7 @@ def whole_set_pick(robot, scen, res: SearchResult, k: int) -> dict:
 
 def run_case(robot_name: str, direction: str, budget: int, samples: list[str], aggregate: str,
              parameterization: str = DEFAULT_SEARCH_PARAMETERIZATION, keyframes: int = 4, seed: int = 1,
-             candidates: int = 0) -> list[dict]:
+             candidates: int = 0, search_timestep_ms: float = 1e3 * SEARCH_TIMESTEP) -> list[dict]:
     robot = load_robot(robot_name)
     scen = scenario(f"push-{direction}")
     rows = []
@@ -69,7 +72,8 @@ def run_case(robot_name: str, direction: str, budget: int, samples: list[str], a
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
             res = design_fall(robot, scen, out, budget=budget, resume=False, sample_name=name, aggregate=aggregate,
-                              parameterization=parameterization, n_keyframes=keyframes, seed=seed)
+                              parameterization=parameterization, n_keyframes=keyframes, seed=seed,
+                              search_timestep=search_timestep_ms / 1e3)
             wall = time.perf_counter() - t0
         spread = spreads(robot, scen, {"designed": res.best})["designed"]
         ratios = spread.variant_ratios()
@@ -79,7 +83,7 @@ def run_case(robot_name: str, direction: str, budget: int, samples: list[str], a
                "worst": spread.worst_variant(),
                "ratios": ratios, "winner": res.winner, "wall_s": wall, "settle_s": SETTLE_AFTER_SEQUENCE,
                "confirm": DEFAULT_CONFIRM, "parameterization": parameterization, "keyframes": keyframes,
-               "seed": seed}
+               "seed": seed, "search_timestep_ms": search_timestep_ms}
         if candidates:
             row["candidates"] = whole_set_pick(robot, scen, res, candidates)
         print(f"{robot_name} {direction:5s} {name:5s} {aggregate} {searched(row)}: ratio over the set min {r.min:.2f} "
@@ -89,11 +93,12 @@ def run_case(robot_name: str, direction: str, budget: int, samples: list[str], a
 
 
 def searched(row: dict) -> str:
-    """The row's parameterisation and keyframes, and its seed where not 1 (rows from before they were recorded: the
-    defaults')."""
-    seed = row.get("seed", 1)
+    """The row's parameterisation and keyframes, its seed where not 1 and its search's time step where not the
+    default 1 ms (rows from before they were recorded: the defaults')."""
+    seed, dt = row.get("seed", 1), row.get("search_timestep_ms", 1e3 * SEARCH_TIMESTEP)
     return (f"{row.get('parameterization', DEFAULT_SEARCH_PARAMETERIZATION)} x {row.get('keyframes', 4)} keyframes"
-            + (f", seed {seed}" if seed != 1 else ""))
+            + (f", seed {seed}" if seed != 1 else "")
+            + (f", searched at {dt:g} ms" if dt != 1e3 * SEARCH_TIMESTEP else ""))
 
 
 def row_key(row: dict) -> tuple:
@@ -127,6 +132,8 @@ def main() -> None:
                     help=f"the search's parameterisation: {', '.join(SEARCH_PARAMETERIZATIONS)}")
     ap.add_argument("--keyframes", type=int, default=4, help="keyframes of the design (default 4)")
     ap.add_argument("--seed", type=int, default=1, help="the search's seed (default 1)")
+    ap.add_argument("--search-timestep-ms", type=float, default=1e3 * SEARCH_TIMESTEP,
+                    help="the step the search scores candidates at, ms (default 1; the set is judged at 0.5)")
     ap.add_argument("--candidates", type=int, default=0,
                     help="also score each CMA-ES run's K cheapest candidates and every start over the whole set")
     args = ap.parse_args()
@@ -142,14 +149,15 @@ def main() -> None:
         robot, direction = case.split(":")
         new = [r for agg in args.aggregates.split(",")
                for r in run_case(robot, direction, args.budget, samples, agg, args.parameterization, args.keyframes,
-                                 args.seed, args.candidates)]
+                                 args.seed, args.candidates, args.search_timestep_ms)]
         fresh = {row_key(r) for r in new}
         rows = [r for r in rows if row_key(r) not in fresh] + new
         rows.sort(key=lambda r: (r["budget"], r["robot"], CASE_ORDER.index(r["direction"]), searched(r),
                                  list(SAMPLES).index(r["sample"]), list(AGGREGATES).index(r["aggregate"])))
         write_json_atomic(ROWS, rows)  # partial results are kept
     prov = provenance(None, cases=args.cases, budget=args.budget, samples=samples, aggregates=args.aggregates,
-                      parameterization=args.parameterization, keyframes=args.keyframes, seed=args.seed)
+                      parameterization=args.parameterization, keyframes=args.keyframes, seed=args.seed,
+                      search_timestep_ms=args.search_timestep_ms)
     text = ("# Which sample of the uncertainty set the search scores on\n\nWritten by `benchmarks/bench_sample.py` "
             f"(retarget {prov['versions'].get('retarget', '?')}, mujoco {prov['versions'].get('mujoco', '?')}). "
             "Each design searched with the same budget, starts and seed, then scored over the whole uncertainty set "

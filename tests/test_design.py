@@ -222,6 +222,23 @@ def test_a_broad_search_scores_its_candidates_on_the_broad_sample(tmp_path, nao)
     assert len(res.best.diagnostics["scenarios"]) == 9  # the best candidate's cost parts, one per variant
 
 
+def test_a_search_at_the_judged_step_scores_its_candidates_as_they_are_judged(tmp_path, nao):
+    """With `search_timestep` at the scenario's own 0.5 ms the candidates are scored at that step (the default 1 ms
+    is coarser) and the step is recorded; a step that is not positive is refused."""
+    from retarget.design.search import SEARCH_TIMESTEP, search_scenarios
+    from retarget.errors import RetargetError
+
+    scen = scenario("push-front")
+    assert scen.timestep == 0.0005 < SEARCH_TIMESTEP
+    assert {s.timestep for s in search_scenarios(scen, "fast")} == {SEARCH_TIMESTEP}
+    assert {s.timestep for s in search_scenarios(scen, "fast", 0.0005)} == {0.0005}
+    res, saved = _tiny_search(nao, tmp_path, search_timestep=0.0005)
+    assert {s["timestep"] for s in saved["search_scenarios"]} == {0.0005}
+    assert res.best.provenance["search"]["search_timestep"] == 0.0005
+    with pytest.raises(RetargetError, match="not positive"):
+        search_scenarios(scen, "fast", 0.0)
+
+
 def test_a_search_given_one_variant_scores_its_candidates_there_alone(tmp_path, nao):
     """The reachability study tunes a fall to one variant: the candidates are scored in it alone, so the best's
     saved cost is its cost in that variant, scored again from scratch."""

@@ -57,11 +57,13 @@ class SearchResult:
     search_cost: float  # the best's cost at the search's step (`best_cost`: as judged, where it was confirmed)
 
 
-def search_scenarios(scen: Scenario, sample_name: str = DEFAULT_SAMPLE) -> list[Scenario]:
+def search_scenarios(scen: Scenario, sample_name: str = DEFAULT_SAMPLE,
+                     timestep: float = SEARCH_TIMESTEP) -> list[Scenario]:
     """The scenarios a candidate is scored on: the sample `sample_name` (`retarget.sim.uncertainty.SAMPLES`) of
-    `scen`'s uncertainty set at the search's time step."""
-    return [replace(v, timestep=max(v.timestep, SEARCH_TIMESTEP), after=SEARCH_AFTER)
-            for _, v in sample(scen, sample_name)]
+    `scen`'s uncertainty set at the search's time step `timestep` (s; a variant's own finer step is kept)."""
+    if not timestep > 0:
+        raise RetargetError(f"search time step {timestep} s is not positive", fix="give a step such as 0.001 s")
+    return [replace(v, timestep=max(v.timestep, timestep), after=SEARCH_AFTER) for _, v in sample(scen, sample_name)]
 
 
 def mean_parts(scenario_parts: list[dict]) -> dict[str, float]:
@@ -93,13 +95,16 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
                 progress: Callable[[int, float], None] | None = None,
                 parameterization: str = DEFAULT_SEARCH_PARAMETERIZATION, n_keyframes: int = 4,
                 sample_name: str = DEFAULT_SAMPLE, scenarios: list[Scenario] | None = None,
-                aggregate: str = "mean", confirm: int = DEFAULT_CONFIRM) -> SearchResult:
+                aggregate: str = "mean", confirm: int = DEFAULT_CONFIRM,
+                search_timestep: float = SEARCH_TIMESTEP) -> SearchResult:
     """Design a fall for `robot` in `scen` (module doc): `budget` candidate evaluations in all, starts included.
     `scenarios`: score the candidates on these instead of the sample `sample_name` of `scen`'s set (e.g. one variant
     alone, for a design tuned to it). `aggregate`: a candidate's cost over the scenarios, the mean of its costs,
     with "max" the worst of them, with "goal" the goal's margin (`retarget.design.optimizer.aggregate_costs`).
     `confirm`: how many of each run's best candidates are ranked again, with the starts, at `scen`'s own time step
-    and span (0: the search's ranking stands; module doc). Writes out/best.json,
+    and span (0: the search's ranking stands; module doc). `search_timestep` (s): the step the candidates are
+    scored at (not with `scenarios`, which carry their own; at `scen`'s own step the search ranks as the fall is
+    judged, at about twice the time of the default 1 ms). Writes out/best.json,
     out/search.json (with every confirmed candidate's two costs) and one folder per CMA-ES run (out/start_<name>/)."""
     out = Path(out)
     starts: dict[str, FallSequence] = {}
@@ -113,7 +118,7 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
         raise RetargetError(f"budget {budget} is too small for {len(starts)} starts and {n_starts} refinements",
                             fix=f"give --budget {len(starts) + 8 * n_starts} or more")
     if scenarios is None:
-        scenarios = search_scenarios(scen, sample_name)
+        scenarios = search_scenarios(scen, sample_name, search_timestep)
     else:
         sample_name = "given"
     evaluate = Evaluator(robot, scenarios, penalties, aggregate, nthread)
@@ -158,7 +163,7 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
         None, robot=robot.name, scenario=scen.as_dict(), budget=budget, n_starts=n_starts, seed=seed,
         starts=list(starts), winner=winner, refined=refined, penalties=penalties.__dict__,
         parameterization=parameterization, n_keyframes=n_keyframes, sample=sample_name,
-        aggregate=aggregate, confirm=confirm,
+        aggregate=aggregate, confirm=confirm, search_timestep=scenarios[0].timestep,
         **({"scenarios": [sc.as_dict() for sc in scenarios]} if sample_name == "given" else {})
     )["parameters"]})
     save_sequence(best, out / "best.json")
