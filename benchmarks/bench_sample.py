@@ -13,7 +13,7 @@ theirs. Run `python benchmarks/bench_sample.py [--budget 300] [--cases nao:right
 (the search's parameterisation, as in
 docs/parameterization.md, whose table gives the nominal ratio only; the search's seed: another seed, another search of
 the same settings, shows the run-to-run spread; the search's time step: 0.5 ms ranks candidates as they are judged,
-at about twice the time). `--candidates K` also scores the search's candidates over the whole
+at about 1.5 times the time). `--candidates K` also scores the search's candidates over the whole
 set (every start and each CMA-ES run's K cheapest) and names the one with the lowest goal's margin there: the
 limit of ranking on a larger sample, which says whether the pick or the candidates fall short of the goal.
 """

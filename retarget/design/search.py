@@ -104,7 +104,7 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, *, seeds: dict[st
     `confirm`: how many of each run's best candidates are ranked again, with the starts, at `scen`'s own time step
     and span (0: the search's ranking stands; module doc). `search_timestep` (s): the step the candidates are
     scored at (not with `scenarios`, which carry their own; at `scen`'s own step the search ranks as the fall is
-    judged, at about twice the time of the default 1 ms). Writes out/best.json,
+    judged, at about 1.5 times the time of the default 1 ms). Writes out/best.json,
     out/search.json (with every confirmed candidate's two costs) and one folder per CMA-ES run (out/start_<name>/)."""
     out = Path(out)
     starts: dict[str, FallSequence] = {}
