@@ -48,6 +48,7 @@ from retarget.sim.uncertainty import SAMPLES
 ROOT = Path(__file__).resolve().parents[1]
 DOC, ROWS = ROOT / "docs" / "sample.md", ROOT / "docs" / "sample.json"
 CASE_ORDER = ("front", "back", "left", "right")
+SEARCH_MS = 1e3 * SEARCH_TIMESTEP  # the search's default time step, ms
 
 
 def whole_set_pick(robot, scen, res: SearchResult, k: int) -> dict:
@@ -64,7 +65,7 @@ def whole_set_pick(robot, scen, res: SearchResult, k: int) -> dict:
 
 def run_case(robot_name: str, direction: str, budget: int, samples: list[str], aggregate: str,
              parameterization: str = DEFAULT_SEARCH_PARAMETERIZATION, keyframes: int = 4, seed: int = 1,
-             candidates: int = 0, search_timestep_ms: float = 1e3 * SEARCH_TIMESTEP) -> list[dict]:
+             candidates: int = 0, search_timestep_ms: float = SEARCH_MS) -> list[dict]:
     robot = load_robot(robot_name)
     scen = scenario(f"push-{direction}")
     rows = []
@@ -95,10 +96,10 @@ def run_case(robot_name: str, direction: str, budget: int, samples: list[str], a
 def searched(row: dict) -> str:
     """The row's parameterisation and keyframes, its seed where not 1 and its search's time step where not the
     default 1 ms (rows from before they were recorded: the defaults')."""
-    seed, dt = row.get("seed", 1), row.get("search_timestep_ms", 1e3 * SEARCH_TIMESTEP)
+    seed, dt = row.get("seed", 1), row.get("search_timestep_ms", SEARCH_MS)
     return (f"{row.get('parameterization', DEFAULT_SEARCH_PARAMETERIZATION)} x {row.get('keyframes', 4)} keyframes"
             + (f", seed {seed}" if seed != 1 else "")
-            + (f", searched at {dt:g} ms" if dt != 1e3 * SEARCH_TIMESTEP else ""))
+            + (f", searched at {dt:g} ms" if dt != SEARCH_MS else ""))
 
 
 def row_key(row: dict) -> tuple:
@@ -132,7 +133,7 @@ def main() -> None:
                     help=f"the search's parameterisation: {', '.join(SEARCH_PARAMETERIZATIONS)}")
     ap.add_argument("--keyframes", type=int, default=4, help="keyframes of the design (default 4)")
     ap.add_argument("--seed", type=int, default=1, help="the search's seed (default 1)")
-    ap.add_argument("--search-timestep-ms", type=float, default=1e3 * SEARCH_TIMESTEP,
+    ap.add_argument("--search-timestep-ms", type=float, default=SEARCH_MS,
                     help="the step the search scores candidates at, ms (default 1; the set is judged at 0.5)")
     ap.add_argument("--candidates", type=int, default=0,
                     help="also score each CMA-ES run's K cheapest candidates and every start over the whole set")

@@ -300,12 +300,15 @@ def test_the_goals_margin_over_the_set_is_the_larger_shortfall_of_median_and_min
     assert goal_margin([2.0] * 6 + [1.5]) == pytest.approx(1.0)  # on the goal exactly
 
 
-def test_an_unknown_aggregate_is_refused_with_the_choices():
-    from retarget.design.optimizer import aggregate_costs
+def test_an_unknown_aggregate_is_refused_with_the_choices(nao):
+    from retarget.design.optimizer import Evaluator, aggregate_costs
+    from retarget.design.search import DEFAULT_PENALTIES
     from retarget.errors import RetargetError
 
     with pytest.raises(RetargetError, match="mean, max, goal"):
         aggregate_costs([1.0], "median")
+    with pytest.raises(RetargetError, match="unknown aggregate 'median'"):  # before any rollout
+        Evaluator(nao, [scenario("push-front")], DEFAULT_PENALTIES, "median")
 
 
 def test_the_best_is_chosen_at_the_judged_step_among_the_starts_and_each_runs_leaders(tmp_path, nao):

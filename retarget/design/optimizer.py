@@ -66,9 +66,14 @@ def aggregate_costs(costs: list[float], how: str) -> float:
         return float(np.mean(costs))
     if how == "max":
         return float(np.max(costs))
-    if how == "goal":
-        return float(max(np.median(costs) * GOAL_MEDIAN_RATIO, np.max(costs) * GOAL_MIN_RATIO))
-    raise RetargetError(f"unknown aggregate {how!r}", fix=f"use one of {', '.join(AGGREGATES)}")
+    check_aggregate(how)
+    return float(max(np.median(costs) * GOAL_MEDIAN_RATIO, np.max(costs) * GOAL_MIN_RATIO))
+
+
+def check_aggregate(how: str) -> None:
+    """Refuse an aggregate `aggregate_costs` does not know, naming the ones it does."""
+    if how not in AGGREGATES:
+        raise RetargetError(f"unknown aggregate {how!r}", fix=f"use one of {', '.join(AGGREGATES)}")
 
 
 def goal_margin(ratios: list[float]) -> float:
@@ -241,8 +246,7 @@ class Evaluator:
     backend: Backend | None = None  # where the candidates are rolled out and scored; None: here (`score_here`)
 
     def __post_init__(self) -> None:
-        if self.aggregate not in AGGREGATES:
-            raise RetargetError(f"unknown aggregate {self.aggregate!r}", fix=f"use one of {', '.join(AGGREGATES)}")
+        check_aggregate(self.aggregate)  # before any rollout
         self.scenarios = [replace(s, reaction="sequence") for s in self.scenarios]
         self.pre = [run_to_trigger(self.robot, s) for s in self.scenarios]
         for s, p in zip(self.scenarios, self.pre):
