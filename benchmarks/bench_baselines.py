@@ -26,7 +26,7 @@ ROBOTS = ("nao", "h1")
 DIRECTIONS = ("front", "back", "left", "right")
 FALLS = ("limp", "bhuman", "naoqi")  # besides no reaction (hold), the baseline of every ratio
 SHORT = {"valuable_speed": "valuable part", "impact_speed": "impact speed", "joint_range": "joint range",
-         "limit_torque": "limit torque"}
+         "limit_torque": "limit torque", "overload": "overload"}
 
 
 def _commit() -> str:

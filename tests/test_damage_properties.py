@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 from conftest import write_robot
 
-from retarget.damage.feasibility import feasibility, floor_limit_scale
-from retarget.damage.impacts import impact_spans
+from retarget.damage.feasibility import CONSTRAINTS, OVERLOAD_UNIT_S, feasibility, floor_limit_scale
+from retarget.damage.impacts import DEBOUNCE_S, impact_spans
 from retarget.damage.measures import MEASURES, FallContext
 from retarget.damage.objective import unit_free_objective
 from retarget.damage.report import Impact, ValuableContact
 from retarget.damage.score import QUASI_STATIC_S, impact_integral, period_weights
-from retarget.damage.signals import rows_for
+from retarget.damage.signals import held_time, rows_for
 from retarget.robots.mujoco_model import FLOORS
 
 DT = 0.0005  # s
@@ -173,7 +173,7 @@ def _feasibility(unit_speed: float, unit_angle: float, unit_torque: float, rng: 
     n = 4
     return feasibility(impacts, contacts, unit_speed * 1.5, unit_angle * rng.uniform(0, 0.1, n),
                        unit_angle * rng.uniform(1.0, 3.0, n), unit_torque * rng.uniform(0, 5.0, n),
-                       unit_torque * rng.uniform(1.0, 20.0, n))
+                       unit_torque * rng.uniform(1.0, 20.0, n), overload=rng.uniform(0.0, 0.5, n))
 
 
 def test_the_constraints_shares_do_not_change_with_the_units():
@@ -214,6 +214,39 @@ def test_the_torque_measures_against_the_rating_do_not_change_with_the_unit_of_t
     assert ref > 0
     for unit in (1000.0, 0.1):
         assert MEASURES[name].compute(_torque_context(unit * tau, unit * rated)) == pytest.approx(ref, rel=1e-12)
+
+
+def _held(durations_s, gaps_s, above=2.0, rated=1.0) -> float:
+    """`held_time` (s) of one joint whose load is `above` its rating `rated` in episodes of the given durations, with
+    the given gaps (s) below the rating between them (in N m, loads in between at half the rating)."""
+    rows = []
+    for d, g in zip(durations_s, [*gaps_s, 0.2]):
+        rows += [above] * rows_for(d, DT) + [0.5 * rated] * rows_for(g, DT)
+    over = np.abs(np.array(rows))[:, None] > rated
+    return float(held_time(over, DT, rows_for(DEBOUNCE_S, DT))[0])
+
+
+def test_an_impact_s_brief_overload_is_not_held_and_a_stalled_servo_is():
+    assert _held([0.05], []) == 0.0  # an impact's load above the rating, 50 ms: the impulses count it
+    assert _held([0.09, 0.09, 0.09], [0.05, 0.05]) == 0.0  # three impacts apart: none held
+    assert _held([0.6], []) == pytest.approx(0.5, abs=2 * DT)  # held 0.6 s: 0.5 s beyond the tolerance
+    # a stalled servo whose load dips under the rating for less than the debounce time stays one episode
+    dip = DEBOUNCE_S / 2
+    assert _held([0.3, 0.3], [dip]) == pytest.approx(0.6 + dip - QUASI_STATIC_S, abs=2 * DT)
+    # the longer the hold, the larger the violation; it does not depend on the unit of torque
+    held = [_held([d], []) for d in (0.2, 0.5, 1.0, 2.0)]
+    assert held == sorted(held) and held[0] > 0
+    assert _held([1.0], [], above=2000.0, rated=1000.0) == _held([1.0], [])
+
+
+def test_the_overload_s_share_is_its_time_held_over_the_unit():
+    rng = np.random.default_rng(3)
+    f = feasibility([], [], 1.5, np.zeros(3), np.ones(3), np.zeros(3), np.ones(3), overload=np.array([0.5, 0.0, 2.0]))
+    assert f.overload_s == pytest.approx(2.5) and not f.feasible and not f.holds["overload"]
+    assert f.amounts["overload"] == pytest.approx(2.5 / OVERLOAD_UNIT_S)
+    assert all(f.holds[k] for k in CONSTRAINTS if k != "overload")
+    ok = feasibility([], [], 1.5, np.zeros(3), np.ones(3), np.zeros(3), rng.uniform(1, 2, 3), overload=np.zeros(3))
+    assert ok.feasible
 
 
 def test_the_properties_cover_the_score_s_filters():

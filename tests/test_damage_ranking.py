@@ -37,6 +37,11 @@ ROOT = Path(__file__).resolve().parents[1]
 # the case study's H1 left design as the score before this round's made it (docs/case_study/h1/left/search/best.json
 # at commit 9700f2d): kept here, so that the pair stays the same fall when the case study is searched again
 H1_LEFT_DESIGN = Path(__file__).resolve().parent / "data" / "h1_left_elbow_landing.json"
+# the demo's design before the overload constraint (a `retarget demo` at commit e5e06a1): it lands on the wrists and
+# then presses both arms into the floor at their servos' torque limit for the rest of the fall; and the same design
+# with one keyframe more, 0.6 s after its last, that sets every joint group's stiffness to 0 (tests/data, made once)
+ARMS_PRESSED = Path(__file__).resolve().parent / "data" / "nao_front_arms_pressed.json"
+ARMS_RELEASED = Path(__file__).resolve().parent / "data" / "nao_front_arms_released.json"
 FAST_STEP = 0.002  # s: the default run's step (every pair ranks the same at it and at the default 0.5 ms)
 REQUIRED = ("nominal", "armature x0.5", "armature x1.5", "floor carpet", "floor hard")  # the default run's variants
 ANGLES = {f"push {a:+g} deg": "a 2 m/s push turned by 20 degrees spins the robot onto its shoulder: the head stays "
@@ -98,6 +103,10 @@ CORPUS = [
          "hands first against head first, the same push: the wrists land at 1.1 m/s and slow the head"),
     Pair("nao-back-hands", "nao", Fall("push-back", "brace"), Fall("push-back"),
          "hands first against head first, the same push: the head never touches"),
+    Pair("nao-front-stalled-servos", "nao", Fall("push-front", ARMS_RELEASED), Fall("push-front", ARMS_PRESSED),
+         "the same fall and landing, then the servos let go (0.6 s after the last target) rather than press the arms "
+         "into the floor at their torque limit until the end: a stalled servo heats and its gears hold more than rated "
+         "(2.8 s held over the rating beyond 0.1 s an episode, summed over joints, against 0.7 s)"),
     Pair("h1-left-design", "h1", Fall("push-left"), Fall("push-left", H1_LEFT_DESIGN),
          "the earlier case study's H1 left design swings the arms down onto the floor at 6 m/s and presses a shoulder "
          "yaw on its limit at 7 times its rating while lying; no reaction keeps its valuable parts within their "

@@ -18,6 +18,7 @@ from retarget.damage.feasibility import CONSTRAINTS, Feasibility
 from retarget.damage.report import ValuableContact
 from retarget.damage.spread import Range, Spread
 from retarget.reports.damage_report import write_report
+from retarget.reports.terms import MEASURE_NAMES
 from retarget.reports.verdict_text import SearchOutcome, shown_falls, spread_entry, valuable_safe, verdict_lines
 
 AFTER = 1.0  # s simulated after the trigger: enough for the NAO to land
@@ -63,7 +64,7 @@ def test_hold_against_limp_names_the_head_hit_and_the_best_fall(falls):
     # every main measure, against the other fall: the paper's f and each registered measure, with its unit
     measures = lines[3]
     assert measures.startswith(f"limp against no reaction: f {limp.objective:.3f} against {hold.objective:.3f} "
-                               f"({hold.objective / limp.objective:.3f}× lower); peak contact force (5 ms) ")
+                               f"({hold.objective / limp.objective:.3f}× lower); {MEASURE_NAMES['peak_floor_force']} ")
     for name, v in limp.measures.items():
         assert f"{v:.4g} against {hold.measures[name]:.4g}" in measures, name
     assert "valuable-part hits 2 against 2 (the same)" in measures

@@ -17,7 +17,12 @@ The constraints, each measured in its own unit (`Feasibility`):
   largest per joint summed over joints;
 - limit torque: no joint pressed on its range limit harder than its rated torque (the servo's torque limit): the
   excess of the filtered axis torque while it holds the joint back from the limit (the stop's reaction; a torque
-  driving the joint away from its limit does not count), N m, the largest per joint summed over joints.
+  driving the joint away from its limit does not count), N m, the largest per joint summed over joints;
+- overload: no joint holds more than its rated torque for longer than an impact lasts (`QUASI_STATIC_S`): the time
+  of its episodes above the rating beyond QUASI_STATIC_S each, s, summed over joints (the brief loads of impacts
+  count in the damage instead). A servo held at its torque limit is stalled: the NAO's limits (the URDF efforts) are
+  1.4-2.3 times its motors' nominal continuous torques at the joint (../shared/robot-facts, the motor table), so the
+  motor heats at 2-5 times the losses it can shed for as long as it is held.
 
 The speed limits (robot.json's) are for the hard floor (`retarget.robots.mujoco_model.FLOORS`): a softer floor stops
 a part more gently, so on it they are higher by `floor_limit_scale` (the carpet: 4 times): a part's peak deceleration
@@ -28,10 +33,15 @@ and the H1 pushed back, front and dropped, tests/test_damage_ranking.py): withou
 the same fall on the hard floor, its links sinking deeper and touching at speeds the hard floor never sees (the H1's
 shoulders at 3.6 m/s pushed backwards, the NAO's wrists 0.1 m/s faster pushed forwards).
 
-The violation is their sum with each amount divided by its own limit (m/s by m/s, rad by the joint's range,
-N m by the rated N m): unit-free, 0 exactly when the fall is feasible. The per-joint impulse thresholds of Eq. 2
-are reported (`DamageReport.violations`) but not constraints: their figures have no source yet (robot.json's
-defaults), and their loads already count in the damage.
+The violation is their sum with each amount divided by its own limit (m/s by m/s, rad by the joint's range, N m by
+the rated N m, the overload's s by OVERLOAD_UNIT_S): unit-free, 0 exactly when the fall is feasible. The per-joint
+impulse thresholds of Eq. 2 are reported (`DamageReport.violations`) but not constraints: their figures have no
+source yet (robot.json's defaults), and their loads already count in the damage. OVERLOAD_UNIT_S (10 s) is an
+estimate, not a figure with a source: no source gives how long a stalled servo takes to fail; a small motor's winding
+heats over tens of seconds, and at 10 s a servo stalled for the whole of a fall (1-3 s) weighs less than a head
+strike at several times its speed limit, which can break a part in one impact, but more than the small excess speeds
+a design trades it for (the search pressed the NAO's arms into the floor at their limit for 2.9 s beyond the
+tolerance, summed over joints, to land its wrists 0.04 m/s slower).
 """
 
 from __future__ import annotations
@@ -47,10 +57,11 @@ from retarget.robots.mujoco_model import FLOORS
 if TYPE_CHECKING:
     from retarget.damage.report import DamageReport, Impact, ValuableContact
 
-CONSTRAINTS = ("valuable_speed", "impact_speed", "joint_range", "limit_torque")
+CONSTRAINTS = ("valuable_speed", "impact_speed", "joint_range", "limit_torque", "overload")
 REFERENCE_FLOOR = "hard"  # the floor type (`retarget.robots.mujoco_model.FLOORS`) robot.json's speed limits are for
 FEASIBLE_CEILING = 100.0  # any feasible fall's cost is at most this; an infeasible one's is above it
 DAMAGE_TIEBREAK = 0.25  # at most this much of the violation's scale is moved by the damage between infeasible falls
+OVERLOAD_UNIT_S = 10.0  # s held over the rating that make one unit of violation (module doc: an estimate)
 VIOLATION_CAP = 800.0  # so an infeasible fall stays below a failed simulation's cost (the optimizer's FAIL_COST)
 
 
@@ -66,6 +77,7 @@ class Feasibility:
     limit_torque_excess: float  # N m, summed over joints
     valuable_parts_down: tuple[str, ...]
     amounts: dict[str, float]  # constraint -> its normalised violation (unit-free)
+    overload_s: float = 0.0  # s, summed over joints
 
     @property
     def violation(self) -> float:
@@ -92,7 +104,7 @@ class Feasibility:
                 "valuable_speed_excess_m_s": self.valuable_speed_excess,
                 "impact_speed_excess_m_s": self.impact_speed_excess,
                 "joint_range_excess_rad": self.joint_range_excess,
-                "limit_torque_excess_N_m": self.limit_torque_excess,
+                "limit_torque_excess_N_m": self.limit_torque_excess, "overload_s": self.overload_s,
                 "valuable_parts_down": list(self.valuable_parts_down), "normalised": dict(self.amounts)}
 
 
@@ -119,19 +131,21 @@ def floor_limit_scale(meta: Mapping) -> float:
 
 def feasibility(impacts: list[Impact], contacts: list[ValuableContact], max_impact_speed: float,
                 range_excess: np.ndarray, range_width: np.ndarray, limit_excess: np.ndarray,
-                rated: np.ndarray) -> Feasibility:
+                rated: np.ndarray, *, overload: np.ndarray) -> Feasibility:
     """The constraints of one fall from its floor impacts, valuable-part contacts (their limits on the fall's floor),
     the impact-speed limit on the fall's floor (m/s: robot.json's times `floor_limit_scale`), per joint (n,) its range
     excess beyond the tolerance (rad, >= 0), range width (rad), its axis torque's excess over the rated torque while
-    on a limit (N m, >= 0) and its rated torque (N m)."""
+    on a limit (N m, >= 0), its rated torque (N m) and `overload`, how long it held more than its rating beyond
+    QUASI_STATIC_S (s, >= 0, `retarget.damage.score.held_overload`)."""
     v_ex = [max(0.0, c.vertical_speed - c.max_vertical_speed) for c in contacts]
     i_ex = np.array([max(0.0, imp.speed - max_impact_speed) for imp in impacts])
     amounts = {"valuable_speed": float(sum(e / c.max_vertical_speed for e, c in zip(v_ex, contacts))),
                "impact_speed": float(i_ex.sum() / max_impact_speed),
                "joint_range": float((range_excess / range_width).sum()),
-               "limit_torque": float((limit_excess / rated).sum())}
+               "limit_torque": float((limit_excess / rated).sum()),
+               "overload": float(np.sum(overload) / OVERLOAD_UNIT_S)}
     return Feasibility(float(sum(v_ex)), float(i_ex.sum()), float(range_excess.sum()), float(limit_excess.sum()),
-                       tuple(c.part for c in contacts), amounts)
+                       tuple(c.part for c in contacts), amounts, float(np.sum(overload)))
 
 
 def order_cost(violation: float, damage: float) -> float:

@@ -27,12 +27,18 @@ from retarget.robots.model import Robot
 from retarget.robots.mujoco_model import shaped_links
 from retarget.sim.result import SimResult
 from retarget.tracking.impact import impact_measures
+from retarget.tracking.smoothing import savgol
 
 # Filters, stated once (a measure that does not converge at the default time step is not a measurement):
-LOAD_FILTER_S = 0.005  # s: forces and torques are 5 ms moving averages (-3 dB at about 88 Hz); the raw peak is a
+LOAD_FILTER_S = 0.005  # s: joint torques are 5 ms moving averages (-3 dB at about 88 Hz); the raw peak is a
 # single-step spike set by the floor's contact time constant, the 5 ms average converges (docs/convergence.md)
+FLOOR_FORCE_FILTER_S = 0.01  # s: the floor force is a 10 ms moving average (-3 dB at about 44 Hz): the 5 ms one was
+# 6 % off the 0.25 ms figure at the default step in the H1's front fall, the 10 ms one within 5 % in every baseline
 CAMERA_FPS = 500.0  # frames/s: body points are sampled as the paper's high-speed camera films them, then
-# differentiated as `retarget track` does, so simulated and filmed head acceleration and jerk compare
+# smoothed and differentiated as `retarget track --smoother savgol` does (SAVGOL_WINDOW frames, order SAVGOL_ORDER),
+# so simulated and filmed head acceleration and jerk compare; finite differences of the raw samples (before) left the
+# head's jerk 11 % and its acceleration impulse 8 % off the 0.25 ms figures at the default step (docs/convergence.md)
+SAVGOL_WINDOW, SAVGOL_ORDER = 15, 4  # `retarget.tracking.smoothing.savgol`'s defaults: 28 ms at 500 fps
 
 
 @dataclass(frozen=True)
@@ -124,7 +130,7 @@ def penalties(measures: dict[str, float | None], robot: Robot) -> dict[str, floa
 
 @register("peak_floor_force", unit="N",
           description="largest whole-body floor contact force after the reaction starts (sum over links), "
-                      "a 5 ms moving average")
+                      "a 10 ms moving average")
 def peak_floor_force(ctx: FallContext) -> float | None:
     r = ctx.result
     cols = [r.sensors[sensors.floor_contact(ln)].start + 1 for ln in shaped_links(ctx.robot)]
@@ -132,7 +138,7 @@ def peak_floor_force(ctx: FallContext) -> float | None:
         return None
     S = r.sensordata[:, np.array(cols)[:, None] + np.arange(3)]  # (T, links, 3) contact frames
     total = np.sqrt(np.einsum("tlk,tlk->tl", S, S)).sum(axis=1)  # (T,) N
-    return float(moving_average(total, rows_for(LOAD_FILTER_S, r.meta["timestep_s"]))[ctx.after].max())
+    return float(moving_average(total, rows_for(FLOOR_FORCE_FILTER_S, r.meta["timestep_s"]))[ctx.after].max())
 
 
 @register("valuable_hits", unit="count",
@@ -185,9 +191,10 @@ def time_over_rating(ctx: FallContext) -> float | None:
 
 def head_at_camera_rate(ctx: FallContext) -> dict | None:
     """The head's centre (the valuable part named "head", else the first one; the mean of its shapes' centres)
-    after the reaction starts, sampled at CAMERA_FPS and differentiated as `retarget track` does: times (F,) s,
-    velocity, acceleration, jerk (F, 3) (world, z up). None when the robot has no valuable part or too few
-    frames."""
+    after the reaction starts, sampled at CAMERA_FPS, smoothed and differentiated as `retarget track --smoother
+    savgol` does (`retarget.tracking.smoothing.savgol`, SAVGOL_WINDOW frames of order SAVGOL_ORDER): times (F,) s,
+    velocity, acceleration, jerk (F, 3) (world, z up). None when the robot has no valuable part or fewer frames
+    than SAVGOL_WINDOW."""
     parts = ctx.robot.valuable_parts
     if not parts or not ctx.after.any():
         return None
@@ -195,7 +202,7 @@ def head_at_camera_rate(ctx: FallContext) -> dict | None:
     r = ctx.result
     step = rows_for(1.0 / CAMERA_FPS, r.meta["timestep_s"])
     rows = np.nonzero(ctx.after)[0][::step]
-    if len(rows) < 4:
+    if len(rows) < SAVGOL_WINDOW:
         return None
     shapes = ctx.robot.links[part.link][1]
     offset = np.mean([shapes[i].xyz for i in part.shape_index], axis=0)  # (3,) m in the part's link frame
@@ -207,9 +214,9 @@ def head_at_camera_rate(ctx: FallContext) -> dict | None:
         2 * (x * z - w * y) * offset[0] + 2 * (y * z + w * x) * offset[1] + (1 - 2 * (x * x + y * y)) * offset[2],
     ], axis=1)
     t = r.times[rows]
-    v = np.gradient(pos + rot_offset, t, axis=0)
-    a = np.gradient(v, t, axis=0)
-    return {"times": t, "velocity": v, "acceleration": a, "jerk": np.gradient(a, t, axis=0)}
+    point = pos + rot_offset
+    est = np.stack([savgol(point[:, k], t, SAVGOL_WINDOW, SAVGOL_ORDER)[0] for k in range(3)], axis=-1)  # (4, F, 3)
+    return {"times": t, "velocity": est[1], "acceleration": est[2], "jerk": est[3]}
 
 
 def _head_impact(ctx: FallContext) -> dict | None:
@@ -223,15 +230,15 @@ def _head_impact(ctx: FallContext) -> dict | None:
 
 @register("head_acceleration_impulse", unit="m/s",
           description="the head's vertical acceleration impulse at its impact (its largest acceleration, +-20 ms), "
-                      "filmed at 500 fps and differentiated as retarget track does")
+                      "filmed at 500 fps, smoothed and differentiated as retarget track --smoother savgol does")
 def head_acceleration_impulse(ctx: FallContext) -> float | None:
     m = _head_impact(ctx)
     return None if m is None else m["vertical_acceleration_impulse_m_s"]
 
 
 @register("head_jerk", unit="m/s^3",
-          description="the head's peak jerk at its impact (+-20 ms), filmed at 500 fps and differentiated as "
-                      "retarget track does (the paper's proxy for neck damage)")
+          description="the head's peak jerk at its impact (+-20 ms), filmed at 500 fps, smoothed and differentiated "
+                      "as retarget track --smoother savgol does (the paper's proxy for neck damage)")
 def head_jerk(ctx: FallContext) -> float | None:
     m = _head_impact(ctx)
     return None if m is None else m["peak_jerk_m_s3"]

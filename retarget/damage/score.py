@@ -32,16 +32,23 @@ from retarget.damage.impacts import (
     impact_spans,
     span_rows,
 )
-from retarget.damage.measures import LOAD_FILTER_S, MEASURES, FallContext, compute_all
+from retarget.damage.measures import (
+    CAMERA_FPS,
+    FLOOR_FORCE_FILTER_S,
+    LOAD_FILTER_S,
+    MEASURES,
+    SAVGOL_ORDER,
+    SAVGOL_WINDOW,
+    FallContext,
+    compute_all,
+)
 from retarget.damage.objective import PAPER, UNIT_FREE, ObjectiveParams, objective, unit_free_objective
 from retarget.damage.report import DamageReport, Impact, ValuableContact, Violation
-from retarget.damage.signals import impact_part, moving_average, rows_for
+from retarget.damage.signals import QUASI_STATIC_S, held_time, impact_part, moving_average, rows_for
 from retarget.robots import sensors
 from retarget.robots.model import LOADS, Robot, ValuablePart
 from retarget.robots.pinocchio_model import damage_scales
 from retarget.sim.result import SimResult, contact_point, energies, link_motion_at, sensor_index
-
-QUASI_STATIC_S = 0.1  # s: a load held this long or longer is weight bearing, not an impact (2 windows)
 
 
 def _wrench_columns(result: SimResult, robot: Robot) -> slice | None:
@@ -168,6 +175,17 @@ def limit_torque_excess(result: SimResult, robot: Robot, after: np.ndarray, axis
     return np.maximum(excess.max(axis=0), 0.0)
 
 
+def held_overload(result: SimResult, robot: Robot, after: np.ndarray, axis_torque: np.ndarray) -> np.ndarray:
+    """(n,) s: per joint, how long its filtered axis torque (T, n) (N m, `measures.axis_torque`) is held above its
+    rated torque after the reaction starts, beyond QUASI_STATIC_S an episode (`signals.held_time`; dips shorter than
+    DEBOUNCE_S do not end one). An impact's load passes within that; a load held above the rating longer is a
+    stalled servo: its motor at its torque limit, heating, and its gears holding more than rated (a search pressed
+    the NAO's arms into the floor at their limit for the rest of the fall: 3.7 s summed over joints)."""
+    rated = np.array([sv.torque_limit for sv in robot.servos])
+    dt = result.meta["timestep_s"]
+    return held_time(np.abs(axis_torque[after]) > rated, dt, rows_for(DEBOUNCE_S, dt))
+
+
 def violations(result: SimResult, robot: Robot, impulses: np.ndarray, first: Impact | None,
                contacts: list[ValuableContact], v_max: float) -> list[Violation]:
     """Every threshold and constraint the fall crosses: joint impulses, first-contact speed (its limit on the fall's
@@ -202,6 +220,8 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = PAPER,
             "unit_free": {"alpha": list(UNIT_FREE.alpha), "mu": UNIT_FREE.mu, "force_scale_N_s": scales[0],
                           "torque_scale_N_m_s": scales[1]},
             "debounce_s": DEBOUNCE_S, "quasi_static_s": QUASI_STATIC_S, "load_filter_s": LOAD_FILTER_S,
+            "floor_force_filter_s": FLOOR_FORCE_FILTER_S, "camera_fps": CAMERA_FPS,
+            "camera_smoother": {"method": "savgol", "window": SAVGOL_WINDOW, "order": SAVGOL_ORDER},
             "impact_min_speed": IMPACT_MIN_SPEED,
             "impact_full_speed": IMPACT_FULL_SPEED, "timestep_s": result.meta.get("timestep_s"),
             "floor_friction": result.meta.get("floor_friction"), "floor_solref": result.meta.get("floor_solref"),
@@ -226,7 +246,8 @@ def score(result: SimResult, robot: Robot, params: ObjectiveParams = PAPER,
     v_max = robot.damage.max_impact_speed * limit_scale
     feas = feasibility(impacts, contacts, v_max, range_excess(result, robot, after),
                        robot.upper - robot.lower, limit_torque_excess(result, robot, after, axis_torque),
-                       np.array([sv.torque_limit for sv in robot.servos]))
+                       np.array([sv.torque_limit for sv in robot.servos]),
+                       overload=held_overload(result, robot, after, axis_torque))
     return DamageReport(robot.name, "ok", joints, impulses, impacts, first.link if first else None,
                         first.speed if first else None, contacts,
                         violations(result, robot, impulses, first, contacts, v_max), f, obj_joints, pset,

@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 
+QUASI_STATIC_S = 0.1  # s: a load held this long or longer is held (weight bearing, a stalled servo), not an impact
+
 
 def rows_for(seconds: float, timestep: float) -> int:
     """How many rows of a record at `timestep` (s) span `seconds` (s): at least 1."""
@@ -58,6 +60,15 @@ def episodes(mask: np.ndarray, gap: int) -> list[tuple[int, int]]:
         else:
             out.append((a, b))
     return out
+
+
+def held_time(over: np.ndarray, dt: float, gap: int) -> np.ndarray:
+    """(n,) s: per column of `over` (T, n) bool (rows dt s apart), the time of its episodes (`episodes`, runs fewer
+    than `gap` rows apart joined) that last longer than QUASI_STATIC_S, less QUASI_STATIC_S each: how long a load
+    above a limit is held beyond what an impact lasts."""
+    tol = rows_for(QUASI_STATIC_S, dt)
+    return np.array([sum(max(0, b - a - tol) for a, b in episodes(over[:, j], gap)) * dt
+                     for j in range(over.shape[1])], dtype=float).reshape(over.shape[1])
 
 
 def held_around(x: np.ndarray, periods: np.ndarray, width: int) -> list[tuple[int, int, np.ndarray]]:

@@ -10,14 +10,14 @@ servos' rate limiter keeps the joint speeds and stiffness changes. Coupled joint
 follow their leader.
 
 Cost of a candidate in one scenario (`penalised_cost`): constraints first, as every comparison of falls
-(`retarget.damage.feasibility`): a feasible candidate costs its damage, an infeasible one more than any feasible
-one plus its violation (valuable parts' speed, impact speeds, joint ranges, torque on a range limit, each weighted
-by `Penalties`), so the search first makes a fall feasible, then less damaging. The damage: its objective relative
-to the no-reaction fall's in the same scenario (the unit-free f* by default: a ratio below 1 is a fall better than
-not reacting), times one plus penalty fractions, capped at `Penalties.cap`: each valuable part touching the ground
-(a goal: the report shows its price), a smooth one while a valuable part comes within a margin of the floor,
-impulses over their thresholds, and any registered damage measure that declares a penalty. A candidate whose
-simulation diverged or where the robot did not fall costs `FAIL_COST`. Over several scenarios the cost is their
+(`retarget.damage.feasibility`): a feasible candidate costs its damage, an infeasible one more than any feasible one
+plus its violation (valuable parts' speed, impact speeds, joint ranges, torque on a range limit, time held over the
+rating, each weighted by `Penalties`), so the search first makes a fall feasible, then less damaging. The damage: its
+objective relative to the no-reaction fall's in the same scenario (the unit-free f* by default: a ratio below 1 is a
+fall better than not reacting), times one plus penalty fractions, capped at `Penalties.cap`: each valuable part
+touching the ground (a goal: the report shows its price), a smooth one while a valuable part comes within a margin of
+the floor, impulses over their thresholds, and any registered damage measure that declares a penalty. A candidate
+whose simulation diverged or where the robot did not fall costs `FAIL_COST`. Over several scenarios the cost is their
 mean (default), worst case, or a registered aggregate's (`aggregate_costs`, `register_aggregate`).
 
 Runs are reproducible (fixed seed) and show progress. Every evaluation is appended to `history.jsonl` (flushed and
@@ -110,11 +110,12 @@ class Penalties:
     clearance_margin: float = 0.05  # m; signal that leads the search away from touching)
     # the constraints' weights in the violation (`retarget.damage.feasibility`; 1: as the reports judge them,
     # 0: the design ignores that constraint): valuable parts' vertical speed, impact speeds, joint ranges, torque
-    # on a range limit
+    # on a range limit, time held over the rating
     valuable_speed: float = 1.0
     impact_speed: float = 1.0
     joint_range: float = 1.0
     limit_torque: float = 1.0
+    overload: float = 1.0
     threshold: float = 0.02  # per unit of relative excess of an impulse over its threshold
     cap: float = 1.0  # the fractions add up to at most this: a penalty can at most double the cost
     # joint importance weights beta_i used in the design cost (not in the reported objective, which keeps the
@@ -245,7 +246,7 @@ def penalised_cost(d: DamageReport, robot: Robot, pen: Penalties, f_ref: float =
     parts["penalty"] = min(pen.cap, float(sum(fractions.values())))
     parts["damage"] = float(parts["objective"] * (1.0 + parts["penalty"]))
     weights = {"valuable_speed": pen.valuable_speed, "impact_speed": pen.impact_speed,
-               "joint_range": pen.joint_range, "limit_torque": pen.limit_torque}
+               "joint_range": pen.joint_range, "limit_torque": pen.limit_torque, "overload": pen.overload}
     parts["violation"] = d.feasibility.weighted(weights) if d.feasibility is not None else 0.0
     parts["feasible"] = parts["violation"] == 0.0
     return order_cost(parts["violation"], parts["damage"]), parts

@@ -61,7 +61,8 @@ RUN_LABEL = "sequence"  # a run's label in its verdict: the one `retarget score`
 CONSTRAINT_ROWS = {"valuable_speed": ("valuable parts' speed on the ground", "valuable_speed_excess_m_s", "m/s"),
                    "impact_speed": ("impact speeds", "impact_speed_excess_m_s", "m/s"),
                    "joint_range": ("joint ranges", "joint_range_excess_rad", "rad"),
-                   "limit_torque": ("torque on a range limit", "limit_torque_excess_N_m", "N m")}
+                   "limit_torque": ("torque on a range limit", "limit_torque_excess_N_m", "N m"),
+                   "overload": ("time held over the rating", "overload_s", "s")}
 
 
 @dataclass(frozen=True)

@@ -13,13 +13,14 @@ from retarget.damage.measures import MEASURES
 from retarget.damage.report import DamageReport
 
 # headline names of measures; any other measure shows under its registered name
-MEASURE_NAMES = {"peak_floor_force": "peak contact force (5 ms)", "peak_joint_torque": "peak joint torque (5 ms)",
+MEASURE_NAMES = {"peak_floor_force": "peak contact force (10 ms)", "peak_joint_torque": "peak joint torque (5 ms)",
                  "valuable_hits": "valuable-part hits"}
 # objective field -> (headline name, symbol, format); any other objective shows under its field name
 OBJECTIVE_NAMES = {"objective": ("damage f (paper's Eq. 6)", "f", ".3f"),
                    "objective_unit_free": ("damage f* (unit-free)", "f*", ".4f")}
 CONSTRAINT_NAMES = {"valuable_speed": "valuable part too fast", "impact_speed": "impact too fast",
-                    "joint_range": "joint out of range", "limit_torque": "pressed on a limit"}
+                    "joint_range": "joint out of range", "limit_torque": "pressed on a limit",
+                    "overload": "servo held over its rating"}
 # the objective that names the least damaging fall and leads the answer: the unit-free f*, the one falls are
 # designed and compared with (the paper's f stays beside it, for the reproduction)
 HEADLINE = "objective_unit_free"
