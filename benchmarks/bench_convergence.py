@@ -2,7 +2,7 @@
 hard floor and carpet, pushed back and front, no reaction and limp), the damage at 2, 1, 0.5 and 0.25 ms. One
 rollout of a fall is not a measurement (a 1 % change of the push moves one fall's f by tens of % at a coarse step),
 so each figure is the median over five pushes (0.96-1.04 m/s). Figures: f, f*, the first-contact speed, the
-violation of the constraints, and every registered measure (5 ms floor force and joint torque, gear load, time over
+violation of the constraints, and every registered measure (10 ms floor force, 5 ms joint torque, gear load, time over
 rating, the head's acceleration impulse and jerk at 500 fps, valuable-part hits). Writes docs/convergence.md and
 docs/convergence.json, whose `converged` list (the measures within 5 % of the 0.25 ms result at the default step in
 every baseline) is what `retarget.damage.measures.CONVERGED` must hold (tests/test_damage_model.py checks it): the
@@ -73,8 +73,9 @@ def main() -> None:
         print(name, floor, direction, reaction, {k: round(v, 4) for k, v in m[DEFAULT_TIMESTEP].items()}, flush=True)
     lines = ["# Time-step convergence", "", "Written by `benchmarks/bench_convergence.py`. Per baseline, the median "
              "over five pushes (0.96-1.04 m/s) of each figure, as the difference from the 0.25 ms result; the "
-             f"default step is {DEFAULT_TIMESTEP * 1000:g} ms. Floor force and joint torque are 5 ms moving "
-             "averages, the head is filmed at 500 fps (`retarget.damage.measures`). Floors: "
+             f"default step is {DEFAULT_TIMESTEP * 1000:g} ms. The floor force is a 10 ms moving average, "
+             "joint torques 5 ms ones, the head is filmed at 500 fps and smoothed as `retarget track --smoother "
+             "savgol` does (`retarget.damage.measures`). Floors: "
              f"{', '.join(floors)}{' (--quick)' if quick else ''}.", ""]
     for dt in steps[:-1]:
         lines += [f"## {dt * 1000:g} ms against 0.25 ms", "", "| robot | floor | fall | reaction | "

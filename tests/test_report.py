@@ -17,6 +17,7 @@ import pytest
 from mp4_helpers import orange_pixels, read_video
 from PIL import Image, ImageSequence
 
+from retarget.damage import measures
 from retarget.damage.evaluate import ScoredFall, evaluate_named
 from retarget.damage.measures import MEASURES, Measure
 from retarget.damage.report import DamageReport
@@ -145,8 +146,19 @@ def test_headline_card_shows_the_scores(report, falls):
     reduction = 100 * (falls[1].damage.measures["gear_load"] / falls[0].damage.measures["gear_load"] - 1)
     assert MEASURES["gear_load"].converged and f"{reduction:+.0f} % vs no reaction" in page
     force = 100 * (falls[1].damage.measures["peak_floor_force"] / falls[0].damage.measures["peak_floor_force"] - 1)
+    assert MEASURES["peak_floor_force"].converged and f"{force:+.0f} % vs no reaction" in page
+    assert "(values only)" not in page  # every package measure converges (docs/convergence.md)
+
+
+def test_a_measure_that_does_not_converge_shows_its_values_alone(nao, falls, tmp_path, monkeypatch):
+    monkeypatch.setattr(measures, "CONVERGED", measures.CONVERGED - {"peak_floor_force"})
+    write_report(nao, falls, tmp_path, provenance={"inputs": {}})
+    page = (tmp_path / "report.html").read_text()
+    force = 100 * (falls[1].damage.measures["peak_floor_force"] / falls[0].damage.measures["peak_floor_force"] - 1)
     assert not MEASURES["peak_floor_force"].converged and f"{force:+.0f} % vs no reaction" not in page
     assert "(values only)" in page
+    gear = 100 * (falls[1].damage.measures["gear_load"] / falls[0].damage.measures["gear_load"] - 1)
+    assert f"{gear:+.0f} % vs no reaction" in page
 
 
 def test_thresholds_are_grouped_per_joint_and_collapsed(report, falls):

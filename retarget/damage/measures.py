@@ -66,12 +66,15 @@ class FallContext:
         return moving_average(r.sensordata[:, cols], rows_for(LOAD_FILTER_S, r.meta["timestep_s"]))
 
 
-CONVERGED = frozenset({"gear_load", "peak_joint_torque", "time_over_rating", "valuable_hits"})
+CONVERGED = frozenset({"gear_load", "head_acceleration_impulse", "head_jerk", "peak_floor_force", "peak_joint_torque",
+                       "time_over_rating", "valuable_hits"})
 """The package's measures that converge: within 5 % of their 0.25 ms value at the default step in every baseline of the
 convergence study (docs/convergence.json's `converged`, written by benchmarks/bench_convergence.py;
-tests/test_damage_model.py checks the two agree). The report compares falls on these only; the others (the 5 ms peak
-floor force 6 % off, the head's acceleration impulse 8 % and jerk 11 % at 500 fps) show their values alone. A
-plug-in measure joins with `register(..., converged=True)` after its own study (`DECLARED_CONVERGED`)."""
+tests/test_damage_model.py checks the two agree), on the hard floor and the carpet. The report compares falls on
+these only. Every registered measure is in it since the floor force is filtered over 10 ms (5 ms: 6 % off) and the
+head's path smoothed as `retarget track --smoother savgol` does (finite differences of the raw 500 fps samples: its
+acceleration impulse 8 % and jerk 11 % off). A plug-in measure joins with `register(..., converged=True)` after its
+own study (`DECLARED_CONVERGED`)."""
 DECLARED_CONVERGED: set[str] = set()  # plug-in measures registered as converging
 
 
