@@ -81,6 +81,29 @@ def test_the_default_time_step_is_converged(robot_name, floor, direction, reacti
     assert not off and all(at[k] == 0 for k in at if not ref[k]), off
 
 
+def test_the_head_is_smoothed_and_differentiated_as_retarget_track_does(nao):
+    """The simulated head's path at 500 fps gives the velocity, acceleration and jerk `retarget track --smoother
+    savgol` gives for the same samples, and its impact measures are those the tracker computes from them."""
+    from retarget.damage.measures import SAVGOL_ORDER, SAVGOL_WINDOW, FallContext, head_at_camera_rate
+    from retarget.tracking.impact import impact_measures
+    from retarget.tracking.smoothing import savgol
+
+    fall = evaluate_named(nao, scenario("push-front"), "hold")
+    r = fall.result
+    path = head_at_camera_rate(FallContext(r, nao, r.times >= r.start_time, [], np.arange(0), np.zeros((nao.n, 4)),
+                                           0.0))
+    t = path["times"]
+    assert np.diff(t) == pytest.approx(0.002, abs=1e-9)  # 500 fps
+    tracked = np.stack([savgol(path["position"][:, k], t, SAVGOL_WINDOW, SAVGOL_ORDER)[0] for k in range(3)], -1)
+    for k, name in enumerate(("velocity", "acceleration", "jerk"), start=1):
+        scale = np.abs(tracked[k]).max()
+        assert np.abs(path[name] - tracked[k]).max() <= 1e-9 * scale, name
+    m = impact_measures(t, tracked[1], tracked[2], tracked[3], up=2)
+    assert fall.damage.measures["head_jerk"] == pytest.approx(m["peak_jerk_m_s3"], rel=1e-9)
+    assert fall.damage.measures["head_acceleration_impulse"] == pytest.approx(
+        m["vertical_acceleration_impulse_m_s"], rel=1e-9)
+
+
 def test_the_measures_compared_are_those_the_convergence_study_found_converged():
     """`CONVERGED` is docs/convergence.json's verdict (benchmarks/bench_convergence.py), which studied every
     registered measure; the report card compares falls on those only."""

@@ -19,6 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.signal import savgol_filter
 
 from retarget.damage.impacts import DEBOUNCE_S, debounce
 from retarget.damage.signals import moving_average, rows_for
@@ -27,7 +28,6 @@ from retarget.robots.model import Robot
 from retarget.robots.mujoco_model import shaped_links
 from retarget.sim.result import SimResult
 from retarget.tracking.impact import impact_measures
-from retarget.tracking.smoothing import savgol
 
 # Filters, stated once (a measure that does not converge at the default time step is not a measurement):
 LOAD_FILTER_S = 0.005  # s: joint torques are 5 ms moving averages (-3 dB at about 88 Hz); the raw peak is a
@@ -196,7 +196,7 @@ def head_at_camera_rate(ctx: FallContext) -> dict | None:
     """The head's centre (the valuable part named "head", else the first one; the mean of its shapes' centres)
     after the reaction starts, sampled at CAMERA_FPS, smoothed and differentiated as `retarget track --smoother
     savgol` does (`retarget.tracking.smoothing.savgol`, SAVGOL_WINDOW frames of order SAVGOL_ORDER): times (F,) s,
-    velocity, acceleration, jerk (F, 3) (world, z up). None when the robot has no valuable part or fewer frames
+    the sampled position (m), velocity, acceleration, jerk (F, 3) (world, z up). None when the robot has no valuable part or fewer frames
     than SAVGOL_WINDOW."""
     parts = ctx.robot.valuable_parts
     if not parts or not ctx.after.any():
@@ -217,9 +217,11 @@ def head_at_camera_rate(ctx: FallContext) -> dict | None:
         2 * (x * z - w * y) * offset[0] + 2 * (y * z + w * x) * offset[1] + (1 - 2 * (x * x + y * y)) * offset[2],
     ], axis=1)
     t = r.times[rows]
-    point = pos + rot_offset
-    est = np.stack([savgol(point[:, k], t, SAVGOL_WINDOW, SAVGOL_ORDER)[0] for k in range(3)], axis=-1)  # (4, F, 3)
-    return {"times": t, "velocity": est[1], "acceleration": est[2], "jerk": est[3]}
+    # the frames are evenly spaced: `retarget.tracking.smoothing.savgol` is scipy's filter then (equal within 1e-11,
+    # tests/test_damage_model.py; its fit at every frame on uneven times costs 10 times as much)
+    v, a, j = (savgol_filter(pos + rot_offset, SAVGOL_WINDOW, SAVGOL_ORDER, deriv=k, delta=float(t[1] - t[0]), axis=0,
+                             mode="interp") for k in (1, 2, 3))
+    return {"times": t, "position": pos + rot_offset, "velocity": v, "acceleration": a, "jerk": j}
 
 
 def _head_impact(ctx: FallContext) -> dict | None:
