@@ -473,6 +473,7 @@ def test_the_design_workflow_writes_the_design_its_verdict_and_report(tmp_path, 
     shown = [f.label for f in made.verdict.shown()]
     page = json.loads((made.report / "damage.json").read_text())
     assert [f["label"] for f in page["falls"]] == shown and saved["verdict"] == made.verdict.lines()
+    assert made.goal is None and saved["goal"] is None and "notes" not in page  # the goal needs the spread
     if made.search.refined:
         assert shown == ["no reaction", "start: human", "designed"]
         assert "nothing better" not in made.search_line()

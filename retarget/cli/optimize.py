@@ -113,8 +113,9 @@ def _seed_of(fall: str, robot_name: str | None):
 def design_and_report(robot, scen, output, config, *, seeds=None, with_spread=True, inputs=None, report_dir=None,
                       shown_starts: tuple[str, ...] = ()) -> None:
     """Run the design workflow (`retarget.design.workflow.run_design` with `config`, a `DesignConfig`) with a progress
-    bar, and print what it found (shared by `optimize`, `demo` and `library build`); the report goes to
-    `report_dir` (default output/report); `shown_starts`: starts reported beside the winning one."""
+    bar, and print what it found, the design goal's parts met or not after the verdict (shared by `optimize`, `demo`
+    and `library build`); the report goes to `report_dir` (default output/report); `shown_starts`: starts reported
+    beside the winning one."""
     from tqdm import tqdm
 
     from retarget.cli.group import progress_disabled, recorded_warnings
@@ -130,7 +131,7 @@ def design_and_report(robot, scen, output, config, *, seeds=None, with_spread=Tr
                       shown_starts=shown_starts, inputs=inputs, progress=progress, warnings_so_far=recorded_warnings)
     click.echo(made.search_line() + "; cost parts: "
                + ", ".join(f"{k} {v:.3f}" for k, v in made.search.cost_parts.items() if k != "cost"))
-    for line in made.verdict.lines():
+    for line in [*made.verdict.lines(), *(made.goal["lines"] if made.goal else [])]:
         click.echo(line)
     click.echo(f"in {scen.name}:")
     for f in made.verdict.shown():

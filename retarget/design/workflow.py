@@ -4,7 +4,8 @@ and the studies call `run_design` and only print what it returns (`retarget swee
 run its search, `design_fall`, with the same `DesignConfig`).
 
 Files in `out`: best.json (the design), search.json and start_<name>/ (the search), verdict.json (the falls compared,
-their spreads over the uncertainty set, the warnings, the provenance) and, with `report`, report/ (`write_report`).
+their spreads over the uncertainty set, the warnings, the design goal's parts met or not, `retarget.design.goal`, the
+provenance) and, with `report`, report/ (`write_report`, the goal's sentences after the verdict's).
 """
 
 from __future__ import annotations
@@ -14,10 +15,11 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from retarget.design.goal import goal_check
 from retarget.design.optimizer import AGGREGATES
 from retarget.design.search import DesignConfig, SearchResult, design_fall
 from retarget.design.strategies import strategy_seeds
-from retarget.design.verdict import Verdict, judge
+from retarget.design.verdict import DESIGNED, Verdict, judge
 from retarget.io import provenance, write_json_atomic
 from retarget.reports.damage_report import write_report
 from retarget.robots.model import Robot
@@ -31,13 +33,15 @@ if TYPE_CHECKING:
 @dataclass(frozen=True)
 class DesignResult:
     """What `design` made: the search's result, the verdict (the falls compared, their spreads, the warnings), the
-    starts it searched from (name -> sequence), the output folder and the report's folder (None: no report)."""
+    starts it searched from (name -> sequence), the output folder, the report's folder (None: no report) and the
+    design goal's record (`retarget.design.goal.goal_record`; None where it was not checked: no spread)."""
 
     search: SearchResult
     verdict: Verdict
     starts: dict[str, FallSequence]
     out: Path
     report: Path | None
+    goal: dict | None = None
 
     @property
     def best(self) -> FallSequence:
@@ -81,16 +85,18 @@ def run_design(robot: Robot, scen: Scenario, out: str | Path, config: DesignConf
     `DesignConfig()`, from the strategy seeds and `seeds`; `scenarios`: the candidates' scenarios instead of the
     config's sample), then the verdict (`judge`: the design, its start and no reaction at the scenario's own step,
     with `with_spread` over the whole uncertainty set; `shown_starts`: other starts shown beside the winning one),
-    then the files (module doc) and, with `report`, the report in `report_dir` (default out/report). `inputs`: the
-    input files by role, recorded with their hashes in verdict.json's provenance. `progress(n, best)`: as the
-    search's evaluations finish. `warnings_so_far()`: the warnings printed while it ran (the CLI's), recorded in
-    best.json's and verdict.json's provenance."""
+    with `with_spread` the design goal (`retarget.design.goal.goal_check` over the same set, the design's spread
+    reused: 3 more falls per variant), then the files (module doc) and, with `report`, the report in `report_dir`
+    (default out/report). `inputs`: the input files by role, recorded with their hashes in verdict.json's
+    provenance. `progress(n, best)`: as the search's evaluations finish. `warnings_so_far()`: the warnings printed
+    while it ran (the CLI's), recorded in best.json's and verdict.json's provenance."""
     config = config or DesignConfig()
     out = Path(out)
     starts = design_starts(robot, scen, config, seeds)
     res = design_fall(robot, scen, out, config, seeds=dict(seeds or {}), scenarios=scenarios, progress=progress,
                       backend=backend)
     verdict = judge(robot, scen, res, starts, with_spread=with_spread, shown=shown_starts)
+    goal = goal_check(robot, scen, res.best, design_spread=verdict.spreads[DESIGNED]) if with_spread else None
     said = warnings_so_far() if warnings_so_far else []
     kept = res.best.provenance.get("warnings")
     kept = [w for w in kept if isinstance(w, str)] if isinstance(kept, list) else []
@@ -103,10 +109,10 @@ def run_design(robot: Robot, scen: Scenario, out: str | Path, config: DesignConf
         "warnings": verdict.warnings, "refined": res.refined, "winner": res.winner,
         "spreads": {k: v.as_dict() for k, v in verdict.spreads.items()},
         "falls": [{"label": f.label, "damage": f.damage.as_dict()} for f in verdict.falls],
-        "verdict": verdict.lines(), "provenance": prov})
+        "verdict": verdict.lines(), "goal": goal, "provenance": prov})
     folder = None
     if report:
         folder = Path(report_dir) if report_dir is not None else out / "report"
         write_report(robot, verdict.falls, folder, provenance=prov, spread=verdict.report_spread(),
-                     search=verdict.search)
-    return DesignResult(res, verdict, starts, out, folder)
+                     search=verdict.search, notes=goal["lines"] if goal else ())
+    return DesignResult(res, verdict, starts, out, folder, goal)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -262,7 +262,7 @@ def _pictures(robot: Robot, falls: list[ScoredFall], wanted: bool) -> tuple[Fall
 
 def write_report(robot: Robot, falls: list[ScoredFall], out: str | Path, *, provenance: dict | None = None,
                  pictures: bool = True, spread: Mapping[str, Mapping] | None = None,
-                 search: SearchOutcome | None = None) -> dict:
+                 search: SearchOutcome | None = None, notes: Sequence[str] = ()) -> dict:
     """Write table.md, table.csv, impulses.png, contact.png, damage.json, report.html into `out`, and with
     `pictures` (where a renderer works) fall.mp4 (the falls side by side; fall.gif where no video writer works)
     and bodymap.png; the page embeds every image and the video and opens with the verdict in words
@@ -272,7 +272,8 @@ def write_report(robot: Robot, falls: list[ScoredFall], out: str | Path, *, prov
     variants in which its valuable parts are safe and "objective" whose ratio: by default the unit-free f*'s,
     `terms.SPREAD_OBJECTIVE`; `verdict_text.spread_entry` makes one of a `Spread`), shown beside that ratio.
     `search`: what a design search found (`verdict_text.SearchOutcome`): where its best is its start, the design is
-    left out (the start shown once) and the verdict says so."""
+    left out (the start shown once) and the verdict says so. `notes`: sentences after the verdict's (a design's
+    goal, `retarget.design.goal`), in damage.json's "notes" and on the page."""
     check_spread(falls, spread)
     falls = shown_falls(falls, search)
     spread = {k: v for k, v in spread.items() if k in {f.label for f in falls}} if spread else spread
@@ -303,6 +304,8 @@ def write_report(robot: Robot, falls: list[ScoredFall], out: str | Path, *, prov
     if search is not None:
         summary["search"] = dataclasses.asdict(search)
     summary["verdict"] = verdict_lines(falls, spread, search)
+    if notes:
+        summary["notes"] = list(notes)
     if len(falls) == 2:
         summary["comparison"] = comparison(falls[0].damage, falls[1].damage)
     write_json_atomic(out / "damage.json", summary)
@@ -310,6 +313,6 @@ def write_report(robot: Robot, falls: list[ScoredFall], out: str | Path, *, prov
                             plots={"Joint impulses after the impacts": png_imp,
                                    "Around the first contact": png_con},
                             pictures=pics, bodymap_png=bodymap, missing=missing, spread=spread,
-                            verdict=summary["verdict"])
+                            verdict=[*summary["verdict"], *notes])
     write_text_atomic(out / "report.html", page)
     return summary
