@@ -5,16 +5,18 @@ study (convergence, from docs/convergence.md), retargeting with the floor in the
 docs/retarget_floor.md), the design parameterisations (parameterization, from docs/parameterization.md), the
 search's samples of the uncertainty set (sample, from docs/sample.md), the time to a design (time_to_design, from
 docs/time_to_design.md), the bound on the case study's goal (reachability, from docs/reachability/summary.md), the
-fall libraries (library, from docs/library/summary.md) and the designs under a control loop (control_period, from
-docs/library/control_period.md). Run benchmarks/bench_floors.py, bench_convergence.py, bench_retarget_floor.py,
-bench_design.py --only-cli and studies/parameterization.py, sample.py, reachability.py and library.py first when
-the model changed; the case study (studies/case_study.py) fills its own page's block.
+fall libraries (library, from docs/library/summary.md), the designs under a control loop (control_period, from
+docs/library/control_period.md) and the design goal's parts met per robot and direction (goal, from the case study's
+docs/case_study/summary.json rows, `retarget.design.goal`). Run benchmarks/bench_floors.py, bench_convergence.py,
+bench_retarget_floor.py, bench_design.py --only-cli and studies/parameterization.py, sample.py, reachability.py,
+library.py and case_study.py first when the model changed; the case study also fills its own page's block.
 
     python benchmarks/readme_figures.py [--skip-demo]
 """
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import tempfile
@@ -22,6 +24,7 @@ import textwrap
 from pathlib import Path
 
 from retarget.damage.evaluate import evaluate_named
+from retarget.design.goal import DAMAGE_FRACTION, PART_NAMES, goal_cell
 from retarget.io import write_text_atomic
 from retarget.robots.model import load_robot
 from retarget.sim.scenarios import scenario
@@ -83,6 +86,22 @@ def baselines_block() -> str:
     return "\n".join(lines)
 
 
+def goal_block(summary: Path) -> str:
+    """Per robot (a row) and fall direction (a column), the design goal's parts met or not with their figures
+    (`goal_cell`), from the case study's rows (`summary`, its summary.json: each row's "design_goal"; "not checked"
+    where a row has none, or where there is no file)."""
+    rows = json.loads(summary.read_text())["rows"] if summary.is_file() else []
+    goals = {(r["robot"], r["fall"]): r.get("design_goal") for r in rows}
+    robots = list(dict.fromkeys(robot for robot, _ in goals)) or ["nao", "h1"]
+    directions = ("front", "back", "left", "right")
+    legend = (f"the design goal (case study): (a) {PART_NAMES['a']} (variants where it is / where one is; all but "
+              f"one asked), (b) {PART_NAMES['b']} (f* and the converged ones; variants where it is / all), (c) "
+              f"f*(design) / f*(best baseline) in the median variant (at most {DAMAGE_FRACTION:g} asked)")
+    return "\n".join([f"| {legend} | " + " | ".join(directions) + " |", "|---" * (len(directions) + 1) + "|",
+                      *(f"| {robot} | " + " | ".join(goal_cell(goals.get((robot, d))) for d in directions) + " |"
+                        for robot in robots)])
+
+
 def table_of(doc: Path) -> str:
     """The Markdown tables of a page (every run of lines starting with "|"), separated by a blank line."""
     tables, run = [], []
@@ -109,6 +128,7 @@ def main() -> None:
         "reachability": lambda: table_of(docs / "reachability" / "summary.md").split("\n\n")[-1],
         "library": lambda: table_of(docs / "library" / "summary.md"),
         "control_period": lambda: table_of(docs / "library" / "control_period.md"),
+        "goal": lambda: goal_block(docs / "case_study" / "summary.json"),
     }
     if "--skip-demo" not in sys.argv:
         blocks = {"demo": demo_block, **blocks}

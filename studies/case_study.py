@@ -9,8 +9,9 @@ contact force, peak joint torque, valuable-part hits) with their reductions agai
 published reductions for comparison, the design cost's split, the winning start, the search time, the design's
 f* at 0.25 ms (its time-step convergence), and the valuable-part goal's price: the same search without the goal
 (`retarget.design.search.NO_VALUABLE_GOAL`), its design's nominal f* and valuable parts on the floor beside the
-design made with the goal. Writes docs/case_study/ (summary.md, summary.json, a report per fall)
-and its page's table (docs/studies/case_study.md).
+design made with the goal, and the design goal's parts met or not (`retarget.design.goal`: each row's
+"design_goal", which benchmarks/readme_figures.py puts in the README). Writes docs/case_study/ (summary.md,
+summary.json, a report per fall) and its page's table (docs/studies/case_study.md).
 
 Every fall is searched with `retarget optimize`'s defaults except those in `SETTINGS`: the falls where other search
 settings measured closer to the goal over the set (a lower goal's margin in docs/sample.md); each row records its
@@ -41,6 +42,7 @@ from study_common import (  # studies/ is on the path when run as a script
 
 from retarget.damage.evaluate import BASELINES, evaluate_named
 from retarget.damage.feasibility import compare_falls, fall_key
+from retarget.design.goal import goal_check
 from retarget.design.optimizer import AGGREGATES, evaluations_to_fraction
 from retarget.design.search import (
     DEFAULT_SEARCH_PARAMETERIZATION,
@@ -129,9 +131,12 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
     free = evaluate_named(robot, scen, load_sequence(folder / "search_free" / "best.json")).damage if price else None
     res = replace(res, best=load_sequence(folder / "search" / "best.json"))
     v = judge(robot, scen, res, starts)
+    # the design goal's parts (a) / (b) / (c) over the same set, against the four baselines (the README's goal table)
+    goal = goal_check(robot, scen, res.best, design_spread=v.spreads["designed"])
     head, low = v.falls[0], v.falls[-1]  # no reaction, the design (its start between, where it differs)
     write_report(robot, v.falls, folder, provenance=provenance(None, robot=robot.name, direction=direction,
-                                                                budget=budget), spread=v.report_spread())
+                                                                budget=budget), spread=v.report_spread(),
+                 notes=goal["lines"])
     fine = evaluate_named(robot, replace(scen, timestep=0.00025), res.best).damage
     d, h = low.damage, head.damage
     over = v.spreads["designed"]
@@ -172,10 +177,11 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
         "goal_met": bool(s.median is not None and s.median >= GOAL_MEDIAN_RATIO and s.min >= GOAL_MIN_RATIO
                          and not d.valuable_contacts),
         "warnings": v.warnings,
+        "design_goal": goal,
     }
     print(f"{robot.name} {direction}: f* no reaction {h.objective_unit_free:.4f}, design {d.objective_unit_free:.4f} "
           f"(ratio {row['ratio']:.2f}, spread {s.min:.2f}/{s.median:.2f}/{s.max:.2f}); winner {res.winner}; "
-          f"{wall:.0f} s", flush=True)
+          f"{wall:.0f} s; {goal['lines'][-1]}", flush=True)
     return row
 
 

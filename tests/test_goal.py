@@ -182,3 +182,23 @@ def test_optimize_prints_the_goal_after_the_verdict_and_writes_it(tmp_path):
     damage = json.loads((out / "report" / "damage.json").read_text())
     assert damage["notes"] == goal["lines"]
     assert "Goal (a)" in (out / "report" / "report.html").read_text()
+
+
+def test_the_readme_block_shows_each_robot_and_direction_from_the_case_studys_rows(tmp_path, scored):
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("readme_figures", root / "benchmarks" / "readme_figures.py")
+    figures = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(figures)
+    labels, design, baselines = scored
+    record = goal_record(labels, design, baselines)
+    summary = tmp_path / "summary.json"
+    summary.write_text(json.dumps({"rows": [{"robot": "nao", "fall": "front", "design_goal": record},
+                                            {"robot": "nao", "fall": "back"}]}))
+    header, rule, nao = figures.goal_block(summary).splitlines()
+    assert header.endswith("| front | back | left | right |") and rule == "|---|---|---|---|---|"
+    assert nao == f"| nao | {goal_cell(record)} | not checked | not checked | not checked |"
+    assert len(figures.goal_block(tmp_path / "none.json").splitlines()) == 4  # nao and h1, not checked
+    assert (root / "README.md").read_text().count("<!-- goal:start -->") == 1
