@@ -61,10 +61,11 @@ def demo_block() -> str:
                              check=True)
     lines = res.stdout.splitlines()
     # the search's line (without its cost parts), the verdict in words and the warnings; the per-fall lines after
-    # "in <scenario>:" repeat the verdict's figures
+    # "in <scenario>:" repeat the verdict's figures; the design goal's lines ("Goal ...") are left out (the README's
+    # length: the goal table is the goal block)
     first = next(k for k, ln in enumerate(lines) if ln.startswith("best start"))
     falls = next(k for k, ln in enumerate(lines) if k > first and ln.startswith("in ") and ln.endswith(":"))
-    keep = [lines[first].split("; cost parts")[0], *lines[first + 1:falls],
+    keep = [lines[first].split("; cost parts")[0], *(ln for ln in lines[first + 1:falls] if not ln.startswith("Goal")),
             *(ln for ln in lines[falls:] if ln.startswith("WARNING"))]
     return "```\n" + "\n".join(textwrap.fill(ln, 116, subsequent_indent="  ") for ln in keep) + "\n```"
 
