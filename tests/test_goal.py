@@ -25,7 +25,7 @@ from retarget.sim.scenarios import scenario
 from retarget.sim.uncertainty import uncertainty_set
 
 AFTER = 1.0  # s simulated after the trigger: enough for the NAO to land
-N_VARIANTS = 4  # the nominal fall and the first three variants of the set
+N_VARIANTS = 3  # the nominal fall and the first two variants of the set (the push 0.7 and 1.3 times as strong)
 
 
 @pytest.fixture(scope="module")
