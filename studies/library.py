@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from study_common import ROOT, goal_met  # studies/ is on the path when run as a script
+from study_common import ROOT  # studies/ is on the path when run as a script
 
 from retarget.io import provenance, write_text_atomic
 from retarget.library.evaluate import STRENGTHS, evaluate_library
@@ -114,9 +114,10 @@ def main() -> None:
         return
     rows = ["| robot | pushes scored | ratio with the library, min / median / max | interpolating between neighbours "
             "instead | best single fall: ratio min / median / max | worst direction (median ratio) | valuable part on "
-            "the floor | goal met | evaluate "
+            "the floor | feasible: library / no reaction / best single fall | library feasible wherever another "
+            "is | library ranks above no reaction | evaluate "
             f"time ({os.cpu_count()} cores) | runtime step before / during a fall |",
-            "|---|---|---|---|---|---|---|---|---|---|"]
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     sensitivity = ["| robot | fall | f* every step (0.5 ms) | 2 ms loop | 5 ms loop | 10 ms loop | 10 ms against every "
                    "step |", "|---|---|---|---|---|---|---|"]
     rows += kept_rows(DOCS / "summary.md", args.robots)
@@ -139,11 +140,15 @@ def main() -> None:
                                                       floors=args.floors, evaluate_seconds=seconds))
         s = ev.summary
         worst = s["worst_direction_deg"]
-        met = goal_met([r for c in ev.cases if (r := c.ratio(c.f_library)) is not None])
+        c = s["constraints"]
+        n = c["judged"]
         rows.append(f"| {name} | {s['scored']} / {s['cases']} | {_fmt(s['library'])} | {_fmt(s['other_mode'])} | "
                     f"{ev.best_single}: "
                     f"{_fmt(s['best_single'])} | {worst:g} deg ({s['per_direction_median'][worst]:.2f}) | "
-                    f"{s['valuable_on_floor']} / {s['cases']} | {'yes' if met else '**no**'} | "
+                    f"{s['valuable_on_floor']} / {s['cases']} | {c['library_feasible']} / "
+                    f"{c['no_reaction_feasible']} / {c['best_single_feasible']} of {n} | "
+                    f"{c['feasible_where_any_is']} / {n} | "
+                    f"{c['above_no_reaction']} / {n} | "
                     f"{seconds:.0f} s | {before * 1e6:.1f} / {during * 1e6:.1f} µs (target < "
                     f"{TARGET_STEP_S * 1e6:.0f}) |")
         print(rows[-1])
@@ -151,8 +156,9 @@ def main() -> None:
     text = "\n".join(["# Fall libraries, evaluated", "",
                       "Written by `studies/library.py`: each robot's library holds the case study's four "
                       f"designs; pushes from {args.directions} directions x strengths {args.strengths} x floors "
-                      f"{args.floors}, the runtime in the simulated loop; ratios f*(no reaction) / f* (goal: min >= "
-                      "1.5, median >= 2); the best single fall is the library fall with the highest median ratio "
+                      f"{args.floors}, the runtime in the simulated loop; ratios f*(no reaction) / f*; each fall "
+                      "judged constraints first (`retarget.damage.feasibility`: feasible, then f*) as every comparison "
+                      "of falls is; the best single fall is the library fall with the highest median ratio "
                       "when played whatever the direction. Runtime step: Python, one core.", "", *rows, "",
                       *(f"- {n}: [evaluation]({n}/evaluation.md), ![{n} polar plot]({n}/polar.png)"
                         for n in dict.fromkeys(map(row_robot, rows[2:]))), ""])

@@ -9,6 +9,7 @@ import math
 import subprocess
 import sys
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -17,11 +18,13 @@ from click.testing import CliRunner
 from scipy.spatial.transform import Rotation
 
 from retarget.cli import cli
+from retarget.damage.evaluate import evaluate_named
+from retarget.damage.feasibility import order_cost
 from retarget.detector import Detector, tilt_deg, tilt_direction_deg
 from retarget.errors import RetargetError, RetargetWarning
 from retarget.library.closed_loop import simulate_library
 from retarget.library.deploy import IMU_KEYS, naoqi_library, naoqi_module, write_servo_tables
-from retarget.library.evaluate import evaluate_library
+from retarget.library.evaluate import evaluate_library, library_push
 from retarget.library.export import to_naoqi
 from retarget.library.library import (
     FallLibrary,
@@ -32,7 +35,7 @@ from retarget.library.library import (
     load_library,
     save_library,
 )
-from retarget.library.report import load_evaluation, write_evaluation
+from retarget.library.report import load_evaluation, summary_lines, write_evaluation
 from retarget.library.runtime import FallRuntime
 from retarget.sequence import FallSequence, Stiffness
 from retarget.sim.rollout import simulate
@@ -190,6 +193,24 @@ def test_the_evaluation_pushes_every_direction_and_compares(nao, nao_library, tm
     again, prov = load_evaluation(tmp_path / "evaluation.json")  # read back: the same cases and summary
     assert again.cases == ev.cases and prov == {"test": True}
     assert json.loads(json.dumps(again.summary)) == json.loads(json.dumps(ev.summary))
+    # constraints first: each fall's violation is its score's, and the summary counts them
+    front = replace(library_push(scenario("push-front", after=1.5), 0.0, 1.0, "hard"), detector=nao_library.detector,
+                    control_period=nao_library.control_period_s)
+    assert ev.cases[0].v_none == evaluate_named(nao, front, "hold").damage.feasibility.violation
+    c = ev.summary["constraints"]
+    assert c["judged"] == 4 and c["library_feasible"] == sum(x.v_library == 0.0 for x in ev.cases)
+    assert c["above_no_reaction"] == sum(order_cost(x.v_library, x.f_library) < order_cost(x.v_none, x.f_none)
+                                         for x in ev.cases)
+    assert any(ln.startswith("constraints first, over 4 pushes") for ln in summary_lines(ev))
+    # an evaluation written before the violations were kept still loads, and says nothing of them
+    old = json.loads((tmp_path / "evaluation.json").read_text())
+    for case in old["cases"]:
+        for k in ("v_library", "v_none", "v_single"):
+            del case[k]
+    (tmp_path / "evaluation.json").write_text(json.dumps(old))
+    before, _ = load_evaluation(tmp_path / "evaluation.json")
+    assert before.summary["constraints"]["judged"] == 0
+    assert not any(ln.startswith("constraints first") for ln in summary_lines(before))
 
 
 @pytest.mark.slow  # in CI's slow set: the default run stays under 5 minutes

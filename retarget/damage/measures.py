@@ -196,8 +196,8 @@ def head_at_camera_rate(ctx: FallContext) -> dict | None:
     """The head's centre (the valuable part named "head", else the first one; the mean of its shapes' centres)
     after the reaction starts, sampled at CAMERA_FPS, smoothed and differentiated as `retarget track --smoother
     savgol` does (`retarget.tracking.smoothing.savgol`, SAVGOL_WINDOW frames of order SAVGOL_ORDER): times (F,) s,
-    the sampled position (m), velocity, acceleration, jerk (F, 3) (world, z up). None when the robot has no valuable part or fewer frames
-    than SAVGOL_WINDOW."""
+    the sampled position (m), velocity, acceleration, jerk (F, 3) (world, z up). None when the robot has no
+    valuable part or fewer frames than SAVGOL_WINDOW."""
     parts = ctx.robot.valuable_parts
     if not parts or not ctx.after.any():
         return None

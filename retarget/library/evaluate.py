@@ -3,7 +3,10 @@ each floor, with the library in the loop (`simulate_library`) both picking one f
 two around the direction (`FallLibrary.blend`), once with no reaction, and once with each of the library's falls
 played alone whatever the direction (the best of them is "the best single sequence": the one with the highest
 median ratio). Ratios are f*(no reaction) / f* (above 1: less damage than not reacting); "library" is the
-library's own mode, and the summary says whether the other measures better.
+library's own mode, and the summary says whether the other measures better. Each fall's constraints are kept too
+(`retarget.damage.feasibility`: its violation, 0 when feasible), so the summary also judges the library as every
+comparison of falls does, constraints first: in how many pushes it is feasible, in how many it is feasible wherever
+no reaction or one of its falls played alone is, and in how many it ranks above no reaction (`order_cost`).
 
 The pushes are `push-front` turned by the direction (deg, counter-clockwise: 0 falls front, 90 left, 180 back); the
 strengths are multiples of the scenario's push speed.
@@ -24,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from retarget.damage.feasibility import order_cost
 from retarget.damage.score import score
 from retarget.errors import RetargetError, warn
 from retarget.io import write_error
@@ -34,6 +38,7 @@ from retarget.sim.rollout import run_to_trigger, simulate_jobs
 from retarget.sim.scenarios import Scenario, scenario
 
 STRENGTHS = (0.7, 1.0, 1.3)  # push speed multiples
+CASE_FORMAT = 2  # the journal's cases: 2 keeps the violations (a journal of format 1 is started again)
 
 
 @dataclass(frozen=True)
@@ -41,7 +46,9 @@ class Case:
     """One push of the evaluation and its damage: direction (deg), strength (the push's speed, m/s), floor; the fall the
     library picked and the tilt direction it measured (deg); f* with the library in its own mode and in the other
     (picking / interpolating), with no reaction and with each single fall (name → f*); valuable parts on the floor
-    with the library. f* is None where that fall was not scored (the robot did not fall, or it diverged)."""
+    with the library; the violations of the constraints (0: feasible) of the library's fall, no reaction's and each
+    single fall's. f* and the violation are None where that fall was not scored (the robot did not fall, or it
+    diverged; the violations also in evaluations written before they were kept)."""
 
     direction_deg: float
     strength: float
@@ -53,6 +60,9 @@ class Case:
     f_none: float | None
     f_single: dict[str, float | None]
     library_valuable: tuple[str, ...]
+    v_library: float | None = None
+    v_none: float | None = None
+    v_single: dict[str, float | None] | None = None
 
     @staticmethod
     def from_dict(d: dict) -> Case:
@@ -61,6 +71,19 @@ class Case:
 
     def ratio(self, f: float | None) -> float | None:
         return None if f is None or self.f_none is None or f <= 0 else self.f_none / f
+
+    def judged(self) -> bool:
+        """Whether the constraints of the library's fall, no reaction's and every single fall's are known."""
+        return (self.v_library is not None and self.v_none is not None and self.v_single is not None
+                and None not in self.v_single.values() and self.f_library is not None and self.f_none is not None)
+
+    def feasible_where_any_is(self) -> bool:
+        """The library's fall is feasible, or neither no reaction nor any single fall is (`judged` cases)."""
+        return self.v_library == 0.0 or (self.v_none > 0.0 and all(v > 0.0 for v in self.v_single.values()))
+
+    def above_no_reaction(self) -> bool:
+        """The library's fall ranks above no reaction's, constraints first (`order_cost`; `judged` cases)."""
+        return order_cost(self.v_library, self.f_library) < order_cost(self.v_none, self.f_none)
 
 
 @dataclass(frozen=True)
@@ -80,6 +103,10 @@ class Evaluation:
 
 def _f(report) -> float | None:
     return report.objective_unit_free if report.status == "ok" else None
+
+
+def _v(report) -> float | None:
+    return report.feasibility.violation if report.status == "ok" and report.feasibility is not None else None
 
 
 def library_push(base: Scenario, direction_deg: float, strength: float, floor: str) -> Scenario:
@@ -137,7 +164,7 @@ def evaluate_library(robot: Robot, library: FallLibrary, *, directions: int = 36
 
 def _fingerprint(library: FallLibrary, base: Scenario) -> str:
     """What the journal's pushes depend on: the library and the base scenario (SHA-256 of their JSON)."""
-    text = json.dumps([library_to_dict(replace(library, provenance={})), base.as_dict()], sort_keys=True,
+    text = json.dumps([library_to_dict(replace(library, provenance={})), base.as_dict(), CASE_FORMAT], sort_keys=True,
                       default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -222,10 +249,12 @@ def evaluate_case(robot: Robot, library: FallLibrary, scen: Scenario) -> Case:
     result, runtime = simulate_library(robot, scen, library)
     lib_report = score(result, robot)
     other, _ = simulate_library(robot, scen, replace(library, blend=not library.blend))
+    none_report, singles = score(none, robot), [score(r, robot) for r in alone]
     return Case(scen.push.angle_deg, scen.push.speed, scen.floor, runtime.fall.name if runtime.fall else None,
-                runtime.direction_deg, _f(lib_report), _f(score(other, robot)), _f(score(none, robot)),
-                {f.name: _f(score(r, robot)) for f, r in zip(library.falls, alone)},
-                tuple(c.part for c in lib_report.valuable_contacts))
+                runtime.direction_deg, _f(lib_report), _f(score(other, robot)), _f(none_report),
+                {f.name: _f(d) for f, d in zip(library.falls, singles)},
+                tuple(c.part for c in lib_report.valuable_contacts), _v(lib_report), _v(none_report),
+                {f.name: _v(d) for f, d in zip(library.falls, singles)})
 
 
 def _case_in_worker(robot_folder: str, library: FallLibrary, scen: Scenario) -> Case:
@@ -237,6 +266,18 @@ def _case_in_worker(robot_folder: str, library: FallLibrary, scen: Scenario) -> 
 def _range(values: list[float]) -> dict:
     return ({"min": min(values), "median": statistics.median(values), "max": max(values)} if values
             else {"min": None, "median": None, "max": None})
+
+
+def _constraints(cases: list[Case], best: str) -> dict:
+    """Constraints first (module doc), over the cases whose violations are known (`Case.judged`): how many, and in
+    how many the library's fall, no reaction's and the best single fall's are feasible, the library's is feasible
+    wherever another tried is, and it ranks above no reaction."""
+    judged = [c for c in cases if c.judged()]
+    return {"judged": len(judged), "library_feasible": sum(c.v_library == 0.0 for c in judged),
+            "no_reaction_feasible": sum(c.v_none == 0.0 for c in judged),
+            "best_single_feasible": sum(c.v_single[best] == 0.0 for c in judged),
+            "feasible_where_any_is": sum(c.feasible_where_any_is() for c in judged),
+            "above_no_reaction": sum(c.above_no_reaction() for c in judged)}
 
 
 def summarize(robot: str, cases: list[Case], names: list[str], blend: bool = False) -> Evaluation:
@@ -259,5 +300,6 @@ def summarize(robot: str, cases: list[Case], names: list[str], blend: bool = Fal
                and other["median"] > statistics.median(lib), "best_single": single,
                "single_medians": single_median, "per_direction_median": per_dir, "worst_direction_deg": worst,
                "scored": len(lib), "cases": len(cases),
-               "valuable_on_floor": sum(1 for c in cases if c.library_valuable)}
+               "valuable_on_floor": sum(1 for c in cases if c.library_valuable),
+               "constraints": _constraints(cases, best)}
     return Evaluation(robot, tuple(cases), best, summary)

@@ -35,7 +35,19 @@ def summary_lines(ev: Evaluation) -> list[str]:
             f"{_fmt(single['median'])}, max {_fmt(single['max'])}",
             f"worst direction: {_fmt(worst, 'g')} deg (median ratio "
             f"{_fmt(s['per_direction_median'].get(worst) if worst is not None else None)}); a valuable part on "
-            f"the floor in {s['valuable_on_floor']} of {s['cases']} pushes with the library"]
+            f"the floor in {s['valuable_on_floor']} of {s['cases']} pushes with the library", *_constraint_lines(s)]
+
+
+def _constraint_lines(s: dict) -> list[str]:
+    """The constraints-first line of a summary (none for an evaluation written before it kept the violations)."""
+    c = s.get("constraints")
+    if not c or not c["judged"]:
+        return []
+    n = c["judged"]
+    return [f"constraints first, over {n} pushes: the library's fall is feasible in {c['library_feasible']} (no "
+            f"reaction {c['no_reaction_feasible']}, the best single fall {c['best_single_feasible']}), feasible "
+            f"wherever another tried is in {c['feasible_where_any_is']}, and ranks above no reaction in "
+            f"{c['above_no_reaction']}"]
 
 
 def polar_png(ev: Evaluation) -> bytes:
