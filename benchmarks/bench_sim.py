@@ -1,8 +1,12 @@
-"""Benchmark: one NAO fall simulated and scored (x real time), batch throughput on 1 and 2 threads, and the
-cost of the damage sensors and scoring over a bare `mujoco.rollout` of the same model. Prints its figures and the
-ratios measured in the same run; run `python benchmarks/bench_sim.py`."""
+"""Benchmark: one NAO fall simulated and scored (x real time), batch throughput on 1 and 2 threads, the cost of the
+damage sensors and scoring over a bare `mujoco.rollout` of the same model, and the search's falls per second on one
+core with every step simulated and stopped at rest (`simulate_jobs`' `stop_at_rest`, the NAO and the H1, the
+strategy seeds). Prints its figures and the ratios measured in the same run; run `python benchmarks/bench_sim.py`
+(`--rest` for the last part only)."""
 
 from __future__ import annotations
+
+import sys
 
 import mujoco
 import mujoco.rollout
@@ -10,6 +14,7 @@ import numpy as np
 from bench_common import interleaved, timed  # benchmarks/ is on the path when run as a script
 
 from retarget.damage.score import score
+from retarget.design.strategies import strategy_seeds
 from retarget.mocap.shipped import shipped_clip
 from retarget.retargeting.pipeline import retarget_file
 from retarget.robots.model import load_robot
@@ -27,7 +32,38 @@ def bare_model(robot) -> mujoco.MjModel:
     return spec.compile()
 
 
+def falls_per_core(robot_name: str, direction: str, rounds: int = 3) -> float:
+    """Prints the strategy seeds' falls (push-`direction`, one trigger state) rolled out and scored per second on one
+    thread, every step simulated and stopped at rest, the two run in turn (`interleaved`), and returns their ratio
+    (stopped / every step, simulated and scored)."""
+    robot = load_robot(robot_name)
+    scen = scenario(f"push-{direction}")
+    pre = run_to_trigger(robot, scen)
+    seqs = list(strategy_seeds(robot, direction).values())
+
+    def sim(stop: bool) -> list:
+        return simulate_batch(robot, scen, seqs, nthread=1, pre=pre, stop_at_rest=stop)
+
+    best = interleaved({"sim": lambda: sim(False), "sim rest": lambda: sim(True),
+                        "both": lambda: [score(r, robot) for r in sim(False)],
+                        "both rest": lambda: [score(r, robot) for r in sim(True)]}, rounds)
+    rate = {k: len(seqs) / t for k, t in best.items()}
+    print(f"{robot_name} push-{direction}, {len(seqs)} strategy seeds, 1 thread: simulated {rate['sim']:.1f} -> "
+          f"{rate['sim rest']:.1f} falls/s ({rate['sim rest'] / rate['sim']:.2f} x stopped at rest); simulated and "
+          f"scored {rate['both']:.1f} -> {rate['both rest']:.1f} falls/s ({rate['both rest'] / rate['both']:.2f} x)")
+    return rate["both rest"] / rate["both"]
+
+
+def rest_gain() -> None:
+    """The stop at rest's gain per core over both robots and directions (`falls_per_core`)."""
+    ratios = [falls_per_core(r, d) for r in ("nao", "h1") for d in ("front", "back")]
+    print(f"stop at rest, falls/s per core simulated and scored: {min(ratios):.2f}-{max(ratios):.2f} x")
+
+
 def main() -> None:
+    if "--rest" in sys.argv:
+        rest_gain()
+        return
     nao = load_robot("nao")
     seq = retarget_file(shipped_clip(), nao, check_self_collisions=False)
     scen = scenario("push-front", after=2.7)  # a 3-second fall: 0.3 s to the trigger + 2.7 s
@@ -69,6 +105,7 @@ def main() -> None:
           f"(+{(t_full / t_bare - 1) * 100:.1f} %); scoring {t_sc * 1000:.1f} ms; sensors + scoring "
           f"+{((t_full + t_sc) / t_bare - 1) * 100:.1f} % over the bare rollout (target <= 15 %)")
     assert np.isfinite(one.sensordata).all()
+    rest_gain()
 
 
 if __name__ == "__main__":

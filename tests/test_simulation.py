@@ -254,7 +254,7 @@ def test_a_sequence_is_scored_until_it_has_ended_and_settled(nao):
     short, long = (replace(crouch, times=crouch.times * end / crouch.duration) for end in (1.5, 4.0))  # s
     scen = scenario("push-front", timestep=0.001)
     assert short.duration + SETTLE_AFTER_SEQUENCE < scen.after < long.duration
-    a, b = simulate_batch(nao, scen, [short, long])
+    a, b = simulate_batch(nao, scen, [short, long], stop_at_rest=False)  # every step, as the single path
     dt = scen.timestep
     assert a.times[-1] - a.start_time == pytest.approx(scen.after, abs=1.5 * dt)
     assert b.times[-1] - b.start_time == pytest.approx(long.duration + SETTLE_AFTER_SEQUENCE, abs=1.5 * dt)
@@ -279,7 +279,7 @@ def test_jobs_of_different_spans_share_rollout_calls_without_changing_a_record(n
     jobs = [(base, run_to_trigger(nao, base), [long, short]), (strong, run_to_trigger(nao, strong), [mid, short])]
     assert jobs[0][1].model is jobs[1][1].model  # one model: the four candidates are rolled out together
     monkeypatch.setattr(rollout, "BATCH_BYTES", 1.0)  # two candidates (the thread count) per rollout call
-    together = simulate_jobs(nao, jobs, nthread=2)
+    together = simulate_jobs(nao, jobs, nthread=2, stop_at_rest=False)  # the calls of every step
     monkeypatch.undo()
     for (scen, _, seqs), results in zip(jobs, together):
         for seq, res in zip(seqs, results):
@@ -288,3 +288,90 @@ def test_jobs_of_different_spans_share_rollout_calls_without_changing_a_record(n
             np.testing.assert_array_equal(res.sensordata, alone.sensordata)
             np.testing.assert_array_equal(res.state_qpos, alone.state_qpos)
     assert len(together[0][0].times) > len(together[1][0].times) > len(together[0][1].times)
+
+
+CONVERGENCE_TOLERANCE = 0.05  # relative: the convergence study's tolerance, what a faster simulation may change
+
+
+def _report_numbers(rep) -> dict[str, float]:
+    """A damage report's numbers: f, f*, every impulse, measure and feasibility amount (by name)."""
+    out = {"f": rep.objective, "f*": rep.objective_unit_free, "impacts": len(rep.impacts),
+           "overload_s": rep.feasibility.overload_s, "limit_torque": rep.feasibility.limit_torque_excess,
+           "impact_speed": rep.feasibility.impact_speed_excess, "range": rep.feasibility.joint_range_excess}
+    out.update({f"impulse{i}": v for i, v in enumerate(rep.impulses.ravel())})
+    out.update({f"measure:{k}": v for k, v in rep.measures.items() if v is not None})
+    out.update({f"amount:{k}": v for k, v in rep.feasibility.amounts.items()})
+    return out
+
+
+@pytest.mark.parametrize("robot_name,direction,seeds",
+                         [("nao", "front", ("crouch", "brace")), ("h1", "back", ("hold",))])
+def test_stopping_at_rest_keeps_the_damage_report(robot_name, direction, seeds, request):
+    """A rollout stopped once the robot is at rest, its last state held to the end of its span, scores as the fall
+    simulated to its end: every number of the report within the convergence tolerance (here: equal) and the same
+    feasibility verdict; the NAO's braced arms, which press at their rating, are not stopped (REST_RATING_BAND);
+    the others stop at least a second early."""
+    from retarget.design.strategies import strategy_seeds
+    from retarget.sim import rollout
+    from retarget.sim.rollout import run_to_trigger, simulate_jobs
+
+    robot = request.getfixturevalue(robot_name)
+    scen = scenario(f"push-{direction}")
+    pre = run_to_trigger(robot, scen)
+    seqs = [strategy_seeds(robot, direction)[s] for s in seeds]
+    simulated = []
+    real = rollout.roll_until_rest
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(rollout, "roll_until_rest", lambda *a: simulated.append((real(*a), len(a[3]))) or simulated[-1][0])
+        fast = simulate_jobs(robot, [(scen, pre, seqs)], nthread=2)[0]
+    full = simulate_jobs(robot, [(scen, pre, seqs)], nthread=1, stop_at_rest=False)[0]
+    for name, a, b, (rows, span) in zip(seeds, full, fast, simulated):
+        assert len(a.times) == len(b.times) and np.all(np.diff(b.times) > 0)
+        ra, rb = score(a, robot), score(b, robot)
+        assert ra.feasibility.feasible == rb.feasibility.feasible
+        assert ra.feasibility.holds == rb.feasibility.holds
+        na, nb = _report_numbers(ra), _report_numbers(rb)
+        assert na.keys() == nb.keys()
+        for k in na:
+            assert nb[k] == pytest.approx(na[k], rel=CONVERGENCE_TOLERANCE, abs=1e-9), (name, k)
+        if name == "brace":
+            assert rows == span  # the arms press at their rating to the end
+        else:
+            assert rows < span - round(1.0 / scen.timestep), (name, rows, span)  # a second or more saved
+
+
+def test_a_rollout_in_pieces_is_the_one_call_record(nao, monkeypatch):
+    """Rolled out in pieces of REST_CHECK_S, each going on from the last one's state and solver warmstart, a fall
+    that never comes to rest (REST_SPEED 0) is the single path's record bit for bit."""
+    from retarget.design.strategies import strategy_seeds
+    from retarget.sim import rollout
+
+    seq = strategy_seeds(nao, "front")["crouch"]
+    scen = scenario("push-front", timestep=0.001)
+    monkeypatch.setattr(rollout, "REST_SPEED", 0.0)
+    (pieces,) = simulate_batch(nao, scen, [seq])
+    one = simulate(nao, scen, seq)
+    np.testing.assert_array_equal(pieces.times, one.times)
+    np.testing.assert_array_equal(pieces.state_qpos, one.state_qpos)
+    np.testing.assert_array_equal(pieces.state_qvel, one.state_qvel)
+    np.testing.assert_array_equal(pieces.sensordata, one.sensordata)
+
+
+def test_a_failure_in_a_batch_stopped_at_rest_is_raised(nao, monkeypatch):
+    """A candidate that fails while the worker threads roll out the others raises in the caller (the workers waiting
+    for a record buffer are given theirs back, not left waiting)."""
+    from retarget.design.strategies import strategy_seeds
+    from retarget.sim import rollout
+
+    seqs = list(strategy_seeds(nao, "front").values())
+    real, calls = rollout._finish, []
+
+    def failing(*args):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("the second record fails")
+        return real(*args)
+
+    monkeypatch.setattr(rollout, "_finish", failing)
+    with pytest.raises(RuntimeError, match="second record"):
+        simulate_batch(nao, scenario("push-front", timestep=0.002), seqs, nthread=2)

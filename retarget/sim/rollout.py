@@ -1,6 +1,8 @@
 """Simulate a fall in MuJoCo: the single path (one fall, Python stepping with the detector and the servo
 rate limiter live) and the batch path (simulate to the trigger once, then roll out many candidate sequences
-from that state with `mujoco.rollout`). Both give the same numbers for the same sequence.
+from that state with `mujoco.rollout`). Both give the same numbers for the same sequence; the batch path by default
+stops a candidate once the robot is at rest under its final controls and holds that state to the end of its span
+(`simulate_jobs`: the same damage report for a fraction of the physics).
 
 Every damage signal is a sensor, so the recorded `sensordata` of either path feeds the same scoring.
 Servo playback: targets are rate-limited to each joint's speed limit (ctrl moves at most v_max · dt per
@@ -11,8 +13,10 @@ from __future__ import annotations
 
 import math
 import os
+import queue
 import threading
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 
 import mujoco
@@ -324,11 +328,11 @@ def _empty(model: mujoco.MjModel) -> tuple[np.ndarray, ...]:
 
 
 def simulate(robot: Robot, scen: Scenario, seq: FallSequence | None = None, *, engine: str = "rollout") -> SimResult:
-    """One fall. engine "rollout": simulate to the trigger, then `mujoco.rollout` on one thread (fast);
-    engine "python": step in Python with the rate limiter live (the reference the batch path is tested
-    against). Both give the same numbers."""
+    """One fall, every step simulated. engine "rollout": simulate to the trigger, then `mujoco.rollout` on one thread
+    (fast); engine "python": step in Python with the rate limiter live (the reference the batch path is tested
+    against). Both give the same numbers (the batch path's, without its stop at rest)."""
     if engine == "rollout":
-        return simulate_batch(robot, scen, [seq], nthread=1)[0]
+        return simulate_batch(robot, scen, [seq], nthread=1, stop_at_rest=False)[0]
     if engine not in ("rollout", "python"):
         raise SimulationError(f"unknown engine {engine!r}", fix="use rollout or python")
     pre = run_to_trigger(robot, scen)
@@ -407,12 +411,12 @@ def _output_buffers(n: int, n_steps: int, nstate: int, nsens: int) -> tuple[np.n
 
 
 def simulate_batch(robot: Robot, scen: Scenario, seqs: list[FallSequence | None], *, nthread: int | None = None,
-                   pre: TriggerState | None = None) -> list[SimResult]:
+                   pre: TriggerState | None = None, stop_at_rest: bool = True) -> list[SimResult]:
     """The batch path: simulate to the trigger once (or reuse `pre`), then roll out every sequence from
-    that state with `mujoco.rollout` (multithreaded, no Python in the loop), in groups of candidates whose
-    output fits BATCH_BYTES. With reactions "hold" and "limp" the sequences are ignored (pass [None])."""
+    that state with `mujoco.rollout` (multithreaded, no Python in the loop), each stopped once the robot is at rest
+    (`stop_at_rest`, see `simulate_jobs`). With reactions "hold" and "limp" the sequences are ignored (pass [None])."""
     pre = pre or run_to_trigger(robot, scen)
-    return simulate_jobs(robot, [(scen, pre, seqs)], nthread=nthread)[0]
+    return simulate_jobs(robot, [(scen, pre, seqs)], nthread=nthread, stop_at_rest=stop_at_rest)[0]
 
 
 def _padded(controls: np.ndarray, n_steps: int) -> np.ndarray:
@@ -423,14 +427,183 @@ def _padded(controls: np.ndarray, n_steps: int) -> np.ndarray:
     return np.concatenate([controls, np.repeat(controls[-1:], n_steps - len(controls), axis=0)])
 
 
+REST_SPEED = 0.02  # m/s or rad/s: a robot whose every generalized speed stays below this is at rest
+"""Lying on the floor under constant servo commands, the NAO's and the H1's largest speed falls to about 0.001-0.005
+within 0.1-0.5 s of the last contact settling; what still moves is above it: a limp limb swinging down (0.1-0.9
+rad/s for over a second), a joint that is not held creeping (the H1's naoqi fall backwards: 0.03 rad/s, speeding
+up), the NAO's bhuman fall forwards settling (0.05 to 0.025 rad/s over a second)."""
+REST_HOLD_S = 0.2  # s the speeds stay below REST_SPEED, under the final controls, before a rollout stops
+"""Twice QUASI_STATIC_S (retarget.damage.signals: what is held this long is weight bearing, not impact): a contact
+that is still settling shows up in the speeds within it."""
+REST_RATING_BAND = 0.05  # a joint whose axis torque is within this fraction of its rating keeps a rollout going
+"""The time a load is held over its rating (the overload constraint, the time over rating) counts the rest too, and
+at rest a load still drifts: the NAO's braced arms press at 1.018 to 1.006 and 1.005 to 0.999 times their rating over
+the last 2 s of the fall, so held from where the speeds settle they would count 1.5 s more overload. A load within
+5 % of its rating is not held; one farther (drifts of up to 2 % seen) keeps its side of the rating."""
+REST_CHECK_S = 0.1  # s rolled out between checks for rest: each check is one more `mujoco.rollout` call (~0.1 ms)
+"""The record past a stop is at most this late; the calls' overhead stays under 2 % of the physics at 0.5 ms steps."""
+
+
+def constant_from(controls: np.ndarray) -> int:
+    """The first row of `controls` (N, nu) from which every row equals the last one (0: all equal)."""
+    changed = np.nonzero(np.any(controls[1:] != controls[:-1], axis=1))[0]
+    return int(changed[-1]) + 1 if len(changed) else 0
+
+
+@dataclass(frozen=True)
+class RestWatch:
+    """What `rest_row` reads of a record: the generalized speeds' columns of the state (FULLPHYSICS), each joint's
+    torque about its axis in the sensordata, and the joints' rated torques."""
+
+    speeds: slice  # (nv,) state columns, m/s and rad/s
+    torques: np.ndarray  # (n,) sensordata columns (the joint torque sensors' z), N m, robot joint order
+    rated: np.ndarray  # (n,) N m, the servos' torque limits (what the damage model rates loads against)
+
+    @staticmethod
+    def of(model: mujoco.MjModel, robot: Robot) -> RestWatch:
+        idx = MjIndex.of(model, robot)
+        return RestWatch(slice(1 + model.nq, 1 + model.nq + model.nv),
+                         np.array([idx.sensors[sensors.joint_torque(j)].start + 2 for j in robot.joint_names]),
+                         np.array([sv.torque_limit for sv in robot.servos]))
+
+
+def rest_row(state: np.ndarray, sens: np.ndarray, watch: RestWatch, quiet_from: int, upto: int,
+             timestep: float) -> bool:
+    """Whether a rollout recorded up to row `upto` (state (N, nstate), sens (N, nsensordata)) may stop there: in the
+    rows of the last REST_HOLD_S every generalized speed below REST_SPEED and every joint's axis torque farther than
+    REST_RATING_BAND from its rating, and the controls constant from the first of them to the end (`quiet_from`,
+    `constant_from` of the controls: the sequence's last target reached, its stiffness settled, nothing will move the
+    robot again)."""
+    first = upto - max(1, int(round(REST_HOLD_S / timestep)))
+    if first < quiet_from or np.abs(state[first:upto, watch.speeds]).max() >= REST_SPEED:
+        return False
+    return bool((np.abs(np.abs(sens[first:upto, watch.torques]) / watch.rated - 1.0) > REST_RATING_BAND).all())
+
+
+def hold_rest(state: np.ndarray, sens: np.ndarray, upto: int, timestep: float) -> None:
+    """Fill rows `upto`.. of one rollout's record (state (N, nstate) FULLPHYSICS, sens (N, nsensordata)), in place,
+    with its row `upto - 1` held: the robot at rest there to the end of its span, the time going on by `timestep` s a
+    row (time-based measures, a held overload or the time over a rating, keep counting)."""
+    n = len(state) - upto
+    if n <= 0:
+        return
+    state[upto:] = state[upto - 1]
+    state[upto:, 0] = state[upto - 1, 0] + timestep * np.arange(1, n + 1)
+    sens[upto:] = sens[upto - 1]
+
+
+def roll_until_rest(model: mujoco.MjModel, data: mujoco.MjData, pre: TriggerState, controls: np.ndarray,
+                    state: np.ndarray, sens: np.ndarray, watch: RestWatch) -> int:
+    """One candidate rolled out from `pre` under `controls` (N, nu) into its record `state` (N, nstate) and `sens`
+    (N, nsensordata) (C-contiguous, written in place), in `mujoco.rollout` calls of REST_CHECK_S each on `data`, each
+    going on from the last with its final state and solver warmstart (the record bit for bit that of one call),
+    stopped where the robot is at rest (`rest_row`) and the rest held (`hold_rest`). Returns the rows simulated."""
+    n_steps, dt = len(controls), model.opt.timestep
+    piece = max(1, int(round(REST_CHECK_S / dt)))
+    quiet_from = constant_from(controls)
+    start, warm = pre.state[None], pre.warmstart[None]
+    k = 0
+    while k < n_steps:
+        b = min(n_steps, k + piece)
+        mujoco.rollout.rollout(model, data, start, controls[None, k:b], nstep=b - k, initial_warmstart=warm,
+                               state=state[None, k:b], sensordata=sens[None, k:b])
+        start, warm, k = state[None, b - 1], data.qacc_warmstart[None].copy(), b
+        if k < n_steps and rest_row(state, sens, watch, quiet_from, k, dt):
+            hold_rest(state, sens, k, dt)
+            break
+    return k
+
+
+def _record_buffers(n: int, n_rows: int, nstate: int, nsens: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """`n` pairs of one rollout's record arrays (n_rows, nstate) and (n_rows, nsens), views of flat buffers kept per
+    calling thread and reused from call to call (grown when too small: fresh arrays are faulted in page by page, see
+    `_output_buffers`)."""
+    records = getattr(_BUFFERS, "records", None)
+    if records is None:
+        records = _BUFFERS.records = []
+    while len(records) < n:
+        records.append((np.empty(0), np.empty(0)))
+    for i in range(n):
+        if records[i][0].size < n_rows * nstate or records[i][1].size < n_rows * nsens:
+            records[i] = (np.empty(n_rows * nstate), np.empty(n_rows * nsens))
+    return [(a[:n_rows * nstate].reshape(n_rows, nstate), b[:n_rows * nsens].reshape(n_rows, nsens))
+            for a, b in records[:n]]
+
+
+def _jobs_until_rest(robot: Robot, jobs: Sequence[tuple[Scenario, TriggerState, list[FallSequence | None]]],
+                     ks: list[int], controls: dict[int, np.ndarray], nthread: int | None,
+                     out: list[list[SimResult | None]]) -> None:
+    """The candidates of jobs `ks` (one model) rolled out each on its own (`roll_until_rest`, each for its own span)
+    on `nthread` worker threads (`mujoco.rollout` runs without the interpreter lock) into one record buffer per worker
+    and one spare, each record joined to its trigger state's (`_finish`) here as it comes, while the workers go on,
+    into `out`."""
+    model = jobs[ks[0]][1].model
+    dt, nq, nv, nstate = model.opt.timestep, model.nq, model.nv, jobs[ks[0]][1].state.shape[0]
+    spans = {(k, b): reaction_steps(jobs[k][0], [seq], dt) for k in ks for b, seq in enumerate(jobs[k][2])}
+    n_workers = max(1, min(nthread or os.cpu_count() or 1, len(spans)))
+    free: queue.SimpleQueue = queue.SimpleQueue()
+    for bufs in _record_buffers(n_workers + 1, max(spans.values()), nstate, model.nsensordata):
+        free.put(bufs)
+    watch = RestWatch.of(model, robot)
+    datas: queue.SimpleQueue = queue.SimpleQueue()
+    for _ in range(n_workers):
+        datas.put(mujoco.MjData(model))
+
+    def roll(k: int, b: int) -> tuple[int, int, tuple[np.ndarray, np.ndarray]]:
+        bufs, data = free.get(), datas.get()
+        n = spans[k, b]
+        try:
+            roll_until_rest(model, data, jobs[k][1], controls[k][b][:n], bufs[0][:n], bufs[1][:n], watch)
+        except BaseException:
+            free.put(bufs)
+            raise
+        finally:
+            datas.put(data)
+        return k, b, bufs
+
+    with ThreadPoolExecutor(max_workers=n_workers, thread_name_prefix="rollout") as pool:
+        futures = [pool.submit(roll, k, b) for k, b in spans]
+        taken = set()
+        try:
+            for done in as_completed(futures):
+                taken.add(done)
+                k, b, (state, sens) = done.result()
+                try:
+                    n = spans[k, b]
+                    out[k][b] = _finish(robot, jobs[k][0], jobs[k][1], state[:n, 0], state[:n, 1:1 + nq],
+                                        state[:n, 1 + nq:1 + nq + nv], sens[:n], [])
+                finally:
+                    free.put((state, sens))
+        except BaseException:
+            _drain(futures, taken, free)
+            raise
+
+
+def _drain(futures: list[Future], taken: set[Future], free: queue.SimpleQueue) -> None:
+    """After a failure: cancel the rollouts not started and give the record buffers of the running ones back as they
+    end (a rollout waiting for a buffer would otherwise wait for ever)."""
+    for f in futures:
+        f.cancel()
+    for f in as_completed(set(futures) - taken):
+        if not f.cancelled() and f.exception() is None:
+            free.put(f.result()[2])
+
+
 def simulate_jobs(robot: Robot, jobs: Sequence[tuple[Scenario, TriggerState, list[FallSequence | None]]], *,
-                  nthread: int | None = None) -> list[list[SimResult]]:
+                  nthread: int | None = None, stop_at_rest: bool = True) -> list[list[SimResult]]:
     """Several batches at once: per job (scenario, its trigger state, sequences), the results of every sequence.
     The candidates of all jobs whose trigger states share a model are rolled out together, each from its own trigger
-    state and for its own span (`reaction_steps`): sorted by span and cut into `mujoco.rollout` calls whose output
-    fits BATCH_BYTES, each call as long as its longest candidate (a candidate's record is its own span of it). A
-    push, a random start or another reaction needs no model of its own, so an uncertainty set costs about what its
-    candidates cost, and a short candidate is not rolled out as long as the longest one."""
+    state and for its own span (`reaction_steps`).
+
+    `stop_at_rest` (the default): each candidate is rolled out on its own (`roll_until_rest`) and stops once the
+    robot is at rest under its final controls (`rest_row`), the rest of its record the last state held
+    (`hold_rest`): the same record length and, within the convergence tolerance, the same damage report (tests/
+    test_simulation.py), for a fraction of the physics (a fall is over in about a second; spans are 2.5-4 s).
+    Without it every step is simulated: sorted by span and cut into `mujoco.rollout` calls whose output fits
+    BATCH_BYTES, each call as long as its longest candidate (a candidate's record is its own span of it), bit for
+    bit the single path's record. A push, a random start or another reaction needs no model of its own, so an
+    uncertainty set costs about what its candidates cost, and a short candidate is not rolled out as long as the
+    longest one."""
     out: list[list[SimResult | None]] = [[None] * len(seqs) for _, _, seqs in jobs]
     by_model: dict[int, list[int]] = {}
     for k, (scen, pre, seqs) in enumerate(jobs):
@@ -442,6 +615,9 @@ def simulate_jobs(robot: Robot, jobs: Sequence[tuple[Scenario, TriggerState, lis
         model = jobs[ks[0]][1].model
         controls = {k: reaction_controls(robot, model, jobs[k][0], jobs[k][2], jobs[k][1].target0,
                                          jobs[k][1].start_time) for k in ks}
+        if stop_at_rest:
+            _jobs_until_rest(robot, jobs, ks, controls, nthread, out)
+            continue
         rows = sorted(((reaction_steps(jobs[k][0], [seq], model.opt.timestep), k, b)
                        for k in ks for b, seq in enumerate(jobs[k][2])), key=lambda r: r[0])
         if not rows:
