@@ -14,7 +14,7 @@ from conftest import BVH_DIR, shared_or_skip
 
 from retarget.errors import RetargetError
 from retarget.mocap.bvh import BvhError, forward_kinematics, read_bvh
-from retarget.mocap.falls import find_falls
+from retarget.mocap.falls import find_falls, foot_on_floor
 from retarget.mocap.motion import load_motion, up_rotation
 from retarget.mocap.skeleton import map_skeleton
 
@@ -55,9 +55,12 @@ def test_every_shared_file_parses_and_its_falls_are_found(name):
     assert 1.5 < motion.leg_length / 0.5 < 2.0  # a human leg, 0.75-1.0 m
     falls = find_falls(motion)
     assert len(falls) >= (1 if name.startswith("cmu") else 3)
+    on_floor = foot_on_floor(motion).any(axis=1)
     for f in falls:
-        assert f.onset <= f.impact <= f.end
+        assert f.onset < f.impact <= f.end
         assert f.drop_m > 0.3
+        # the onset is where balance goes, never in the air: a foot on the floor, and (in every file) balanced
+        assert on_floor[f.onset] and f.onset_balanced
     if name.startswith("lafan1"):
         assert motion.frame_time == pytest.approx(1 / 30, rel=1e-4)
         # LAFAN1's root OFFSET equals the first frame's position: counting both would double the pelvis height

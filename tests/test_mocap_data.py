@@ -2,10 +2,12 @@
 
 from pathlib import Path
 
+import numpy as np
+
 from retarget.io import file_sha256
-from retarget.mocap.falls import find_falls
+from retarget.mocap.falls import find_falls, foot_on_floor
 from retarget.mocap.motion import load_motion
-from retarget.mocap.shipped import MOCAP_DIR, manifest
+from retarget.mocap.shipped import MOCAP_DIR, manifest, shipped_clip
 
 
 def test_manifest_describes_every_shipped_clip():
@@ -17,7 +19,10 @@ def test_manifest_describes_every_shipped_clip():
         m = load_motion(path)
         assert round(1 / m.frame_time) == c["frame_rate_hz"] and m.n_frames == c["frames"]
         assert m.source["up_axis"] == c["up_axis"]
-        assert find_falls(m), f"{c['file']}: no fall found"
+        falls = find_falls(m)
+        assert falls, f"{c['file']}: no fall found"
+        for f in falls:  # the onset is on the floor and before the impact
+            assert foot_on_floor(m)[f.onset].any() and f.onset < f.impact, f"{c['file']}: fall {f.index}"
         for key in ("source", "licence", "what", "kind"):
             assert c[key]
         assert c["kind"] in ("captured", "authored")
@@ -35,3 +40,15 @@ def test_authored_breakfall_is_its_generator_output(tmp_path):
     n = int(mod.KEYS[-1][0] * mod.FPS) + 1
     text = mod._text(mod._rows(mod.root_heights(n, tmp_path / "x.tmp")))
     assert text == (MOCAP_DIR / "authored_back_breakfall.bvh").read_text()
+
+
+def test_the_cmu_dive_starts_on_the_floor_before_its_take_off():
+    """The fall's onset is where the diver leaves balance (standing, before the feet leave the floor), not the
+    airborne apex where the pelvis starts its drop (1.48 m high, the trunk 87 deg from vertical)."""
+    m = load_motion(shipped_clip())
+    fall = find_falls(m)[0]
+    on = foot_on_floor(m).any(axis=1)
+    take_off = int(np.argmin(on))  # the first frame with no foot on the floor
+    assert take_off > 0 and not on[take_off:fall.impact].any()  # in the air from the take-off to the impact
+    assert fall.onset < take_off < fall.descent < fall.impact and fall.onset_balanced
+    assert m.kp("pelvis")[fall.descent, 2] > 1.4 > 1.0 > m.kp("pelvis")[fall.onset, 2]

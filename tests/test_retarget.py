@@ -15,14 +15,21 @@ import pytest
 from conftest import BVH_DIR, shared_or_skip
 
 from retarget.conventions import quat_wxyz_from_matrix
+from retarget.detector import Detector
 from retarget.errors import RetargetError, RetargetWarning
 from retarget.library.export import export_sequence
-from retarget.mocap.falls import find_falls
+from retarget.mocap.falls import find_falls, reaction_frame
 from retarget.mocap.motion import load_motion
 from retarget.mocap.shipped import shipped_clip
 from retarget.retargeting.contacts import GROUPS
 from retarget.retargeting.ik import BACKENDS, FrameTargets, IKWeights
-from retarget.retargeting.pipeline import retarget, retarget_fall, retarget_file, sequence_frame_positions
+from retarget.retargeting.pipeline import (
+    froude_time_scale,
+    retarget,
+    retarget_fall,
+    retarget_file,
+    sequence_frame_positions,
+)
 from retarget.retargeting.quality import (
     HELD_FRACTION,
     HELD_S,
@@ -88,7 +95,9 @@ def test_every_fall_retargets_within_limits_above_the_floor_and_clear_of_itself(
 def test_placo_and_pink_agree(name, robot_name):
     """Bound reached: mean distance between the two solutions' task frames (pelvis, head, hands, feet)
     below 3 % of the robot's height on every clip (measured: at most 2.0 %, the NAO on lafan1_pushAndFall1_subject1;
-    H1 at most 0.6 %). Both respect the same hard limits."""
+    H1 at most 0.6 %) but the CMU dive on the NAO, 7 % (measured 6.1 %): retargeted from its take-off, it asks the
+    NAO to jump 0.5 m with its arms swung back, which neither solution reaches, each in its own way. Both respect the
+    same hard limits."""
     robot = load_robot(robot_name)
     a, b = _seq(name, robot_name, "placo"), _seq(name, robot_name, "pink")
     pink_report = QualityReport.from_dict(b.diagnostics)
@@ -96,7 +105,8 @@ def test_placo_and_pink_agree(name, robot_name):
     assert pink_report.floor_penetration_frames == 0 and pink_report.floor_penetration_max_m < 0.005
     assert pink_report.self_collisions is None  # not checked
     dist = np.linalg.norm(sequence_frame_positions(robot, a) - sequence_frame_positions(robot, b), axis=2)
-    assert dist.mean() < 0.03 * robot_height(robot)
+    bound = 0.07 if (name, robot_name) == ("cmu_90_16_fall_on_face_crop_120fps.bvh", "nao") else 0.03
+    assert dist.mean() < bound * robot_height(robot)
 
 
 def test_froude_time_scaling_and_override(nao):
@@ -234,7 +244,17 @@ def test_retarget_file_finds_chooses_and_retargets_the_fall(nao):
     motion = load_motion(shipped_clip())
     run = retarget_fall(motion, nao, check_self_collisions=False)
     falls = find_falls(motion)
-    assert run.falls == tuple(falls) and (run.first, run.last) == (falls[0].onset, falls[0].end + 1)
+    fall = falls[0]
+    react = reaction_frame(motion, fall, froude_time_scale(motion, nao))
+    assert react is not None and fall.onset <= react < fall.impact
+    # from where the human's trunk would fire the robot's detector (its latency after), to the fall's end
+    assert run.falls == tuple(falls) and (run.first, run.last) == (react, fall.end + 1)
+    used = run.sequence.provenance["human_fall"]
+    assert used["frames"] == [run.first, run.last] and used["fall"] == fall.as_dict()
+    assert used["reaction_frame"] == react and used["aligned_to_detector"]
+    assert used["times_s"] == pytest.approx([run.first * motion.frame_time, fall.end_s], abs=1e-6)
+    later = reaction_frame(motion, fall, froude_time_scale(motion, nao), Detector(tilt_deg=60.0, rate=1e9))
+    assert react < later < fall.impact  # a detector that fires later starts the sequence later
     assert run.quality.frames == run.last - run.first == len(run.sequence.times)
     seq = retarget_file(shipped_clip(), nao, check_self_collisions=False)
     np.testing.assert_array_equal(seq.targets, run.sequence.targets)
@@ -242,6 +262,7 @@ def test_retarget_file_finds_chooses_and_retargets_the_fall(nao):
                            check_self_collisions=False)
     params = ranged.provenance["parameters"]
     assert params["frames"] == [24, 37] and params["backend"] == "pink" and params["time_scale"] == 1.0
+    assert ranged.provenance["human_fall"] == {"frames": [24, 37], "times_s": pytest.approx([0.2, 0.3], abs=1e-5)}
     with pytest.raises(RetargetError, match="fall 1 does not exist: 1 falls found"):
         retarget_fall(motion, nao, fall_index=1)
 
@@ -282,10 +303,10 @@ def test_seed_command(tmp_path):
     res = subprocess.run([*cli, "--robot", "nao", "--keyframes", "6", "-o", str(tmp_path / "fall.json")],
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-2000:]
-    assert "1 fall(s) found" in res.stdout and "retargeted frames 46..108 onto nao with placo" in res.stdout
+    assert "1 fall(s) found" in res.stdout and "retargeted frames 6..108 onto nao with placo" in res.stdout
     assert "joint-limit violations: 0" in res.stdout and "0 frames more than 5 mm" in res.stdout
     seq = load_sequence(tmp_path / "fall.json")
-    assert len(seq.keyframes) == 6 and len(seq.base.position) == len(seq.times) == 63
+    assert len(seq.keyframes) == 6 and len(seq.base.position) == len(seq.times) == 103
     res = subprocess.run([*cli, "--list", "-o", str(tmp_path / "listed.json")], capture_output=True, text=True)
     assert res.returncode == 0 and "[0]" in res.stdout and not (tmp_path / "listed.json").exists()
     res = subprocess.run([*cli, "--backend", "nope"], capture_output=True, text=True)

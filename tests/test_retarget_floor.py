@@ -193,9 +193,10 @@ def test_any_robot_folder_falls_onto_the_floor_clear_of_itself(tmp_path_factory,
 
 
 def test_the_shipped_dive_keeps_the_nao_s_legs_apart(nao):
-    """The issue: the CMU dive had the NAO's thighs overlapping in 60 of 63 frames and its shins in 48."""
+    """The issue: the CMU dive had the NAO's thighs overlapping in 60 of 63 frames and its shins in 48 (frames 46-108,
+    from the apex; now 103 frames, 6-108, from where the NAO's detector would fire after the take-off)."""
     report = QualityReport.from_dict(retarget_file(shipped_clip(), nao).diagnostics)
-    assert report.frames == 63 and report.self_collisions == () and report.self_collision_frames == 0
+    assert report.frames == 103 and report.self_collisions == () and report.self_collision_frames == 0
     assert report.floor_penetration_frames == 0
 
 

@@ -6,7 +6,15 @@ after turning the clip so the human faces +x at the first frame and putting the 
 Hands are placed from the scaled shoulder with the arm scaled by robot arm length / human arm length, so a
 robot with relatively longer or shorter arms still reaches where the human's hands point. Orientation targets
 for pelvis and torso come from the hip and shoulder lines; feet from the ankle→toe line (flat-foot pitch taken
-where the foot is on the ground). Time scales by sqrt(L_robot / L_human) (Froude similarity) unless given.
+where the foot is on the ground). Time scales by sqrt(L_robot / L_human) (Froude similarity, `froude_time_scale`)
+unless given: robot time = human time x time scale, so a smaller robot plays the human's fall faster, as it falls.
+
+A found fall is retargeted from its reaction frame (`retarget.mocap.falls.reaction_frame`: where the human's trunk
+would fire the robot's fall detector, plus its latency, from the fall's onset; the onset where it would not fire
+before the impact) to its end, so the sequence's t = 0 is the human's moment that matches the start of the robot's
+reaction in the simulator (detection + latency); the servos' rate limiter takes the robot from its posture there to
+the sequence (`retarget.sim.rollout.reaction_controls`). The sequence's provenance "human_fall" gives the part of
+the clip used: the fall's onset, impact and end, the reaction frame, the frames and times retargeted.
 
 The floor and the robot's own body are constraints of the IK (`retarget.retargeting.constraints`): no shape goes
 below z = 0, none enters another, and limbs reach the floor at a bounded speed; contact with the floor is allowed.
@@ -29,9 +37,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from retarget.detector import Detector
 from retarget.errors import RetargetError, warn
 from retarget.io import provenance
-from retarget.mocap.falls import HumanFall, choose_fall, find_falls
+from retarget.mocap.falls import DEFAULT_DETECTOR, HumanFall, choose_fall, find_falls, reaction_frame
 from retarget.mocap.motion import Motion, load_motion
 from retarget.retargeting.constraints import collision_params
 from retarget.retargeting.ik import IKWeights, make_backend
@@ -46,7 +55,7 @@ from retarget.retargeting.quality import (
     quality_report,
     task_frame_errors,
 )
-from retarget.retargeting.targets import human_targets
+from retarget.retargeting.targets import human_targets, robot_geometry, standing_pelvis_height
 from retarget.robots.geometry import self_collisions, shape_lowest_points
 from retarget.robots.model import Robot
 from retarget.robots.pinocchio_model import pinocchio_model, to_pin_q
@@ -62,6 +71,22 @@ Progress = Callable[[int, int], None]
 """Called after each retargeted frame with (frames done, frames to do)."""
 
 
+def froude_time_scale(motion: Motion, robot: Robot) -> float:
+    """Robot time / human time by Froude similarity: sqrt(robot pelvis height / human standing pelvis height)."""
+    return float(np.sqrt(robot_geometry(robot).pelvis_height / standing_pelvis_height(motion)))
+
+
+def time_scale_for(motion: Motion, robot: Robot, time_scale: float | None) -> float:
+    """The time scale (robot time / human time) given, or the Froude one for None; one outside `TIME_SCALES` is
+    refused."""
+    ts = froude_time_scale(motion, robot) if time_scale is None else float(time_scale)
+    if not TIME_SCALES[0] <= ts <= TIME_SCALES[1]:
+        raise RetargetError(f"time scale {ts:g} is outside {TIME_SCALES[0]:g}..{TIME_SCALES[1]:g} (robot time / "
+                            "human time)", where="time scale", fix="give --time-scale in that range (or leave it out "
+                            "for the Froude time scale)")
+    return ts
+
+
 def retarget(motion: Motion, robot: Robot, first: int = 0, last: int | None = None, *, backend: str = "placo",
              time_scale: float | None = None, weights: IKWeights = DEFAULT_WEIGHTS, iterations: int = 2,
              check_self_collisions: bool = True, progress: Progress | None = None) -> FallSequence:
@@ -73,12 +98,7 @@ def retarget(motion: Motion, robot: Robot, first: int = 0, last: int | None = No
     if not 0 <= first < last - 1 < motion.n_frames:
         raise RetargetError(f"frame range {first}..{last} is empty or outside the clip ({motion.n_frames} frames)")
     targets, scaling = human_targets(motion, robot, first, last)
-    geo_scale = scaling["robot_pelvis_height_m"] / scaling["human_pelvis_height_m"]
-    ts = float(np.sqrt(geo_scale)) if time_scale is None else float(time_scale)
-    if not TIME_SCALES[0] <= ts <= TIME_SCALES[1]:
-        raise RetargetError(f"time scale {ts:g} is outside {TIME_SCALES[0]:g}..{TIME_SCALES[1]:g} (robot time / "
-                            "human time)", where="time scale", fix="give --time-scale in that range (or leave it out "
-                            "for the Froude time scale)")
+    ts = time_scale_for(motion, robot, time_scale)
     dt = motion.frame_time * ts
     T = last - first
     ik.reset(targets.pelvis_pos[0], targets.pelvis_rot[0], robot.standing)
@@ -148,14 +168,36 @@ class RetargetRun:
 
 def retarget_fall(motion: Motion, robot: Robot, *, fall_index: int | None = None, start: float | None = None,
                   end: float | None = None, backend: str = "placo", time_scale: float | None = None,
-                  check_self_collisions: bool = True, progress: Progress | None = None) -> RetargetRun:
-    """A human fall of a clip retargeted onto the robot: the fall found at `fall_index` (default the first), or
-    the time range `start`..`end` (s) of the clip; the other options as for `retarget`."""
+                  check_self_collisions: bool = True, progress: Progress | None = None,
+                  detector: Detector = DEFAULT_DETECTOR) -> RetargetRun:
+    """A human fall of a clip retargeted onto the robot: the fall found at `fall_index` (default the first), from
+    its reaction frame for `detector` (module doc) to its end, or the time range `start`..`end` (s) of the clip; the
+    other options as for `retarget`. The sequence's provenance "human_fall" gives the part of the clip used."""
     falls = tuple(find_falls(motion))
     first, last = choose_fall(motion, falls, index=fall_index, start=start, end=end)
+    fall = None if start is not None or end is not None else falls[fall_index or 0]
+    react = None
+    if fall is not None:
+        react = reaction_frame(motion, fall, time_scale_for(motion, robot, time_scale), detector)
+        first = fall.onset if react is None else react
     seq = retarget(motion, robot, first, last, backend=backend, time_scale=time_scale,
                    check_self_collisions=check_self_collisions, progress=progress)
+    used = clip_span(motion, first, last, fall, react)
+    seq = replace(seq, provenance={**seq.provenance, "human_fall": used})
     return RetargetRun(motion, falls, first, last, seq)
+
+
+def clip_span(motion: Motion, first: int, last: int, fall: HumanFall | None, react: int | None) -> dict:
+    """The part of the clip a sequence was retargeted from, for its provenance: frames [first, last) and their times
+    (s, the last frame's included); for a found fall also the fall (onset, impact, end: frames and s), its reaction
+    frame (`reaction_frame`, None where the detector would not fire before the impact) and whether the sequence
+    starts there (`aligned_to_detector`)."""
+    dt = motion.frame_time
+    out: dict = {"frames": [int(first), int(last)], "times_s": [round(first * dt, 6), round((last - 1) * dt, 6)]}
+    if fall is not None:
+        out.update(fall=fall.as_dict(), reaction_frame=react,
+                   reaction_s=None if react is None else round(react * dt, 6), aligned_to_detector=react is not None)
+    return out
 
 
 def retarget_file(path: str | Path, robot: Robot, *, fall_index: int | None = None, start: float | None = None,
@@ -170,9 +212,10 @@ def retarget_file(path: str | Path, robot: Robot, *, fall_index: int | None = No
                          progress=progress).sequence
 
 
-def sequence_frame_positions(robot: Robot, seq: FallSequence, frames: tuple[str, ...] = TASK_FRAMES) -> np.ndarray:
-    """(T, len(frames), 3) world positions (m) of semantic frames along a retargeted sequence, placed by its base
-    trajectory."""
+def sequence_frame_poses(robot: Robot, seq: FallSequence, frames: tuple[str, ...] = TASK_FRAMES
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """World poses of semantic frames along a retargeted sequence, placed by its base trajectory: positions
+    (T, len(frames), 3) m and rotations (T, len(frames), 3, 3) (world from frame)."""
     if seq.base is None:
         raise RetargetError("the sequence has no base trajectory (a designed sequence has none)",
                             fix="use a sequence retargeted from a human motion (retarget seed)")
@@ -180,8 +223,16 @@ def sequence_frame_positions(robot: Robot, seq: FallSequence, frames: tuple[str,
     data = model.createData()
     ids = [model.getFrameId(robot.frames[k], pin.FrameType.BODY) for k in frames]
     q = seq.for_robot(robot.joint_names)
-    out = np.zeros((len(q), len(ids), 3))
+    pos = np.zeros((len(q), len(ids), 3))
+    rot = np.zeros((len(q), len(ids), 3, 3))
     for t, (p_world_base, quat_world_base) in enumerate(zip(seq.base.position, seq.base.quaternion_wxyz)):
         pin.framesForwardKinematics(model, data, to_pin_q(robot, model, p_world_base, quat_world_base, q[t]))
-        out[t] = [data.oMf[i].translation for i in ids]
-    return out
+        pos[t] = [data.oMf[i].translation for i in ids]
+        rot[t] = [data.oMf[i].rotation for i in ids]
+    return pos, rot
+
+
+def sequence_frame_positions(robot: Robot, seq: FallSequence, frames: tuple[str, ...] = TASK_FRAMES) -> np.ndarray:
+    """(T, len(frames), 3) world positions (m) of semantic frames along a retargeted sequence, placed by its base
+    trajectory."""
+    return sequence_frame_poses(robot, seq, frames)[0]
