@@ -375,3 +375,20 @@ def test_a_failure_in_a_batch_stopped_at_rest_is_raised(nao, monkeypatch):
     monkeypatch.setattr(rollout, "_finish", failing)
     with pytest.raises(RuntimeError, match="second record"):
         simulate_batch(nao, scenario("push-front", timestep=0.002), seqs, nthread=2)
+
+
+def test_held_targets_are_copied_not_stepped_with_the_same_commands():
+    """rate_limited copies the commands through a run of held targets once they are reached: the commands are those
+    of `rate_limit_step` stepped row by row, bit for bit (targets that move, hold before and after being reached,
+    and move again)."""
+    from retarget.sim.rollout import rate_limit_step, rate_limited
+
+    rng = np.random.default_rng(3)
+    held = np.repeat(rng.uniform(-1, 1, (2, 4, 3)), [5, 40, 1, 60], axis=1)  # (2, 106, 3): four held postures
+    targets = np.concatenate([held, rng.uniform(-1, 1, (2, 20, 3))], axis=1)  # then moving at every row
+    start, step = rng.uniform(-1, 1, (2, 3)), np.array([0.1, 0.2, 0.3])  # rad a row: held targets reached
+    c, expected = start.copy(), []
+    for k in range(targets.shape[1]):
+        c = rate_limit_step(c, targets[:, k], step, -np.inf, np.inf)
+        expected.append(c)
+    assert np.stack(expected, axis=1).tobytes() == rate_limited(targets, start, step).tobytes()

@@ -265,18 +265,29 @@ STIFFNESS_RATE = 10.0  # 1/s: a stiffness scale changes by at most this per seco
 
 def rate_limited(targets: np.ndarray, start: np.ndarray, max_step: np.ndarray | float) -> np.ndarray:
     """(B, N, m) commands that follow `targets` (B, N, m) from `start` (B, m), moving by at most `max_step`
-    ((m,) or scalar) per step: `rate_limit_step` over all rows at once."""
+    ((m,) or scalar) per step: `rate_limit_step` over all rows at once. Where the targets hold still (a sequence's
+    held postures, its end) and every command has reached them, the commands are copied to the next change of the
+    targets instead of stepped: the same numbers, bit for bit (a step that moves nothing leaves them as they are)."""
     out = np.empty_like(targets)
     c = np.array(start, dtype=float)
     d = np.empty_like(c)
     step = np.broadcast_to(np.asarray(max_step, dtype=float), c.shape[-1:])
     neg = -step
-    for k in range(targets.shape[1]):
-        np.subtract(targets[:, k], c, out=d)
-        np.minimum(d, step, out=d)
-        np.maximum(d, neg, out=d)
-        c += d
-        out[:, k] = c
+    n = targets.shape[1]
+    changes = np.flatnonzero(np.any(targets[:, 1:] != targets[:, :-1], axis=(0, 2))) + 1  # rows whose targets move
+    ends = np.append(changes, n)  # per row, where its run of equal targets ends
+    k = 0
+    for end in ends:
+        while k < end:
+            np.subtract(targets[:, k], c, out=d)
+            np.minimum(d, step, out=d)
+            np.maximum(d, neg, out=d)
+            c += d
+            out[:, k] = c
+            k += 1
+            if k < end and not d.any():  # reached and held: the rest of the run is this row
+                out[:, k:end] = c[:, None]
+                k = end
     return out
 
 
