@@ -83,7 +83,7 @@ def test_edited_design_runs_and_scores_like_retarget_score(tmp_path):
 
 
 def test_an_unedited_file_plays_and_scores_exactly_as_retarget_score(tmp_path):
-    """The shipped clip retargeted onto the NAO and saved (63 frames, 21 keyframes): the designer started on the
+    """The shipped clip retargeted onto the NAO and saved (103 frames, 32 keyframes): the designer started on the
     file plays the file's frames, not its keyframes re-interpolated, so its /api/run answer is `retarget score`'s
     damage.json to the last bit: f*, f, feasibility, measures, impulses, the ratios to no reaction (f*(no reaction)
     / f*, > 1: less damage) and the verdict in words. An edit plays the keyframes; undoing it plays the file again."""
