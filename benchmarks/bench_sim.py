@@ -14,6 +14,7 @@ import numpy as np
 from bench_common import interleaved, timed  # benchmarks/ is on the path when run as a script
 
 from retarget.damage.score import score
+from retarget.design.optimizer import DEFAULT_PARAMETERIZATION, decode, design_from_sequence
 from retarget.design.strategies import strategy_seeds
 from retarget.mocap.shipped import shipped_clip
 from retarget.retargeting.pipeline import retarget_file
@@ -32,14 +33,29 @@ def bare_model(robot) -> mujoco.MjModel:
     return spec.compile()
 
 
-def falls_per_core(robot_name: str, direction: str, rounds: int = 3) -> float:
-    """Prints the strategy seeds' falls (push-`direction`, one trigger state) rolled out and scored per second on one
+SEARCH_SIGMA = 0.3  # the search's first step size (`retarget.design.optimizer.optimize`'s sigma0)
+
+
+def candidates(robot, direction: str, kind: str) -> list:
+    """The falls timed: "seeds", the eight strategy seeds; "search", eight candidates a search around the crouch seed
+    samples first (its default design space, steps of SEARCH_SIGMA, a fixed random seed)."""
+    seeds = strategy_seeds(robot, direction)
+    if kind == "seeds":
+        return list(seeds.values())
+    design = design_from_sequence(robot, seeds["crouch"], parameterization=DEFAULT_PARAMETERIZATION,
+                                  direction=direction)
+    rng = np.random.default_rng(0)
+    return [decode(design, robot, rng.normal(0.0, SEARCH_SIGMA, design.dim)) for _ in range(8)]
+
+
+def falls_per_core(robot_name: str, direction: str, kind: str = "seeds", rounds: int = 3) -> float:
+    """Prints the falls of `candidates` (push-`direction`, one trigger state) rolled out and scored per second on one
     thread, every step simulated and stopped at rest, the two run in turn (`interleaved`), and returns their ratio
     (stopped / every step, simulated and scored)."""
     robot = load_robot(robot_name)
     scen = scenario(f"push-{direction}")
     pre = run_to_trigger(robot, scen)
-    seqs = list(strategy_seeds(robot, direction).values())
+    seqs = candidates(robot, direction, kind)
 
     def sim(stop: bool) -> list:
         return simulate_batch(robot, scen, seqs, nthread=1, pre=pre, stop_at_rest=stop)
@@ -48,16 +64,18 @@ def falls_per_core(robot_name: str, direction: str, rounds: int = 3) -> float:
                         "both": lambda: [score(r, robot) for r in sim(False)],
                         "both rest": lambda: [score(r, robot) for r in sim(True)]}, rounds)
     rate = {k: len(seqs) / t for k, t in best.items()}
-    print(f"{robot_name} push-{direction}, {len(seqs)} strategy seeds, 1 thread: simulated {rate['sim']:.1f} -> "
+    print(f"{robot_name} push-{direction}, {len(seqs)} {kind}, 1 thread: simulated {rate['sim']:.1f} -> "
           f"{rate['sim rest']:.1f} falls/s ({rate['sim rest'] / rate['sim']:.2f} x stopped at rest); simulated and "
           f"scored {rate['both']:.1f} -> {rate['both rest']:.1f} falls/s ({rate['both rest'] / rate['both']:.2f} x)")
     return rate["both rest"] / rate["both"]
 
 
 def rest_gain() -> None:
-    """The stop at rest's gain per core over both robots and directions (`falls_per_core`)."""
-    ratios = [falls_per_core(r, d) for r in ("nao", "h1") for d in ("front", "back")]
-    print(f"stop at rest, falls/s per core simulated and scored: {min(ratios):.2f}-{max(ratios):.2f} x")
+    """The stop at rest's gain per core over both robots and directions (`falls_per_core`): the strategy seeds, which
+    come to rest a second or two before their span ends, and a search's candidates, whose targets move to their end."""
+    for kind in ("seeds", "search"):
+        ratios = [falls_per_core(r, d, kind) for r in ("nao", "h1") for d in ("front", "back")]
+        print(f"stop at rest, {kind}: falls/s per core simulated and scored {min(ratios):.2f}-{max(ratios):.2f} x")
 
 
 def main() -> None:

@@ -478,6 +478,11 @@ class RestWatch:
                          np.array([sv.torque_limit for sv in robot.servos]))
 
 
+def rest_hold_rows(timestep: float) -> int:
+    """The rows of REST_HOLD_S at `timestep` (s): at least 1."""
+    return max(1, int(round(REST_HOLD_S / timestep)))
+
+
 def rest_row(state: np.ndarray, sens: np.ndarray, watch: RestWatch, quiet_from: int, upto: int,
              timestep: float) -> bool:
     """Whether a rollout recorded up to row `upto` (state (N, nstate), sens (N, nsensordata)) may stop there: in the
@@ -485,7 +490,7 @@ def rest_row(state: np.ndarray, sens: np.ndarray, watch: RestWatch, quiet_from: 
     REST_RATING_BAND from its rating, and the controls constant from the first of them to the end (`quiet_from`,
     `constant_from` of the controls: the sequence's last target reached, its stiffness settled, nothing will move the
     robot again)."""
-    first = upto - max(1, int(round(REST_HOLD_S / timestep)))
+    first = upto - rest_hold_rows(timestep)
     if first < quiet_from or np.abs(state[first:upto, watch.speeds]).max() >= REST_SPEED:
         return False
     return bool((np.abs(np.abs(sens[first:upto, watch.torques]) / watch.rated - 1.0) > REST_RATING_BAND).all())
@@ -506,16 +511,19 @@ def hold_rest(state: np.ndarray, sens: np.ndarray, upto: int, timestep: float) -
 def roll_until_rest(model: mujoco.MjModel, data: mujoco.MjData, pre: TriggerState, controls: np.ndarray,
                     state: np.ndarray, sens: np.ndarray, watch: RestWatch) -> int:
     """One candidate rolled out from `pre` under `controls` (N, nu) into its record `state` (N, nstate) and `sens`
-    (N, nsensordata) (C-contiguous, written in place), in `mujoco.rollout` calls of REST_CHECK_S each on `data`, each
-    going on from the last with its final state and solver warmstart (the record bit for bit that of one call),
-    stopped where the robot is at rest (`rest_row`) and the rest held (`hold_rest`). Returns the rows simulated."""
+    (N, nsensordata) (C-contiguous, written in place), in `mujoco.rollout` calls on `data`, each going on from the
+    last with its final state and solver warmstart (the record bit for bit that of one call): the first to where the
+    robot could first be at rest (REST_HOLD_S under the final controls: a sequence that moves to its end is one call),
+    then calls of REST_CHECK_S, stopped where the robot is at rest (`rest_row`) and the rest held (`hold_rest`).
+    Returns the rows simulated."""
     n_steps, dt = len(controls), model.opt.timestep
     piece = max(1, int(round(REST_CHECK_S / dt)))
     quiet_from = constant_from(controls)
+    earliest = quiet_from + rest_hold_rows(dt)  # the first row `rest_row` can stop at
     start, warm = pre.state[None], pre.warmstart[None]
     k = 0
     while k < n_steps:
-        b = min(n_steps, k + piece)
+        b = min(n_steps, max(k + piece, earliest))
         mujoco.rollout.rollout(model, data, start, controls[None, k:b], nstep=b - k, initial_warmstart=warm,
                                state=state[None, k:b], sensordata=sens[None, k:b])
         start, warm, k = state[None, b - 1], data.qacc_warmstart[None].copy(), b
