@@ -89,7 +89,7 @@ def main() -> None:
     sim_s = res.times[-1]
     t = timed(lambda: score(simulate(nao, scen, seq), nao), 15)
     t_min = interleaved({"fall": lambda: score(simulate(nao, scen, seq), nao)}, 15)["fall"]
-    print(f"one NAO fall ({sim_s:.2f} s simulated, {len(res.times)} steps of {res.meta['timestep_s'] * 1000:.0f} ms) "
+    print(f"one NAO fall ({sim_s:.2f} s simulated, {len(res.times)} steps of {res.meta['timestep_s'] * 1000:g} ms) "
           f"simulated and scored in {t * 1000:.1f} ms median, {t_min * 1000:.1f} ms fastest: {sim_s / t:.1f} x "
           f"real time (fastest {sim_s / t_min:.1f} x; target 40 x)")
 
