@@ -559,6 +559,8 @@ def _jobs_until_rest(robot: Robot, jobs: Sequence[tuple[Scenario, TriggerState, 
     model = jobs[ks[0]][1].model
     dt, nq, nv, nstate = model.opt.timestep, model.nq, model.nv, jobs[ks[0]][1].state.shape[0]
     spans = {(k, b): reaction_steps(jobs[k][0], [seq], dt) for k in ks for b, seq in enumerate(jobs[k][2])}
+    if not spans:
+        return
     n_workers = max(1, min(nthread or os.cpu_count() or 1, len(spans)))
     free: queue.SimpleQueue = queue.SimpleQueue()
     for bufs in _record_buffers(n_workers + 1, max(spans.values()), nstate, model.nsensordata):
@@ -614,15 +616,16 @@ def simulate_jobs(robot: Robot, jobs: Sequence[tuple[Scenario, TriggerState, lis
     The candidates of all jobs whose trigger states share a model are rolled out together, each from its own trigger
     state and for its own span (`reaction_steps`).
 
-    `stop_at_rest` (the default): each candidate is rolled out on its own (`roll_until_rest`) and stops once the
-    robot is at rest under its final controls (`rest_row`), the rest of its record the last state held
-    (`hold_rest`): the same record length and, within the convergence tolerance, the same damage report (tests/
-    test_simulation.py), for a fraction of the physics (a fall is over in about a second; spans are 2.5-4 s).
-    Without it every step is simulated: sorted by span and cut into `mujoco.rollout` calls whose output fits
-    BATCH_BYTES, each call as long as its longest candidate (a candidate's record is its own span of it), bit for
-    bit the single path's record. A push, a random start or another reaction needs no model of its own, so an
-    uncertainty set costs about what its candidates cost, and a short candidate is not rolled out as long as the
-    longest one."""
+    `stop_at_rest` (the default): each candidate is rolled out on its own for its own span (`roll_until_rest`) and
+    stops once the robot is at rest under its final controls (`rest_row`), the rest of its record the last state
+    held (`hold_rest`): the same record length and, within the convergence tolerance, the same damage report (the
+    strategy seeds' and a search's first candidates' reports are identical, tests/test_simulation.py). The strategy
+    seeds come to rest a second or two before their span ends (18-38 % of their steps saved); a candidate whose
+    targets move to its end (a search's, between its last two keyframes) runs to its end. Without it every step is
+    simulated: sorted by span and cut into `mujoco.rollout` calls whose output fits BATCH_BYTES, each call as long as
+    its longest candidate (a candidate's record is its own span of it), bit for bit the single path's record. A push,
+    a random start or another reaction needs no model of its own, so an uncertainty set costs about what its
+    candidates cost."""
     out: list[list[SimResult | None]] = [[None] * len(seqs) for _, _, seqs in jobs]
     by_model: dict[int, list[int]] = {}
     for k, (scen, pre, seqs) in enumerate(jobs):
