@@ -90,7 +90,8 @@ def main() -> None:
         "",
         "f* is the unit-free damage (lower is less damage); a ratio above 1 is less damage than not reacting. "
         "A fall is feasible when it keeps every constraint (valuable parts' landing speed, impact speeds, joint "
-        "ranges, torque on a range limit); the violation is their unit-free sum, and falls rank by it first.",
+        "ranges, torque on a range limit, servos held over their rating); the violation is their unit-free sum, "
+        "and falls rank by it first.",
         "",
         *lines,
         "",

@@ -7,7 +7,8 @@ search's samples of the uncertainty set (sample, from docs/sample.md), the time 
 docs/time_to_design.md), the bound on the case study's goal (reachability, from docs/reachability/summary.md), the
 fall libraries (library, from docs/library/summary.md), the designs under a control loop (control_period, from
 docs/library/control_period.md) and the design goal's parts met per robot and direction (goal, from the case study's
-docs/case_study/summary.json rows, `retarget.design.goal`). Run benchmarks/bench_floors.py, bench_convergence.py,
+docs/case_study/summary.json rows, `retarget.design.goal`), and each case-study fall before this round's score and
+now (changes, from the same rows). Run benchmarks/bench_floors.py, bench_convergence.py,
 bench_retarget_floor.py, bench_design.py --only-cli and studies/parameterization.py, sample.py, reachability.py,
 library.py and case_study.py first when the model changed; the case study also fills its own page's block.
 
@@ -103,6 +104,24 @@ def goal_block(summary: Path) -> str:
                         for robot in robots)])
 
 
+def changes_block(summary: Path) -> str:
+    """Per case-study fall, its design before this round's score and now (`studies/case_study.py`'s rows: "before"
+    holds the figures of the score before the round, merged impulse windows and no constraints)."""
+    rows = json.loads(summary.read_text())["rows"] if summary.is_file() else []
+    out = ["| robot | fall | before: ratio nominal / median (valuable parts down) | now: feasible, nominal / variants "
+           "| now: ratio nominal / median (valuable parts down) | now: ranks above the best baseline (nominal) |",
+           "|---|---|---|---|---|---|"]
+    for r in rows:
+        b = r.get("before") or {}
+        was = (f"{b['ratio']:.2f} / {b['median']:.2f} ({', '.join(b.get('low_valuable') or []) or 'none'})"
+               if b.get("ratio") and b.get("median") else "—")
+        out.append(f"| {r['robot']} | {r['fall']} | {was} | {'yes' if r['feasible']['design'] else 'no'} / "
+                   f"{r['feasible_variants']} of {r['spread']['n']} | {r['ratio']:.2f} / {r['spread']['median']:.2f} "
+                   f"({', '.join(r['low_valuable']) or 'none'}) | {r['best_baseline']}: "
+                   f"{'yes' if r['above_best_baseline'] else 'no'} |")
+    return "\n".join(out)
+
+
 def table_of(doc: Path) -> str:
     """The Markdown tables of a page (every run of lines starting with "|"), separated by a blank line."""
     tables, run = [], []
@@ -130,6 +149,7 @@ def main() -> None:
         "library": lambda: table_of(docs / "library" / "summary.md"),
         "control_period": lambda: table_of(docs / "library" / "control_period.md"),
         "goal": lambda: goal_block(docs / "case_study" / "summary.json"),
+        "changes": lambda: changes_block(docs / "case_study" / "summary.json"),
     }
     if "--skip-demo" not in sys.argv:
         blocks = {"demo": demo_block, **blocks}

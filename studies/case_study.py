@@ -36,13 +36,12 @@ from study_common import (  # studies/ is on the path when run as a script
     GOAL_MIN_RATIO,
     ROOT,
     SCHEMA,
-    goal_margin,
     human_seed,
 )
 
 from retarget.damage.evaluate import BASELINES, evaluate_named
 from retarget.damage.feasibility import compare_falls, fall_key
-from retarget.design.goal import goal_check
+from retarget.design.goal import goal_cell, goal_check
 from retarget.design.optimizer import AGGREGATES, evaluations_to_fraction
 from retarget.design.search import (
     DEFAULT_SEARCH_PARAMETERIZATION,
@@ -163,8 +162,7 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
         "best_baseline": best_baseline, "above_best_baseline": compare_falls(d, baselines[best_baseline]) < 0,
         "baselines": {n: {"f_star": b.objective_unit_free, "violation": b.feasibility.violation if b.feasibility
                           else None} for n, b in baselines.items()},
-        "before": ({"ratio": previous.get("ratio"), "median": previous.get("spread", {}).get("median"),
-                    "low_valuable": previous.get("low_valuable")} if previous else None),
+        "before": before_row(previous),
         "spread": {"min": s.min, "median": s.median, "max": s.max, "n": len(v.spreads["designed"].labels),
                    "worst": v.spreads["designed"].worst_variant(),
                    "variants": v.spreads["designed"].variant_ratios()},
@@ -183,6 +181,17 @@ def study(robot_name: str, direction: str, budget: int, out: Path, earlier: dict
           f"(ratio {row['ratio']:.2f}, spread {s.min:.2f}/{s.median:.2f}/{s.max:.2f}); winner {res.winner}; "
           f"{wall:.0f} s; {goal['lines'][-1]}", flush=True)
     return row
+
+
+def before_row(previous: dict | None) -> dict | None:
+    """The figures kept as "before" for a row replacing `previous`: the previous row's own "before" where it has
+    one (the score before this round's work began: merged impulse windows, no constraints, kept through every run
+    of the round), else its nominal and median ratios and its valuable parts on the floor."""
+    if not previous:
+        return None
+    return previous.get("before") or {"ratio": previous.get("ratio"),
+                                      "median": previous.get("spread", {}).get("median"),
+                                      "low_valuable": previous.get("low_valuable")}
 
 
 def _pct(x: float | None) -> str:
@@ -218,10 +227,10 @@ def markdown(rows: list[dict]) -> str:
              "Feasible: every constraint of the default score holds (valuable parts' speed, link impact speeds, joint "
              "ranges, torque on a range limit); falls are ranked by feasibility first, then by f* "
              "(`retarget.damage.feasibility`). Baselines: hold (no reaction), limp, bhuman (B-Human's FallEngine), "
-             "naoqi (NAOqi's fall manager; docs/baselines.md). 'Before': the row this run replaced (the score before "
-             "this round's: merged impulse windows, no constraints).", "",
+             "naoqi (NAOqi's fall manager; docs/baselines.md). 'Before': the figures before this round's score "
+             "(merged impulse windows, no constraints; `before_row`).", "",
              "| robot | fall | f* no reaction → design | ratio (nominal) | "
-             "ratio over the set min (where) / median / max | goal met (margin) | "
+             "ratio over the set min (where) / median / max | design goal (a) / (b) / (c) | "
              "head or torso computer on the floor (design) | first contact, speed: no reaction → design | "
              "peak contact force | peak joint torque | valuable-part hits | winning start | search | "
              "without the goal: f* (valuable parts on the floor) | the goal's price in f* |",
@@ -232,7 +241,7 @@ def markdown(rows: list[dict]) -> str:
         lines.append(
             f"| {r['robot']} | {r['fall']} | {r['head_f_star']:.4f} → {r['low_f_star']:.4f} | **{r['ratio']:.2f}** | "
             f"{s['min']:.2f}{f' ({w})' if (w := s.get('worst')) else ''} / **{s['median']:.2f}** / {s['max']:.2f} | "
-            f"{'yes' if r['goal_met'] else '**no**'} ({goal_margin(list(s['variants'].values())):.2f}) | "
+            f"{goal_cell(r.get('design_goal'))} | "
             f"{', '.join(r['low_valuable']) or 'none'} | {r['head_first_contact']} {r['head_impact_speed']:.2f} → "
             f"{r['low_first_contact']} {r['low_impact_speed']:.2f} m/s | "
             f"{_pct(m['peak_floor_force']['reduction_percent'])} | {_pct(m['peak_joint_torque']['reduction_percent'])} "
@@ -242,9 +251,13 @@ def markdown(rows: list[dict]) -> str:
                else "not searched this run | ")
             + f"{_pct(None if r['goal_price'] is None else 100.0 * (r['goal_price'] - 1.0))} |")
     lines += ["", "Ratios are f*(no reaction) / f* (above 1: less damage than not reacting), f* the unit-free "
-              "objective; the goal is a median of at least 2 and a minimum of at least 1.5 over the uncertainty set "
-              "with no valuable part on the floor in the nominal fall; beside the minimum, the variant of the set "
-              "where it falls (every variant's ratio is in summary.json). Reductions are against no reaction; SafeFall "
+              "objective; beside the minimum, the variant of the set where it falls (every variant's ratio is in "
+              "summary.json). The design goal (`retarget.design.goal`): (a) feasible wherever a baseline is, in the "
+              "nominal fall and all but one variant (variants where it is / where one is), (b) no worse than the "
+              "best baseline on f* and every converged measure in every variant (variants where it is / all), (c) "
+              "at most half the best baseline's f* in the median variant (the median ratio). The ratio goal of "
+              "earlier rounds (a median of 2 and a minimum of 1.5) is retired: docs/reachability showed it out of "
+              "reach where not reacting is already gentle. Reductions are against no reaction; SafeFall "
               "(real G1) reports −68 % peak contact force, −78 % peak joint torque, −99 % valuable-part hits. "
               "The goal's price: f* of the design made with the valuable-part goal against f* of the same "
               "search made without it (nominal fall; positive: keeping the valuable parts off the floor costs "
@@ -288,6 +301,8 @@ def main() -> None:
                     help="the documentation page whose case-study block gets the table")
     ap.add_argument("--no-price", action="store_true",
                     help="skip the search without the valuable-part goal (the goal's price): half the time")
+    ap.add_argument("--page-only", action="store_true",
+                    help="write summary.md and the page from summary.json again, running nothing")
     ap.add_argument("--rejudge", action="store_true",
                     help="keep the searches already made (docs/case_study/*/*/search/) and judge their best.json again")
     args = ap.parse_args()
@@ -300,7 +315,7 @@ def main() -> None:
     # every invocation that wrote the file, with its versions: the rows kept come from earlier ones
     runs = [*earlier_params.get("runs", [earlier_params] if earlier_params else []),
             {**params, "versions": provenance(None)["versions"]}]
-    for name in args.robots.split(","):
+    for name in [] if args.page_only else args.robots.split(","):
         for direction in args.directions.split(","):
             key = (name, direction)
             rows[key] = study(name, direction, args.budget, args.out, saved.get(key) if args.rejudge else None,
@@ -312,7 +327,8 @@ def main() -> None:
         p.unlink()
     md = markdown(rows)
     write_text_atomic(args.out / "summary.md", md)
-    write_json_atomic(summary, {"schema": SCHEMA, "rows": rows, "provenance": provenance(None, runs=runs)})
+    if not args.page_only:
+        write_json_atomic(summary, {"schema": SCHEMA, "rows": rows, "provenance": provenance(None, runs=runs)})
     if args.page.is_file():
         text = args.page.read_text()
         start, end = "<!-- case-study:start -->", "<!-- case-study:end -->"
