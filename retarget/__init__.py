@@ -12,17 +12,17 @@ The public API (the names below; each is loaded on first use, so `import retarge
     fall = retarget.evaluate_named(robot, scen, seq)          # simulated and scored (fall.damage)
     retarget.write_report([retarget.evaluate_named(robot, scen, "hold"), fall], "out/report")
 
-Stages: `load_robot`, `read_bvh`, `load_motion`, `retarget_file` / `retarget_fall`, `load_sequence` /
-`save_sequence` / `export_sequence`, `scenario`, `uncertainty_set`, `simulate` / `simulate_batch`, `score`,
-`evaluate_named`, `spread`, `write_report`, `run_design` / `DesignConfig` / `DesignResult` (the design workflow: search,
-verdict, files, report), `strategy_seeds`, `design_fall`, `judge`, `build_library` /
-`load_library` / `save_library` / `evaluate_library` / `write_evaluation` / `evaluation_summary`,
-`write_naoqi_module` / `write_servo_tables`, `FallRuntime`, `designer_session` / `designer_server` (the interactive
-designer), `track_video`, `ScaleBar`, `derivatives`, `write_frames` (frames with a pixel grid), `read_points`,
-`write_track` (CSV, track.json, plots, report), `write_sample_fall` (a recording to try them on); pictures and
-models: `key_frames`, `mujoco_model`, `robot_height`; watching falls: `render_video` (an MP4 of falls side by
-side), `view_fall` (MuJoCo's viewer), `scenario_spec` / `write_mjcf` (the simulator's model as MJCF); the verdict
-in words: `verdict_lines` / `SearchOutcome`; errors: `RetargetError`, `RetargetWarning`.
+Stages: `load_robot`, `read_bvh`, `load_motion`, `retarget_file` / `retarget_fall`, `load_sequence` / `save_sequence`
+/ `export_sequence`, `scenario`, `uncertainty_set`, `simulate` / `simulate_batch`, `score`, `evaluate_named`,
+`spread`, `write_report`, `run_design` / `DesignConfig` / `DesignResult` (the design workflow: search, verdict,
+files, report), `goal_check` (the design goal's parts, against the baselines), `strategy_seeds`, `design_fall`,
+`judge`, `build_library` / `load_library` / `save_library` / `evaluate_library` / `write_evaluation` /
+`evaluation_summary`, `write_naoqi_module` / `write_servo_tables`, `FallRuntime`, `designer_session` /
+`designer_server` (the interactive designer), `track_video`, `ScaleBar`, `derivatives`, `write_frames` (frames with a
+pixel grid), `read_points`, `write_track` (CSV, track.json, plots, report), `write_sample_fall` (a recording to try
+them on); pictures and models: `key_frames`, `mujoco_model`, `robot_height`; watching falls: `render_video` (an MP4
+of falls side by side), `view_fall` (MuJoCo's viewer), `scenario_spec` / `write_mjcf` (the simulator's model as
+MJCF); the verdict in words: `verdict_lines` / `SearchOutcome`; errors: `RetargetError`, `RetargetWarning`.
 """
 
 from __future__ import annotations
@@ -61,6 +61,7 @@ _API: dict[str, str] = {
     "comparison": "retarget.reports.damage_report",
     "strategy_seeds": "retarget.design.strategies",
     "run_design": "retarget.design.workflow",
+    "goal_check": "retarget.design.goal",
     "DesignConfig": "retarget.design.search",
     "DesignResult": "retarget.design.workflow",
     "design_fall": "retarget.design.search",
