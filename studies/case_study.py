@@ -225,7 +225,7 @@ def constraints_table(rows: list[dict]) -> list[str]:
 def markdown(rows: list[dict]) -> str:
     lines = [*constraints_table(rows), "",
              "Feasible: every constraint of the default score holds (valuable parts' speed, link impact speeds, joint "
-             "ranges, torque on a range limit); falls are ranked by feasibility first, then by f* "
+             "ranges, torque on a range limit, servos held over their rating); falls are ranked by feasibility first, then by f* "
              "(`retarget.damage.feasibility`). Baselines: hold (no reaction), limp, bhuman (B-Human's FallEngine), "
              "naoqi (NAOqi's fall manager; docs/baselines.md). 'Before': the figures before this round's score "
              "(merged impulse windows, no constraints; `before_row`).", "",
