@@ -128,7 +128,10 @@ def file_sha256(path: str | Path) -> str:
 
 @lru_cache(maxsize=1)
 def _versions() -> tuple[tuple[str, str], ...]:
-    out = {"python": platform.python_version(), "retarget": _version("retarget")}
+    from retarget import __version__  # the running code's own: an editable install's metadata keeps the version
+    # it was installed at (provenance read 0.2.0 from a checkout at 0.3.0)
+
+    out = {"python": platform.python_version(), "retarget": __version__}
     for pkg in ("numpy", "scipy", "mujoco", "pin", "placo", "pin-pink", "opencv-python-headless"):
         out[pkg] = _version(pkg)
     return tuple(out.items())

@@ -88,3 +88,11 @@ def test_the_api_reference_lists_every_public_name():
     for name, where in retarget._API.items():
         module, _, attr = where.partition(":")
         assert f"::: {module}.{attr or name}" in page, name
+
+
+def test_outputs_record_the_running_code_s_version():
+    """Provenance names the version of the code that made the numbers (`retarget.__version__`), not the one an
+    editable install's metadata kept from when it was installed."""
+    from retarget.io import provenance
+
+    assert provenance(None)["versions"]["retarget"] == retarget.__version__
