@@ -34,7 +34,7 @@ def time_to_design(robot: str, direction: str) -> float:
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "time_to_design.md"
 CLI_CASES = (("nao", "front"), ("h1", "front"))
-TARGET_S = 90.0  # s: the design issue's target on 2 cores
+TARGET_S = 90.0  # s: the target for a design with the defaults on 2 cores
 
 
 def write_times(times: dict[tuple[str, str], float]) -> None:
