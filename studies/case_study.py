@@ -225,10 +225,10 @@ def constraints_table(rows: list[dict]) -> list[str]:
 def markdown(rows: list[dict]) -> str:
     lines = [*constraints_table(rows), "",
              "Feasible: every constraint of the default score holds (valuable parts' speed, link impact speeds, joint "
-             "ranges, torque on a range limit, servos held over their rating); falls are ranked by feasibility first, then by f* "
-             "(`retarget.damage.feasibility`). Baselines: hold (no reaction), limp, bhuman (B-Human's FallEngine), "
-             "naoqi (NAOqi's fall manager; docs/baselines.md). 'Before': the figures before this round's score "
-             "(merged impulse windows, no constraints; `before_row`).", "",
+             "ranges, torque on a range limit, servos held over their rating); falls are ranked by feasibility "
+             "first, then by f* (`retarget.damage.feasibility`). Baselines: hold (no reaction), limp, bhuman "
+             "(B-Human's FallEngine), naoqi (NAOqi's fall manager; docs/baselines.md). 'Before': the figures "
+             "before this round's score (merged impulse windows, no constraints; `before_row`).", "",
              "| robot | fall | f* no reaction → design | ratio (nominal) | "
              "ratio over the set min (where) / median / max | design goal (a) / (b) / (c) | "
              "head or torso computer on the floor (design) | first contact, speed: no reaction → design | "

@@ -253,3 +253,38 @@ def test_the_properties_cover_the_score_s_filters():
     """What these tests assume of the score: a 0.1 s quasi-static span (2 periods) and the robots' 50 ms window."""
     assert QUASI_STATIC_S == pytest.approx(2 * WINDOW)
     assert Path(__file__).with_name("conftest.py").is_file()
+
+
+def test_the_even_savitzky_golay_is_exact_on_a_quartic_and_is_scipy_s_filter():
+    from scipy.signal import savgol_filter
+
+    from retarget.damage.signals import savgol_even
+
+    t = np.arange(200) * 0.002
+    x = np.stack([1 + 2 * t - 3 * t**2 + 4 * t**3 - 5 * t**4, 0.5 * t**2], axis=-1)  # (200, 2)
+    exact = [x, np.stack([2 - 6 * t + 12 * t**2 - 20 * t**3, t], -1),
+             np.stack([-6 + 24 * t - 60 * t**2, 0 * t + 1], -1), np.stack([24 - 120 * t, 0 * t], -1)]
+    got = savgol_even(x, 15, 4, 0.002)
+    for k in range(4):
+        assert got[k] == pytest.approx(exact[k], abs=1e-6 * (1 + np.abs(exact[k]).max()))
+    noisy = x + np.random.default_rng(1).normal(0, 1e-3, x.shape)
+    got = savgol_even(noisy, 15, 4, 0.002)
+    for k in range(4):
+        ref = savgol_filter(noisy, 15, 4, deriv=k, delta=0.002, axis=0, mode="interp")
+        assert np.abs(got[k] - ref).max() <= 1e-9 * np.abs(ref).max()
+
+
+def test_debounce_fills_exactly_the_short_gaps_between_touches():
+    from retarget.damage.impacts import debounce
+    from retarget.damage.signals import runs
+
+    rng = np.random.default_rng(11)
+    for _ in range(CASES):
+        on = rng.random((int(rng.integers(1, 80)), int(rng.integers(1, 4)))) < rng.uniform(0.0, 1.0)
+        gap = int(rng.integers(0, 8))
+        want = on.copy()
+        for b in range(on.shape[1]):
+            for a, e in runs(~on[:, b]):  # a False run [a, e): filled when inside the record and short
+                if a > 0 and e < len(on) and e - a <= gap:
+                    want[a:e, b] = True
+        assert (debounce(on, gap) == want).all()

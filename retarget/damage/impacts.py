@@ -28,11 +28,18 @@ IMPACT_FULL_SPEED = 0.3  # m/s: from here an impact's window counts whole; betwe
 
 def debounce(on: np.ndarray, gap: int) -> np.ndarray:
     """(T, B) bool with every False run of at most `gap` steps between two True steps filled in."""
-    T = len(on)
-    idx = np.arange(T)[:, None]
-    last = np.maximum.accumulate(np.where(on, idx, -1), axis=0)  # last True at or before each step (-1: none)
-    nxt = np.minimum.accumulate(np.where(on, idx, T)[::-1], axis=0)[::-1]  # next True at or after (T: none)
-    return on | ((last >= 0) & (nxt < T) & (nxt - last - 1 <= gap))
+    out = np.array(on, dtype=bool)
+    T = len(out)
+    for b in np.nonzero(out.any(axis=0))[0]:  # most links never touch
+        d = np.diff(np.concatenate([[0], out[:, b].astype(np.int8), [0]]))
+        starts, stops = np.flatnonzero(d == 1), np.flatnonzero(d == -1)  # True runs [start, stop)
+        short = starts[1:] - stops[:-1] <= gap  # the False run between two True runs, its length
+        if short.any():
+            fill = np.zeros(T + 1, dtype=np.int32)
+            np.add.at(fill, stops[:-1][short], 1)
+            np.add.at(fill, starts[1:][short], -1)
+            out[:, b] |= np.cumsum(fill[:T]) > 0
+    return out
 
 
 def foot_links(robot: Robot) -> set[str]:

@@ -19,10 +19,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from retarget.damage.impacts import DEBOUNCE_S, debounce
-from retarget.damage.signals import moving_average, rows_for
+from retarget.damage.signals import moving_average, rows_for, savgol_even
 from retarget.robots import sensors
 from retarget.robots.model import Robot
 from retarget.robots.mujoco_model import shaped_links
@@ -217,10 +216,9 @@ def head_at_camera_rate(ctx: FallContext) -> dict | None:
         2 * (x * z - w * y) * offset[0] + 2 * (y * z + w * x) * offset[1] + (1 - 2 * (x * x + y * y)) * offset[2],
     ], axis=1)
     t = r.times[rows]
-    # the frames are evenly spaced: `retarget.tracking.smoothing.savgol` is scipy's filter then (equal within 1e-11,
-    # tests/test_damage_model.py; its fit at every frame on uneven times costs 10 times as much)
-    v, a, j = (savgol_filter(pos + rot_offset, SAVGOL_WINDOW, SAVGOL_ORDER, deriv=k, delta=float(t[1] - t[0]), axis=0,
-                             mode="interp") for k in (1, 2, 3))
+    # the frames are evenly spaced: `retarget.tracking.smoothing.savgol` is `signals.savgol_even` then (equal within
+    # 1e-11, tests/test_damage_model.py; its fit at every frame on uneven times costs 20 times as much)
+    _, v, a, j = savgol_even(pos + rot_offset, SAVGOL_WINDOW, SAVGOL_ORDER, float(t[1] - t[0]))
     return {"times": t, "position": pos + rot_offset, "velocity": v, "acceleration": a, "jerk": j}
 
 

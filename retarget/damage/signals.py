@@ -1,9 +1,13 @@
-"""Time-series filters the damage measures share: a centred moving average (a low-pass at a stated bandwidth) and
-the white top-hat that splits a load into its impact part and its quasi-static part (weight bearing)."""
+"""Time-series filters the damage measures share: a centred moving average (a low-pass at a stated bandwidth), the
+white top-hat that splits a load into its impact part and its quasi-static part (weight bearing), and a
+Savitzky-Golay smoother for evenly spaced samples."""
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 
 QUASI_STATIC_S = 0.1  # s: a load held this long or longer is held (weight bearing, a stalled servo), not an impact
@@ -62,13 +66,49 @@ def episodes(mask: np.ndarray, gap: int) -> list[tuple[int, int]]:
     return out
 
 
+@lru_cache(maxsize=16)
+def _savgol_rows(window: int, order: int, delta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The Savitzky-Golay estimates as matrices (position and its first three derivatives): the interior's (4,
+    window) over a centred window, and the first and last window // 2 samples' (4, window // 2, window) from the
+    first and last windows' fits, for samples `delta` s apart."""
+    half = window // 2
+    pos = np.arange(window, dtype=float)
+    coef = np.linalg.pinv(np.vander(pos - half, order + 1, increasing=True))  # (order + 1, window)
+    fact = np.array([1.0, 1.0, 2.0, 6.0]) / delta ** np.arange(4)  # d^k/dt^k of (t / delta)^k at 0, times k!
+    centre = coef[:4] * fact[:, None]
+    def at(points: np.ndarray) -> np.ndarray:  # (4, len(points), window): derivative k of the fit at the points
+        return np.stack([np.stack([sum(coef[m] * np.prod(range(m - k + 1, m + 1)) * (p - half) ** (m - k)
+                                       for m in range(k, order + 1)) for p in points]) / delta ** k
+                         for k in range(4)])
+    return centre, at(pos[:half]), at(pos[window - half:])
+
+
+def savgol_even(x: np.ndarray, window: int, order: int, delta: float) -> np.ndarray:
+    """(4, F, ...) the position and its first three derivatives of samples x (F, ...) `delta` s apart, by
+    Savitzky-Golay fits of `order` over `window` samples (odd; `retarget.tracking.smoothing.savgol` on even times,
+    scipy's filter in mode "interp": at the ends the first and last windows' fits), with the fit matrices computed
+    once per (window, order, delta)."""
+    x = np.asarray(x, dtype=float)
+    if window % 2 == 0 or len(x) < window or order >= window or order < 3:
+        raise ValueError(f"an odd window of at least {order + 1} samples, at most the {len(x)} given, is needed")
+    centre, first, last = _savgol_rows(window, order, float(delta))
+    half = window // 2
+    out = np.empty((4, *x.shape))
+    out[:, half:len(x) - half] = np.einsum("kw,f...w->kf...", centre, sliding_window_view(x, window, axis=0))
+    out[:, :half] = np.einsum("kpw,w...->kp...", first, x[:window])
+    out[:, len(x) - half:] = np.einsum("kpw,w...->kp...", last, x[len(x) - window:])
+    return out
+
+
 def held_time(over: np.ndarray, dt: float, gap: int) -> np.ndarray:
     """(n,) s: per column of `over` (T, n) bool (rows dt s apart), the time of its episodes (`episodes`, runs fewer
     than `gap` rows apart joined) that last longer than QUASI_STATIC_S, less QUASI_STATIC_S each: how long a load
     above a limit is held beyond what an impact lasts."""
     tol = rows_for(QUASI_STATIC_S, dt)
-    return np.array([sum(max(0, b - a - tol) for a, b in episodes(over[:, j], gap)) * dt
-                     for j in range(over.shape[1])], dtype=float).reshape(over.shape[1])
+    out = np.zeros(over.shape[1])
+    for j in np.nonzero(over.any(axis=0))[0]:  # most joints never pass their rating
+        out[j] = sum(max(0, b - a - tol) for a, b in episodes(over[:, j], gap)) * dt
+    return out
 
 
 def held_around(x: np.ndarray, periods: np.ndarray, width: int) -> list[tuple[int, int, np.ndarray]]:
