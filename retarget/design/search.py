@@ -1,5 +1,6 @@
-"""A design search that can win: several starts (the strategy seeds and any human falls), each scored first, the best
-ones refined by CMA-ES (`retarget.design.optimizer.optimize`), every start and every run a candidate for the best.
+"""A design search that can win: several starts (the strategy seeds and any human falls), each scored first at the
+search's step and at the judged step, the best ones as judged refined by CMA-ES (`retarget.design.optimizer.optimize`),
+every start and every run a candidate for the best.
 By default the runs form a portfolio of parameterisations (`run_parameterizations`): every joint's angle from the
 best start, the strategy basis from the next.
 
@@ -178,7 +179,14 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, config: DesignCon
     start_costs = {name: float(c) for name, (c, _) in zip(starts, scored)}
     if progress:
         progress(len(starts), min(start_costs.values()))
-    ranked = sorted(start_costs, key=start_costs.get)[:n_starts]
+    judged = [replace(sc, timestep=scen.timestep, after=scen.after) for sc in scenarios]
+    judging = confirm > 0 and judged != scenarios
+    # the starts as they are judged (at the scenario's own step; confirmed below in any case): the search's coarser
+    # step ranks them otherwise (the demo's B-Human start: 103.38 at 1 ms, 78.25 at 0.5 ms, first of nine there and
+    # third at 1 ms), and the runs are spent on the starts that are best where it counts
+    start_judged = Evaluator(robot, judged, penalties, aggregate, nthread, backend)(list(starts.values())) \
+        if judging else scored
+    ranked = sorted(starts, key=lambda n: start_judged[list(starts).index(n)][0])[:n_starts]
     share = (budget - len(starts)) // len(ranked)
     runs = {}
     kinds = run_parameterizations(parameterization, len(ranked))
@@ -194,12 +202,14 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, config: DesignCon
     for name, r in runs.items():
         candidates += [(name, True, seq, c, seq.diagnostics["scenarios"])
                        for c, seq in r.leaders(robot, max(1, confirm))]
-    judged = [replace(s, timestep=scen.timestep, after=scen.after) for s in scenarios]
     confirmation = None
-    if confirm > 0 and judged != scenarios:
+    if judging:
         # the search's coarser step ranks some falls wrongly (docs/reachability.md: a fall can look three times
-        # better at 1 ms than at the converged 0.5 ms): the candidates are ranked again as they are judged
-        confirmed = Evaluator(robot, judged, penalties, aggregate, nthread, backend)([x[2] for x in candidates])
+        # better at 1 ms than at the converged 0.5 ms): the candidates are ranked again as they are judged (the
+        # starts' judged costs are those above)
+        refinements = [x for x in candidates if x[1]]
+        confirmed = [*start_judged, *Evaluator(robot, judged, penalties, aggregate, nthread, backend)(
+            [x[2] for x in refinements])]
         pick = int(np.argmin([cost for cost, _ in confirmed]))
         confirmation = {"timestep": scen.timestep, "after": scen.after,
                         "candidates": [{"start": x[0], "refined": x[1], "search_cost": x[3], "cost": j[0]}

@@ -313,6 +313,6 @@ def write_report(robot: Robot, falls: list[ScoredFall], out: str | Path, *, prov
                             plots={"Joint impulses after the impacts": png_imp,
                                    "Around the first contact": png_con},
                             pictures=pics, bodymap_png=bodymap, missing=missing, spread=spread,
-                            verdict=[*summary["verdict"], *notes])
+                            verdict=summary["verdict"], notes=notes)
     write_text_atomic(out / "report.html", page)
     return summary

@@ -308,11 +308,21 @@ def verdict_html(lines: Sequence[str]) -> str:
         "</section>")
 
 
+def notes_html(notes: Sequence[str]) -> str:
+    """Sentences after the verdict (a design's goal, `retarget.design.goal`: its parts, then the line that sums them
+    up) as one collapsed block whose summary is the last sentence, so the card stays on screen; '' when none."""
+    if not notes:
+        return ""
+    return (f'<details class="answer" id="notes"><summary>{html.escape(notes[-1])}</summary>'
+            + "".join(f"<p>{html.escape(line)}</p>" for line in notes[:-1]) + "</details>")
+
+
 def page(robot: Robot, falls: list[ScoredFall], summary: dict, *, joints: list[str], plots: Mapping[str, bytes],
          pictures: FallPictures | None, bodymap_png: bytes | None, missing: str | None,
-         spread: Mapping[str, Mapping] | None, verdict: Sequence[str]) -> str:
+         spread: Mapping[str, Mapping] | None, verdict: Sequence[str], notes: Sequence[str] = ()) -> str:
     """The whole page (module doc). `plots`: title -> PNG, shown after the table; `missing`: why there are no
-    pictures (when `pictures` is None); `verdict`: the sentences that open it (`verdict_text.verdict_lines`)."""
+    pictures (when `pictures` is None); `verdict`: the sentences that open it (`verdict_text.verdict_lines`);
+    `notes`: sentences after it, collapsed (`notes_html`)."""
     scen = falls[0].result.scenario.get("name", "")
     plot_html = "".join(f"<h2>{html.escape(title)}</h2>{_img(png, 'png', title, 'max-width:100%')}"
                         for title, png in plots.items())
@@ -320,7 +330,7 @@ def page(robot: Robot, falls: list[ScoredFall], summary: dict, *, joints: list[s
     return (f"<!doctype html><html><head><meta charset='utf-8'><title>Damage report: {html.escape(robot.name)}</title>"
             f"<style>{STYLE}</style></head><body><h1>Damage report: {html.escape(robot.name)}</h1>"
             f'<p class="sub">{html.escape(str(scen))}; {len(falls)} falls compared, the first the reference</p>'
-            f"{verdict_html(verdict)}{headline(robot, falls, spread)}"
+            f"{verdict_html(verdict)}{notes_html(notes)}{headline(robot, falls, spread)}"
             f"<h2>Thresholds crossed</h2>{thresholds(falls)}"
             f"{pictures_section(falls, pictures, bodymap_png, missing)}"
             f"<h2>Per joint</h2>{heat_table(robot, falls, joints)}{plot_html}"
