@@ -393,6 +393,7 @@ def _doubtful(d: dict) -> None:
     d["targets"][3][2] = 100.0
 
 
+@pytest.mark.slow  # in CI's slow set: the default run stays under 5 minutes
 def test_doubtful_sequence_warns_and_keeps_the_warnings(tmp_path):
     path = _sequence_file(tmp_path, "doubtful.json", _doubtful)
     res = _invoke(["score", str(path), "--baseline", "none", *FAST, "-o", str(tmp_path / "out")])

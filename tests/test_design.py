@@ -91,6 +91,7 @@ def test_optimizer_improves_on_its_human_seed(tmp_path):
     assert res.best.provenance["parameters"]["budget"] == 48
 
 
+@pytest.mark.slow  # in CI's slow set: the default run stays under 5 minutes
 def test_cli_optimize(tmp_path):
     save_sequence(_seed(), tmp_path / "seed.json")
     res = subprocess.run([sys.executable, "-m", "retarget.cli", "optimize", str(tmp_path / "seed.json"),
