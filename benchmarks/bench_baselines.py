@@ -8,10 +8,11 @@ reaction) / f* over the uncertainty set (min / median / max). Prints the table a
 
 from __future__ import annotations
 
-import subprocess
 import sys
 import time
 from pathlib import Path
+
+from bench_common import commit  # benchmarks/ is on the path when run as a script
 
 from retarget.damage.evaluate import BASELINE_LABELS
 from retarget.damage.feasibility import CONSTRAINTS
@@ -27,18 +28,6 @@ DIRECTIONS = ("front", "back", "left", "right")
 FALLS = ("limp", "bhuman", "naoqi")  # besides no reaction (hold), the baseline of every ratio
 SHORT = {"valuable_speed": "valuable part", "impact_speed": "impact speed", "joint_range": "joint range",
          "limit_torque": "limit torque", "overload": "overload"}
-
-
-def _commit() -> str:
-    """The checkout's commit, with '+ changes' where the working tree differs from it."""
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                              check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                               capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown (not a git checkout)"
-    return head + (" + uncommitted changes" if dirty else "")
 
 
 def _row(robot: str, direction: str, name: str, nominal, spread) -> str:
@@ -83,7 +72,7 @@ def main() -> None:
         "",
         "Written by `python benchmarks/bench_baselines.py` (the reactions: docs/design.md, \"Baselines\"; "
         "`retarget.sim.reactions`).",
-        f"Commit {_commit()}; the default scenarios (push 1 m/s at the torso, hard floor, 0.5 ms step, 2.5 s "
+        f"Commit {commit()}; the default scenarios (push 1 m/s at the torso, hard floor, 0.5 ms step, 2.5 s "
         f"after the reaction starts); the ratio over the set is f*(no reaction) / f* in each of the uncertainty "
         f"set's {n_variants} variants (`retarget.sim.uncertainty`; B-Human's events measured again in each). "
         f"{took:.0f} s on this machine.",
