@@ -186,7 +186,8 @@ def design_fall(robot: Robot, scen: Scenario, out: str | Path, config: DesignCon
     # third at 1 ms), and the runs are spent on the starts that are best where it counts
     start_judged = Evaluator(robot, judged, penalties, aggregate, nthread, backend)(list(starts.values())) \
         if judging else scored
-    ranked = sorted(starts, key=lambda n: start_judged[list(starts).index(n)][0])[:n_starts]
+    judged_costs = {name: float(c) for name, (c, _) in zip(starts, start_judged)}
+    ranked = sorted(judged_costs, key=judged_costs.get)[:n_starts]
     share = (budget - len(starts)) // len(ranked)
     runs = {}
     kinds = run_parameterizations(parameterization, len(ranked))
